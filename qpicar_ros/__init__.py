@@ -1,0 +1,1 @@
+"""qpicar_ros: teach the six-sonar QPiCar to drive inside a closed arena."""

@@ -1,0 +1,60 @@
+"""Writing the files a user cares about without ever leaving half of one behind."""
+import os
+import tempfile
+from pathlib import Path
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write `data` to `path` so that readers see the old file or the new one, never a mix.
+
+    A temp file in the same directory is written, flushed to disk and renamed
+    over `path` (rename is atomic on POSIX); the directory is synced so the
+    rename itself survives a power cut.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def append_line_durable(path: str | os.PathLike, line: str) -> None:
+    """Append one whole line to `path` and sync it, so a kill -9 never loses earlier rows.
+
+    One `write` of a single line on an O_APPEND descriptor lands whole at the
+    end of the file; fsync makes it survive a crash of the machine too.
+    """
+    if not line.endswith("\n"):
+        line += "\n"
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line.encode())
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def user_data_dir() -> Path:
+    """Where nodes keep crash logs and checkpoints by default: never the install space."""
+    base = os.environ.get("QPICAR_DATA_DIR") or os.path.join(
+        os.environ.get("XDG_DATA_HOME") or os.path.expanduser("~/.local/share"), "qpicar_ros"
+    )
+    return Path(base)

@@ -1,0 +1,111 @@
+"""From sonar ranges to the report's learning state, and the report's crash rule (no ROS).
+
+Levels per sensor, distance d in metres (FACTS.md):
+  -1  d <= crash            (0.12)
+   0  crash < d <= near     (0.20)
+   1  near  < d <= far      (0.32)
+   2  d > far, or +inf (REP 117: nothing within range)
+"""
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from qpicar_ros.layout import DIAGONAL_SENSORS, STATE_SENSORS
+
+LEVEL_CRASH, LEVEL_NEAR, LEVEL_MID, LEVEL_FAR = -1, 0, 1, 2
+N_LEVELS = 3  # non-crash levels 0, 1, 2 index the table
+N_STATES = N_LEVELS ** len(STATE_SENSORS)  # 243
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    crash: float = 0.12  # m
+    near: float = 0.20  # m
+    far: float = 0.32  # m
+    corner_margin: float = 0.05  # m; a diagonal crashes at crash - corner_margin
+
+    def __post_init__(self):
+        if not 0.0 < self.crash < self.near < self.far:
+            raise ValueError(
+                f"thresholds must be positive and ascending, got crash={self.crash}, near={self.near}, far={self.far}"
+            )
+        if not 0.0 <= self.corner_margin < self.crash:
+            raise ValueError(f"corner_margin must be in [0, crash), got {self.corner_margin}")
+
+
+def valid_range(value: float, min_range: float, max_range: float) -> float | None:
+    """A REP 117 reading as a distance, or None when it is invalid.
+
+    +inf (no echo within range) and -inf (too close to measure) are valid
+    readings; NaN, negative values and finite values outside [min, max] are not.
+    """
+    if math.isnan(value):
+        return None
+    if math.isinf(value):
+        return value
+    if value < 0.0 or value < min_range or value > max_range:
+        return None
+    return value
+
+
+def level(distance: float, th: Thresholds) -> int:
+    """The level of one valid distance (m); -inf counts as touching, +inf as far."""
+    if distance <= th.crash:
+        return LEVEL_CRASH
+    if distance <= th.near:
+        return LEVEL_NEAR
+    if distance <= th.far:
+        return LEVEL_MID
+    return LEVEL_FAR
+
+
+def levels(ranges: Mapping[str, float], th: Thresholds) -> tuple[int, ...]:
+    """The five state levels, in STATE_SENSORS order."""
+    return tuple(level(ranges[name], th) for name in STATE_SENSORS)
+
+
+def is_crash(ranges: Mapping[str, float], th: Thresholds) -> bool:
+    """The report's crash rule: front <= crash, or a diagonal <= crash - corner_margin."""
+    if ranges["front"] <= th.crash:
+        return True
+    return any(ranges[name] <= th.crash - th.corner_margin for name in DIAGONAL_SENSORS)
+
+
+def state_index(state_levels: Iterable[int]) -> int:
+    """Index 0..242 of a state: base-3 digits, left_diag most significant.
+
+    Level -1 on a sensor outside the crash rule (a side wall within 12 cm, a
+    diagonal between 7 and 12 cm) indexes as level 0: both mean "too near".
+    """
+    index = 0
+    for lv in state_levels:
+        index = index * N_LEVELS + max(lv, LEVEL_NEAR)
+    return index
+
+
+class SonarSet:
+    """Latest valid reading of each sonar, and whether a fresh set of `required` is complete.
+
+    A set is fresh when every required sensor has delivered a reading since
+    the last `take()`; the real car's sensors report one after another, the
+    simulator's all at once with one stamp.
+    """
+
+    def __init__(self, required: Iterable[str]):
+        self.required = tuple(required)
+        self.latest: dict[str, float] = {}
+        self.stamps: dict[str, float] = {}
+        self._fresh: set[str] = set()
+
+    def update(self, name: str, distance: float, stamp: float) -> None:
+        self.latest[name] = distance
+        self.stamps[name] = stamp
+        self._fresh.add(name)
+
+    def complete(self) -> bool:
+        return all(name in self._fresh for name in self.required)
+
+    def take(self) -> tuple[dict[str, float], float]:
+        """The latest readings and the newest stamp among the required ones; starts a new set."""
+        self._fresh.clear()
+        return dict(self.latest), max(self.stamps[name] for name in self.required)

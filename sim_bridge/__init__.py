@@ -1,0 +1,1 @@
+"""The pymunk simulator of the QPiCar and its ROS 2 node."""
