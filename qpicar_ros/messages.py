@@ -78,7 +78,7 @@ def encode_record(record) -> Float64MultiArray:
 def decode_record(cls, msg: Float64MultiArray):
     _check_layout(msg, _label(cls))
     values = list(msg.data)
-    return cls(*(int(v) if f.type is int else v for f, v in zip(fields(cls), values)))
+    return cls(*(int(v) if f.type is int else v for f, v in zip(fields(cls), values, strict=True)))
 
 
 def _check_layout(msg, label: str) -> None:

@@ -1,0 +1,84 @@
+"""The shared pieces every node relies on: message records, parameters, car model, atomic files, domains."""
+import math
+
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from qpicar_ros import ros_env
+from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
+from qpicar_ros.messages import (
+    CrashEvent,
+    Progress,
+    StateRecord,
+    decode_record,
+    decode_state,
+    encode_record,
+    encode_state,
+)
+from qpicar_ros.params import declare
+
+
+def test_state_record_round_trip_and_foreign_layout_refused():
+    record = StateRecord((2, 1, 0, -1, 2), True, 12, 500_000_000)
+    assert decode_state(encode_state(record)) == record
+    assert record.stamp == pytest.approx(12.5)
+    msg = encode_state(record)
+    msg.data = [*msg.data[:-1]]  # one field short
+    with pytest.raises(ValueError, match="expected fields"):
+        decode_state(msg)
+    msg = encode_state(record)
+    msg.data[0] = 7
+    with pytest.raises(ValueError, match="-1..2"):
+        decode_state(msg)
+
+
+def test_float_records_round_trip_and_refuse_each_other():
+    event = CrashEvent(3, 12.5, 4.25)
+    assert decode_record(CrashEvent, encode_record(event)) == event
+    assert isinstance(decode_record(CrashEvent, encode_record(event)).episode, int)
+    with pytest.raises(ValueError, match="episode,epsilon"):
+        decode_record(Progress, encode_record(event))
+
+
+def test_car_model_twist_and_steering_are_inverse():
+    car = CarModel()
+    for action, sign in ((ACTION_LEFT, 1), (ACTION_FORWARD, 0), (ACTION_RIGHT, -1)):
+        v, w = car.action_twist(action)
+        assert v == car.forward_speed
+        assert math.copysign(1, w) * (w != 0) == sign
+        assert car.steering_from_twist(v, w) == pytest.approx(sign * car.max_steering)
+    # Reverse with the wheels turned left yaws the car clockwise (REP 103).
+    v, w = car.twist_for(-car.reverse_speed, car.max_steering)
+    assert w < 0 and car.steering_from_twist(v, w) == pytest.approx(car.max_steering)
+    # A yaw rate beyond the servo's reach is clipped to the limit.
+    assert car.steering_from_twist(0.1, 100.0) == pytest.approx(car.max_steering)
+
+
+def test_declare_sets_ranges_and_choices(ros_context):
+    node = Node("params_test", context=ros_context)
+    try:
+        assert declare(node, "speed", 0.25, "m/s", low=0.0, high=1.0) == 0.25
+        assert declare(node, "algorithm", "dqn", "learner", choices=("qlearning", "dqn")) == "dqn"
+        assert not node.set_parameters([Parameter("speed", value=5.0)])[0].successful
+        assert not node.set_parameters([Parameter("algorithm", value="sarsa")])[0].successful
+        assert node.set_parameters([Parameter("algorithm", value="qlearning")])[0].successful
+    finally:
+        node.destroy_node()
+
+
+def test_atomic_write_replaces_whole_file_and_leaves_no_temp(tmp_path):
+    target = tmp_path / "sub" / "table.npz"
+    atomic_write_bytes(target, b"old")
+    atomic_write_bytes(target, b"new contents")
+    assert target.read_bytes() == b"new contents"
+    assert [p.name for p in target.parent.iterdir()] == ["table.npz"]
+
+
+def test_claimed_domains_are_distinct_and_env_is_localhost():
+    env = ros_env.isolated_env({"ROS_LOCALHOST_ONLY": "1"})
+    other = ros_env.isolated_env({})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_LOCALHOST_ONLY" not in env
+    assert env["ROS_DOMAIN_ID"] != other["ROS_DOMAIN_ID"]
