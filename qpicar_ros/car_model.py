@@ -17,7 +17,7 @@ class CarModel:
     wheelbase: float = 0.14  # m
     max_steering: float = math.radians(45.0)  # rad, either side of straight
     forward_speed: float = 0.25  # m/s, the speed of every learning action
-    reverse_speed: float = 0.20  # m/s (magnitude), the recovery reverse
+    reverse_speed: float = 0.25  # m/s (magnitude), the recovery reverse: the same 65 % PWM as forward
 
     def steering_from_twist(self, linear_x: float, angular_z: float) -> float:
         """Steering angle (rad, positive = left) that gives `angular_z` at `linear_x`."""

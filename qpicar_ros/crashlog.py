@@ -63,8 +63,12 @@ class CrashLogWriter:
             append_line_durable(self.path, f"{MAGIC}: one row per episode; times in ROS seconds\n{HEADER}")
             self.last_episode = 0
 
-    def append(self, start_time: float, end_time: float) -> CrashRow:
-        row = CrashRow(self.last_episode + 1, start_time, end_time, end_time - start_time)
+    def append(self, start_time: float, end_time: float, episode: int | None = None) -> CrashRow:
+        """Append the next row (numbered `episode`, default the last one + 1) and sync it to disk."""
+        episode = self.last_episode + 1 if episode is None else episode
+        if episode <= self.last_episode:
+            raise ValueError(f"{self.path}: episode {episode} is not after the last one, {self.last_episode}")
+        row = CrashRow(episode, start_time, end_time, end_time - start_time)
         append_line_durable(self.path, row.to_csv())
         self.last_episode = row.episode
         return row

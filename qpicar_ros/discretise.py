@@ -5,6 +5,10 @@ Levels per sensor, distance d in metres (FACTS.md):
    0  crash < d <= near     (0.20)
    1  near  < d <= far      (0.32)
    2  d > far, or +inf (REP 117: nothing within range)
+
+Boundaries are inclusive up to BOUNDARY_TOLERANCE: sensor_msgs/Range carries
+float32, in which 0.20 m is 0.2000000030 m, and 0.12 - 0.05 is 0.0699999 in
+float64; a reading of exactly a threshold must land on the report's side.
 """
 import math
 from collections.abc import Iterable, Mapping
@@ -15,6 +19,7 @@ from qpicar_ros.layout import DIAGONAL_SENSORS, STATE_SENSORS
 LEVEL_CRASH, LEVEL_NEAR, LEVEL_MID, LEVEL_FAR = -1, 0, 1, 2
 N_LEVELS = 3  # non-crash levels 0, 1, 2 index the table
 N_STATES = N_LEVELS ** len(STATE_SENSORS)  # 243
+BOUNDARY_TOLERANCE = 1e-6  # m: far below the sonars' 1 cm resolution, far above float32 rounding
 
 
 @dataclass(frozen=True)
@@ -50,11 +55,11 @@ def valid_range(value: float, min_range: float, max_range: float) -> float | Non
 
 def level(distance: float, th: Thresholds) -> int:
     """The level of one valid distance (m); -inf counts as touching, +inf as far."""
-    if distance <= th.crash:
+    if distance <= th.crash + BOUNDARY_TOLERANCE:
         return LEVEL_CRASH
-    if distance <= th.near:
+    if distance <= th.near + BOUNDARY_TOLERANCE:
         return LEVEL_NEAR
-    if distance <= th.far:
+    if distance <= th.far + BOUNDARY_TOLERANCE:
         return LEVEL_MID
     return LEVEL_FAR
 
@@ -66,9 +71,10 @@ def levels(ranges: Mapping[str, float], th: Thresholds) -> tuple[int, ...]:
 
 def is_crash(ranges: Mapping[str, float], th: Thresholds) -> bool:
     """The report's crash rule: front <= crash, or a diagonal <= crash - corner_margin."""
-    if ranges["front"] <= th.crash:
+    if ranges["front"] <= th.crash + BOUNDARY_TOLERANCE:
         return True
-    return any(ranges[name] <= th.crash - th.corner_margin for name in DIAGONAL_SENSORS)
+    diagonal_limit = th.crash - th.corner_margin + BOUNDARY_TOLERANCE
+    return any(ranges[name] <= diagonal_limit for name in DIAGONAL_SENSORS)
 
 
 def state_index(state_levels: Iterable[int]) -> int:
@@ -86,26 +92,101 @@ def state_index(state_levels: Iterable[int]) -> int:
 class SonarSet:
     """Latest valid reading of each sonar, and whether a fresh set of `required` is complete.
 
-    A set is fresh when every required sensor has delivered a reading since
-    the last `take()`; the real car's sensors report one after another, the
-    simulator's all at once with one stamp.
+    A set is fresh when every required sensor has reported since the last
+    `take()`: with a valid reading (`update`) or an invalid one (`arrived`,
+    which keeps the previous valid reading). The real car's sensors report one
+    after another, the simulator's all at once with one stamp. Stamps may be
+    any comparable numbers; the nodes pass integer nanoseconds.
     """
 
     def __init__(self, required: Iterable[str]):
         self.required = tuple(required)
         self.latest: dict[str, float] = {}
-        self.stamps: dict[str, float] = {}
+        self.stamps: dict = {}
         self._fresh: set[str] = set()
 
-    def update(self, name: str, distance: float, stamp: float) -> None:
+    def update(self, name: str, distance: float, stamp) -> None:
         self.latest[name] = distance
         self.stamps[name] = stamp
         self._fresh.add(name)
 
+    def arrived(self, name: str) -> None:
+        """`name` reported an invalid reading: it counts toward the set, its last valid reading stands."""
+        self._fresh.add(name)
+
     def complete(self) -> bool:
-        return all(name in self._fresh for name in self.required)
+        return all(name in self._fresh and name in self.latest for name in self.required)
 
     def take(self) -> tuple[dict[str, float], float]:
         """The latest readings and the newest stamp among the required ones; starts a new set."""
         self._fresh.clear()
         return dict(self.latest), max(self.stamps[name] for name in self.required)
+
+
+@dataclass
+class SensorHealth:
+    valid: int = 0  # valid readings received
+    invalid: int = 0  # NaN, negative or out-of-[min, max] readings received (REP 117), not used
+    last_value: float = math.nan  # last reading as received
+    last_valid_time: float | None = None  # clock time (s) of the last valid reading
+
+
+class SonarInput:
+    """Sonar readings in, complete fresh sets out: REP 117 validation, counters, staleness (no ROS).
+
+    `required` sensors make up a set; every `monitored` one (a superset) must
+    have had a valid reading within `stale_timeout` seconds of the caller's
+    clock, else the input is stale and no set is handed out. A sensor never
+    heard from counts from the first time the input is used, so a node that
+    starts before its sensors goes stale after `stale_timeout`, not at once.
+    """
+
+    def __init__(self, required: Iterable[str], monitored: Iterable[str], stale_timeout: float):
+        self.sonars = SonarSet(required)
+        self.health = {name: SensorHealth() for name in monitored}
+        missing = set(self.sonars.required) - set(self.health)
+        if missing:
+            raise ValueError(f"required sensors {sorted(missing)} are not monitored")
+        if not stale_timeout > 0.0:
+            raise ValueError(f"stale_timeout must be > 0, got {stale_timeout}")
+        self.stale_timeout = stale_timeout
+        self._started: float | None = None
+
+    def reading(self, name: str, value: float, min_range: float, max_range: float, stamp, now: float) -> bool:
+        """Record one reading of `name` received at clock time `now`; False when it is invalid (not used)."""
+        self._start(now)
+        health = self.health[name]
+        health.last_value = value
+        distance = valid_range(value, min_range, max_range)
+        if distance is None:
+            health.invalid += 1
+            if name in self.sonars.required:
+                self.sonars.arrived(name)
+            return False
+        health.valid += 1
+        health.last_valid_time = now
+        if name in self.sonars.required:
+            self.sonars.update(name, distance, stamp)
+        return True
+
+    def age(self, name: str, now: float) -> float:
+        """Seconds since the last valid reading of `name` (since the first use if it never had one)."""
+        self._start(now)
+        health = self.health[name]
+        if health.last_valid_time is not None and health.last_valid_time > now:
+            health.last_valid_time = now  # the clock went back (a restarted simulator): count from now
+        return now - (self._started if health.last_valid_time is None else health.last_valid_time)
+
+    def stale(self, now: float) -> tuple[str, ...]:
+        """The monitored sensors without a valid reading for more than stale_timeout."""
+        return tuple(name for name in self.health if self.age(name, now) > self.stale_timeout)
+
+    def take_fresh(self, now: float) -> tuple[dict[str, float], object] | None:
+        """(latest ranges, newest stamp) when a fresh set is complete and nothing is stale, else None."""
+        if not self.sonars.complete() or self.stale(now):
+            return None
+        return self.sonars.take()
+
+    def _start(self, now: float) -> None:
+        if self._started is None or self._started > now:
+            self._started = now

@@ -1,6 +1,7 @@
 """The `main()` of every node, as in ros2/examples' minimal nodes."""
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 
 def spin(node_class, args=None) -> None:
@@ -18,6 +19,11 @@ def spin(node_class, args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # A signal can shut the context down between the executor's context check and its
+        # wait-set creation; that is the same clean shutdown, reported as an RCLError.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -1,0 +1,32 @@
+# The agent node (msg_notes/agent.md). Defaults are the report's (FACTS.md); times in seconds of ROS time.
+agent:
+  ros__parameters:
+    algorithm: qlearning        # qlearning | dqn
+    learn: true                 # false: greedy evaluation of the loaded policy (no updates, no saves)
+    seed: 0
+    checkpoint: ""              # empty: <user data dir>/agent_<algorithm>.npz|.pt; loaded if present
+    overwrite: false            # true: start a new run and replace the checkpoint file
+    autosave_every: 10          # episodes (0: only at shutdown)
+    epsilon_start: 0.7
+    epsilon_decay: 0.005        # per episode
+    epsilon_min: 0.005
+    stats_window: 10            # episodes in the progress mean
+    q_learning_rate: 0.01       # Q-learning alpha
+    q_gamma: 0.1
+    dqn_mode: thesis            # thesis (online SGD, no replay) | modern (replay, Double DQN, Huber, Adam)
+    activation: relu            # relu | tanh | softplus
+    input: levels               # levels | ranges (dqn only)
+    hidden: [15]
+    dqn_learning_rate: 0.01
+    dqn_gamma: 0.3
+    target_sync_steps: 100
+    reward_scale: 0.01          # DQN only; 1.0 diverges with SGD at lr 0.01 (msg_notes/agent.md)
+    buffer_size: 10000          # modern only
+    batch_size: 32              # modern only
+    learning_starts: 200        # modern only
+    max_grad_norm: 10.0         # modern only
+    forward_speed: 0.25         # m/s, same name and default as the sim's car model
+    wheelbase: 0.14             # m
+    max_steering: 0.7853981633974483  # rad (45 deg)
+    ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
+    diagnostics_period: 1.0

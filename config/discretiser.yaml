@@ -1,0 +1,10 @@
+# The discretiser node (msg_notes/discretiser.md). Distances in metres, times in seconds of ROS time.
+discretiser:
+  ros__parameters:
+    crash_distance: 0.12      # level -1 at or below (the report's crash distance)
+    near_distance: 0.20       # level 0 at or below
+    far_distance: 0.32        # level 1 at or below, level 2 above
+    corner_margin: 0.05       # a diagonal crashes at crash_distance - corner_margin (0.07)
+    stale_timeout: 0.5        # a sonar without a valid reading for longer is stale: no state, zero Twist
+    stale_check_period: 0.1   # how often staleness is checked (and the zero Twist sent while stale)
+    diagnostics_period: 1.0   # /diagnostics period

@@ -1,0 +1,17 @@
+# The crash-recovery node (msg_notes/recovery.md). Distances in metres, speeds m/s, angles rad, times s (ROS time).
+recovery:
+  ros__parameters:
+    crash_distance: 0.12      # crash: front at or below this ...
+    corner_margin: 0.05       # ... or a diagonal at or below crash_distance - corner_margin
+    near_distance: 0.20       # only validated here (ascending thresholds), used by the discretiser
+    far_distance: 0.32
+    # reverse_speed (m/s), wheelbase (m), max_steering (rad): unset here, so they default to
+    # qpicar_ros.car_model.CarModel, the one car model the sim and the agent use too.
+    reverse_steps: 3          # the report's three random backward steps
+    step_duration: 0.5        # s per reverse step (0.10 m at 0.20 m/s)
+    pause_before: 1.0         # stop after the crash (the original code's 1 s)
+    pause_after: 1.0          # stop after the last step (the original code's 1 s)
+    rear_clearance: 0.20      # reverse only while the rear sonar reads at least this
+    seed: 0                   # random steerings are reproducible
+    stale_timeout: 0.5        # no tick while a needed sonar has no valid reading for longer
+    crash_log: ""             # empty: $QPICAR_DATA_DIR or ~/.local/share/qpicar_ros/crash_log.csv

@@ -1,0 +1,33 @@
+# The simulator node (msg_notes/sim.md). SI units: m, s, rad. The node is the clock source and never uses sim
+# time itself. Every parameter is read-only after start-up.
+sim:
+  ros__parameters:
+    mode: realtime              # realtime (wall-clock timer) | lockstep (one control period per cmd_vel)
+    real_time_factor: 1.0       # realtime: simulated s per wall s
+    lockstep_timeout: 0.5       # lockstep: wall s without cmd_vel before advancing with the last command
+    cmd_timeout: 0.5            # realtime: sim s without cmd_vel before the car stops (0: hold forever)
+    use_stamped_cmd_vel: false  # true: cmd_vel is geometry_msgs/TwistStamped
+    seed: 0                     # start pose, sensor noise, resets
+    # World
+    arena_diameter: 1.45        # inner diameter of the circular wall
+    wall_segments: 128          # the wall as a closed polygon (the sonars see the exact circle)
+    car_length: 0.25
+    car_width: 0.16
+    rear_axle_x: -0.07          # rear axle position ahead of the car's centre (base_link)
+    wheelbase: 0.14             # same name and default as the agent's car model
+    max_steering: 0.7853981633974483  # 45 deg either side of straight
+    max_speed: 1.0              # |linear.x| clipped to this
+    control_period: 0.25        # simulated s per step: one action of the real car
+    substeps: 4                 # at least; more when a substep would move the car further than contact_skin
+    contact_skin: 0.005         # the car touches a wall closer than this
+    reset_clearance: 0.15       # least wall distance of the car's outline after a reset
+    # Sonars
+    sonar_half_angle: 0.2617993877991494  # 15 deg; Range.field_of_view is twice this
+    sonar_rays: 5               # rays across each cone; the nearest echo wins
+    sonar_noise_std: 0.005      # Gaussian noise before rounding to 1 cm
+    sonar_dropout: 0.0          # probability of a NaN reading
+    sonar_min_range: 0.02       # below: -inf (REP 117)
+    sonar_max_range: 2.55       # beyond: +inf (REP 117)
+    # Extra obstacles (flat lists; leave out for the empty arena):
+    # circle_obstacles: [0.3, 0.0, 0.05]           # x, y, radius, ...
+    # segment_obstacles: [-0.2, 0.3, 0.2, 0.3]     # x1, y1, x2, y2, ...

@@ -1,0 +1,299 @@
+"""The agent node: learning states in, one Twist per state out (msg_notes/agent.md).
+
+Thin wiring of qpicar_ros.learning.agent.AgentCore, following the tick protocol of
+msg_notes/topics.md: one `cmd_vel` per non-crash state while recovery is not active, silent
+on crash states (the core learns them as terminal) and during recovery. The command is
+published before the transition is learned, so learning never delays it.
+"""
+import math
+import time
+from collections import deque
+from dataclasses import fields
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
+
+from qpicar_ros.atomic_io import user_data_dir
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.discretise import valid_range
+from qpicar_ros.discretiser_node import LOG_THROTTLE_SEC, sonar_subscriptions, stamp_ns
+from qpicar_ros.layout import (
+    ACTION_NAMES,
+    CMD_VEL_TOPIC,
+    CRASH_TOPIC,
+    PROGRESS_TOPIC,
+    RECOVERY_ACTIVE_TOPIC,
+    STATE_SENSORS,
+    STATE_TOPIC,
+)
+from qpicar_ros.learning.agent import (
+    ALGORITHMS,
+    AgentConfig,
+    default_checkpoint_name,
+    load_or_create,
+)
+from qpicar_ros.learning.checkpoint import CheckpointError
+from qpicar_ros.learning.dqn import ACTIVATIONS, MODES
+from qpicar_ros.learning.observation import INPUTS, RangeLineup
+from qpicar_ros.messages import CrashEvent, Progress, decode_record, decode_state, encode_record
+from qpicar_ros.node_runner import spin
+from qpicar_ros.params import declare
+from qpicar_ros.recovery_node import LATCHED
+
+# AgentConfig field -> (description, declare() keywords). Read at start-up (read-only).
+CONFIG_PARAMS = {
+    "algorithm": ("qlearning (the report's 243 x 3 Q-table) or dqn", {"choices": ALGORITHMS}),
+    "learn": ("true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, no updates", {}),
+    "seed": ("seed of exploration, tie-breaking, network initialisation and replay sampling",
+             {"low": 0, "high": 2**31 - 1}),
+    "epsilon_start": ("epsilon of the first episode", {"low": 0.0, "high": 1.0}),
+    "epsilon_decay": ("subtracted from epsilon after every episode", {"low": 0.0, "high": 1.0}),
+    "epsilon_min": ("floor of epsilon", {"low": 0.0, "high": 1.0}),
+    "stats_window": ("episodes in the progress mean", {"low": 1, "high": 100_000}),
+    "q_learning_rate": ("Q-learning alpha", {"low": 0.0, "high": 1.0}),
+    "q_gamma": ("Q-learning discount", {"low": 0.0, "high": 1.0}),
+    "dqn_mode": ("thesis (online SGD, no replay, as the report) or modern (replay, Double DQN, Huber, Adam)",
+                 {"choices": MODES}),
+    "activation": ("hidden-layer activation of the DQN", {"choices": tuple(ACTIVATIONS)}),
+    "input": ("DQN input: levels (the five levels, as the report) or ranges (five ranges / 2.55 m)",
+              {"choices": INPUTS}),
+    "hidden": ("widths of the DQN's hidden layers", {}),
+    "dqn_learning_rate": ("DQN optimiser learning rate", {"low": 0.0, "high": 1.0}),
+    "dqn_gamma": ("DQN discount", {"low": 0.0, "high": 1.0}),
+    "target_sync_steps": ("copy the policy network to the target network every this many learning steps",
+                          {"low": 1, "high": 10_000_000}),
+    "reward_scale": ("rewards are multiplied by this before the DQN learns them", {"low": 1e-6, "high": 1e3}),
+    "buffer_size": ("modern: replay buffer capacity (transitions)", {"low": 1, "high": 10_000_000}),
+    "batch_size": ("modern: mini-batch size", {"low": 1, "high": 65_536}),
+    "learning_starts": ("modern: transitions collected before the first mini-batch", {"low": 0, "high": 10_000_000}),
+    "max_grad_norm": ("modern: gradient-norm clipping", {"low": 1e-6, "high": 1e6}),
+}
+LATENCY_SAMPLES = 1000
+
+
+def declare_agent_config(node: Node) -> AgentConfig:
+    defaults = AgentConfig()
+    values = {}
+    for f in fields(AgentConfig):
+        description, limits = CONFIG_PARAMS[f.name]
+        default = getattr(defaults, f.name)
+        default = list(default) if isinstance(default, tuple) else default
+        values[f.name] = declare(node, f.name, default, description, read_only=True, **limits)
+    return AgentConfig.from_mapping(values)
+
+
+class AgentNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("agent", **kwargs)
+        config = declare_agent_config(self)
+        car = CarModel()
+        self.car = CarModel(
+            forward_speed=declare(self, "forward_speed", car.forward_speed, "speed of every action, m/s",
+                                  low=0.01, high=2.0, read_only=True),
+            wheelbase=declare(self, "wheelbase", car.wheelbase, "wheelbase of the car, m",
+                              low=0.01, high=1.0, read_only=True),
+            max_steering=declare(self, "max_steering", car.max_steering, "steering of a turn action, rad",
+                                 low=0.01, high=1.5, read_only=True),
+        )
+        path = declare(self, "checkpoint", "", "checkpoint file, loaded if present; empty: "
+                       "<user data dir>/agent_<algorithm>.npz|.pt", read_only=True)
+        self.autosave_every = declare(self, "autosave_every", 10, "save every this many episodes (0: only at exit)",
+                                      low=0, high=1_000_000)
+        overwrite = declare(self, "overwrite", False, "start a new run and replace an existing checkpoint file",
+                            read_only=True)
+        ranges_window = declare(self, "ranges_window", 0.05, "input=ranges: a range belongs to a state when at "
+                                "most this much older than the state's stamp, s", low=0.0, high=1.0, read_only=True)
+        diagnostics_period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics (s, ROS time)",
+                                     low=0.1, high=60.0)
+
+        self.checkpoint = path or str(user_data_dir() / default_checkpoint_name(config.algorithm))
+        self.overwrite = overwrite
+        self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
+        self.config = config
+        self.twists = [self._twist(a) for a in range(len(ACTION_NAMES))]
+        self.bad_messages = 0
+        self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
+        self.crash_events = 0
+        self.saves = 0
+        self.save_failures = 0
+        self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
+        self.lineup = RangeLineup(ranges_window) if config.input == "ranges" else None
+        self._held = None  # (record, received) of a state waiting for its ranges
+        self._recovery_end = None  # node-clock time recovery/active=false arrived
+        self.states_before_recovery_end = 0
+        self._destroyed = False
+
+        self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, 10)
+        self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)
+        self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
+        self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
+        if self.lineup is not None:
+            self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
+        self.create_timer(diagnostics_period, self._publish_diagnostics)
+
+        run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
+        learner = config.algorithm
+        if config.algorithm == "dqn":
+            learner += f" ({config.dqn_mode}, {config.activation}, input {config.input})"
+        self.get_logger().info(f"{learner}, learn={config.learn}, checkpoint {self.checkpoint}: {run}")
+        if not config.learn and not loaded:
+            self.get_logger().warning("learn=false without a checkpoint: evaluating an untrained policy")
+
+    def _twist(self, action: int) -> Twist:
+        twist = Twist()
+        twist.linear.x, twist.angular.z = self.car.action_twist(action)
+        return twist
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # --- subscriptions -----------------------------------------------------------------------------------------
+
+    def _on_state(self, msg: Int32MultiArray) -> None:
+        received = time.perf_counter()
+        try:
+            record = decode_state(msg)
+        except ValueError as err:
+            self._bad(f"state: {err}")
+            return
+        if self._sensed_during_recovery(record.stamp):
+            self.states_before_recovery_end += 1
+            return
+        if self._held is not None:  # its ranges never came: acting on it now would be a second command this tick
+            self._held = None
+            self.misaligned_states += 1
+            self.get_logger().warning(f"input=ranges: a state's ranges never arrived ({self.misaligned_states} "
+                                      "dropped so far)", throttle_duration_sec=LOG_THROTTLE_SEC)
+        if self.lineup is not None and not record.crash and not self.lineup.ready(record.stamp):
+            self._held = (record, received)
+            return
+        self._decide(record, received)
+
+    def _on_range(self, name: str, msg: Range) -> None:
+        distance = valid_range(msg.range, msg.min_range, msg.max_range)
+        # An invalid reading still completes the set, with the last valid range, as the discretiser does
+        # (it counts and reports invalid readings).
+        self.lineup.update(name, distance, stamp_ns(msg) * 1e-9)
+        if self._held is not None and self.lineup.ready(self._held[0].stamp):
+            self._decide(*self._held)
+
+    def _decide(self, record, received: float) -> None:
+        self._held = None
+        ranges = self.lineup.ranges() if self.lineup is not None else None
+        if self.lineup is not None and ranges is None and not record.crash:
+            self._bad("input=ranges: no reading yet from every state sonar")
+            return
+        episode = self.core.episode
+        action = self.core.act(record.levels, record.crash, ranges, self._now())
+        if action is not None:
+            self.cmd_pub.publish(self.twists[action])
+            self.latencies.append(time.perf_counter() - received)
+        self.core.learn_pending()
+        if self.core.episode != episode:
+            self._end_of_episode()
+
+    def _on_recovery_active(self, msg: Bool) -> None:
+        if self.core.recovering and not msg.data:
+            self._recovery_end = self._now()
+        self.core.set_recovering(bool(msg.data))
+
+    def _sensed_during_recovery(self, stamp: float) -> bool:
+        """Whether a state was sensed no later than the end of recovery (so recovery already commanded its tick).
+
+        recovery/active=false and the state of the same tick come from different nodes, in either order;
+        answering that state too would send two commands in one tick. A Bool has no stamp, so the end is the
+        node clock when it arrived; the rule only applies while stamps and clock agree within a second.
+        """
+        if self._recovery_end is None:
+            return False
+        if 0.0 <= self._recovery_end - stamp < 1.0:
+            return True
+        self._recovery_end = None  # the first state after the end: the rule is done
+        return False
+
+    def _on_crash(self, msg: Float64MultiArray) -> None:
+        try:
+            decode_record(CrashEvent, msg)
+        except ValueError as err:
+            self.bad_messages += 1
+            self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
+            return
+        self.crash_events += 1
+
+    def _bad(self, reason: str) -> None:
+        """Bad input never kills the node: count it, log it (throttled) and stop the car."""
+        self.bad_messages += 1
+        self.get_logger().warning(f"{reason} ({self.bad_messages} bad so far); stopping the car",
+                                  throttle_duration_sec=LOG_THROTTLE_SEC)
+        if not self.core.recovering:  # while recovering, recovery owns the tick's command
+            self.cmd_pub.publish(Twist())
+
+    # --- episodes, progress, checkpoints -----------------------------------------------------------------------
+
+    def _end_of_episode(self) -> None:
+        s = self.core.stats()
+        self.progress_pub.publish(encode_record(Progress(s.episode, s.epsilon, s.duration, s.mean_duration, s.loss)))
+        self.get_logger().info(
+            f"episode {s.episode}: {s.duration:.2f} s crash-free (mean of last {self.core.stats_count}: "
+            f"{s.mean_duration:.2f} s), epsilon {s.epsilon:.3f}, loss {s.loss:.4g}, {s.steps} steps"
+        )
+        if self.config.learn and self.autosave_every and s.episode % self.autosave_every == 0:
+            self.save()
+
+    def save(self) -> bool:
+        """Write the checkpoint; a failure is logged and counted, never raised (the car keeps driving)."""
+        try:
+            self.core.save(self.checkpoint, overwrite=self.overwrite)
+        except (CheckpointError, OSError) as err:
+            self.save_failures += 1
+            self.get_logger().error(f"checkpoint not saved: {err}")
+            return False
+        self.overwrite = False  # the file is this run's now
+        self.saves += 1
+        return True
+
+    def latency_ms(self) -> tuple[float, float]:
+        if not self.latencies:
+            return math.nan, math.nan
+        median, p99 = np.percentile(np.asarray(self.latencies) * 1e3, [50, 99])
+        return float(median), float(p99)
+
+    def _publish_diagnostics(self) -> None:
+        s = self.core.stats()
+        median, p99 = self.latency_ms()
+        ok = self.save_failures == 0 and self.bad_messages == 0
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: learning",
+            message="recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"),
+            values=[KeyValue(key=k, value=str(v)) for k, v in (
+                ("algorithm", self.config.algorithm), ("episode", s.episode), ("epsilon", round(s.epsilon, 4)),
+                ("steps", s.steps), ("last_duration_s", s.duration), ("mean_duration_s", s.mean_duration),
+                ("loss", s.loss), ("latency_median_ms", round(median, 3)), ("latency_p99_ms", round(p99, 3)),
+                ("bad_messages", self.bad_messages), ("dropped_states", self.core.dropped_states),
+                ("misaligned_states", self.misaligned_states),
+                ("states_before_recovery_end", self.states_before_recovery_end),
+                ("truncated_episodes", self.core.truncated_episodes), ("crash_events", self.crash_events),
+                ("checkpoint", self.checkpoint), ("saves", self.saves), ("save_failures", self.save_failures),
+            )],
+        ))
+        self.diag_pub.publish(array)
+
+    def destroy_node(self):
+        # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.
+        if not self._destroyed:
+            self._destroyed = True
+            if self.config.learn and self.core.steps:
+                self.save()
+        super().destroy_node()
+
+
+def main(args=None):
+    spin(AgentNode, args)

@@ -1,0 +1,190 @@
+"""The three graphs of the project, described once, without ROS.
+
+`qpicar launch`, the launch files in launch/ and the experiment all build
+their processes from GRAPHS, so there is one definition of each graph:
+
+- sim:  train in the simulator (lockstep, so faster than real time);
+- eval: greedy evaluation of a saved policy in the simulator (learn=false);
+- car:  the real car (hardware driver instead of the simulator, wall time).
+
+Parameters of a node, lowest priority first: its config/<executable>.yaml,
+the graph's extra parameters (use_sim_time included), the caller's overrides.
+"""
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+PACKAGE = "qpicar_ros"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a graph: run `executable` with config/<config> and `parameters` on top."""
+
+    executable: str  # console script, as `ros2 run qpicar_ros <executable>`
+    name: str  # node name (each node class fixes its own; used for parameters and output prefixes)
+    config: str | None = None  # file name under config/
+    parameters: dict = field(default_factory=dict)
+
+
+def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
+    # The sim is the clock source and stamps with its world time; everyone else runs on /clock.
+    sim_time = {"use_sim_time": True}
+    agent = {**sim_time} if learn else {**sim_time, "learn": False}
+    return (
+        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep"}),
+        NodeSpec("discretiser", "discretiser", "discretiser.yaml", {**sim_time}),
+        NodeSpec("recovery", "recovery", "recovery.yaml", {**sim_time}),
+        NodeSpec("agent", "agent", "agent.yaml", agent),
+    )
+
+
+GRAPHS: dict[str, tuple[NodeSpec, ...]] = {
+    "sim": _sim_graph(learn=True),
+    "eval": _sim_graph(learn=False),
+    "car": (
+        NodeSpec("hardware", "hardware", "hardware.yaml"),
+        NodeSpec("discretiser", "discretiser", "discretiser.yaml"),
+        NodeSpec("recovery", "recovery", "recovery.yaml"),
+        NodeSpec("agent", "agent", "agent.yaml"),
+    ),
+}
+
+
+def graph(name: str) -> tuple[NodeSpec, ...]:
+    try:
+        return GRAPHS[name]
+    except KeyError:
+        raise ValueError(f"unknown graph {name!r}: choose one of {', '.join(GRAPHS)}") from None
+
+
+def config_dir() -> Path:
+    """config/ of the code that is running: the source tree, else the installed share directory."""
+    source = Path(__file__).resolve().parents[1]
+    if (source / "package.xml").is_file() and (source / "config").is_dir():
+        return source / "config"
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            return Path(get_package_share_directory(PACKAGE)) / "config"
+        except (PackageNotFoundError, OSError):  # OSError: AMENT_PREFIX_PATH unset
+            pass
+    except ImportError:
+        pass
+    return Path(sys.prefix) / "share" / PACKAGE / "config"  # pip install of the wheel
+
+
+def config_parameters(spec: NodeSpec, directory: str | os.PathLike | None = None) -> dict:
+    """The `ros__parameters` of `spec.name` in its config YAML ({} if the node has no config)."""
+    if spec.config is None:
+        return {}
+    path = Path(directory or config_dir()) / spec.config
+    if not path.is_file():
+        raise FileNotFoundError(f"config file of node {spec.name!r} not found: {path}")
+    data = yaml.safe_load(path.read_text()) or {}
+    for key in (spec.name, "/" + spec.name, "/**/" + spec.name, "/**"):
+        section = data.get(key)
+        if isinstance(section, dict):
+            return dict(section.get("ros__parameters") or {})
+    raise ValueError(f"{path}: no '{spec.name}: ros__parameters:' section")
+
+
+def node_parameters(spec: NodeSpec, overrides: dict | None = None, directory=None) -> dict:
+    """Every parameter `spec` starts with: config YAML, then the graph's, then `overrides` (param -> value)."""
+    return {**config_parameters(spec, directory), **spec.parameters, **(overrides or {})}
+
+
+def parse_assignments(items, specs) -> tuple[dict[str, dict], dict[str, str]]:
+    """Split `name:=value` command-line items into per-node parameters and launch arguments.
+
+    `node.param:=v` sets `param` on that node; `param:=v` sets it on every node
+    of the graph whose config or graph entry declares it (so `use_sim_time:=...`
+    never reaches the sim, the clock source); `namespace:=/car1` is a launch argument. Values are parsed as YAML, as
+    `ros2 run ... -p` and `ros2 launch` do. Raises ValueError on bad syntax.
+    """
+    names = {s.name for s in specs}
+    known = {s.name: set(_declared(s)) for s in specs}
+    per_node: dict[str, dict] = {}
+    launch_args: dict[str, str] = {}
+    for item in items:
+        key, sep, text = item.partition(":=")
+        if not sep or not key or any(c.isspace() for c in key):
+            raise ValueError(f"bad argument {item!r}: expected name:=value (e.g. agent.learn:=false)")
+        try:
+            value = yaml.safe_load(text) if text else ""
+        except yaml.YAMLError as e:
+            raise ValueError(f"bad value in {item!r}: {e}") from None
+        if key in LAUNCH_ARGUMENTS:
+            launch_args[key] = text
+            continue
+        node, dot, param = key.partition(".")
+        if dot and node in names:
+            if not param:
+                raise ValueError(f"bad argument {item!r}: no parameter name after '{node}.'")
+            per_node.setdefault(node, {})[param] = value
+            continue
+        targets = [n for n in names if key in known[n]]
+        if not targets:
+            raise ValueError(
+                f"unknown parameter {key!r}: no node of this graph declares it in its config; "
+                f"name the node to set it anyway (one of: {', '.join(sorted(names))}), e.g. agent.{key}:={text}"
+            )
+        for n in targets:
+            per_node.setdefault(n, {})[key] = value
+    return per_node, launch_args
+
+
+# Launch arguments every graph (and every launch file) accepts.
+LAUNCH_ARGUMENTS = {"namespace": "ROS namespace of every node, e.g. /car1 (default: none)"}
+
+
+def _declared(spec: NodeSpec) -> dict:
+    try:
+        return node_parameters(spec)
+    except FileNotFoundError:
+        return dict(spec.parameters)
+
+
+def launch_description(graph_name: str):
+    """The `ros2 launch` description of a graph, for launch/*.launch.py (launch, launch_ros imported only here).
+
+    Takes the same arguments as `qpicar launch`: `ros2 launch qpicar_ros sim_train.launch.py
+    namespace:=/car1 agent.seed:=3 seed:=1`. A node exiting ends the launch, as in `qpicar launch`.
+    """
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+    from launch_ros.actions import Node
+
+    from launch import LaunchDescription
+
+    specs = graph(graph_name)
+
+    def nodes(context, *args, **kwargs):
+        # ros2 launch puts every name:=value of the command line into the launch configurations.
+        items = [f"{k}:={v}" for k, v in context.launch_configurations.items() if _is_assignment(k, specs)]
+        overrides, launch_args = parse_assignments(items, specs)
+        return [
+            Node(
+                package=PACKAGE, executable=spec.executable, name=spec.name,
+                namespace=launch_args.get("namespace", ""),
+                parameters=[node_parameters(spec, overrides.get(spec.name))],
+                output="screen", emulate_tty=True, on_exit=Shutdown(),
+            )
+            for spec in specs
+        ]
+
+    return LaunchDescription([
+        *(DeclareLaunchArgument(name, default_value="", description=text) for name, text in LAUNCH_ARGUMENTS.items()),
+        OpaqueFunction(function=nodes),
+    ])
+
+
+def _is_assignment(key: str, specs) -> bool:
+    """Launch configurations meant for this graph (an including launch file may hold others)."""
+    if key in LAUNCH_ARGUMENTS:
+        return True
+    node, dot, _ = key.partition(".")
+    return (dot and node in {s.name for s in specs}) or any(key in _declared(s) for s in specs)

@@ -1,0 +1,153 @@
+"""The training graph without ROS: the same core classes as the nodes, one plain loop (msg_notes/experiment.md).
+
+    run = HeadlessRun(overrides)            # {node: {parameter: value}}, as the launcher takes them
+    run.run_until(75 * 60.0)                # simulated seconds
+    run.close()                             # saves the checkpoint (learning runs)
+
+One iteration is one tick of the lockstep protocol of msg_notes/topics.md:
+the World's readings (what the sim node publishes) go, REP 117-checked,
+to the discretiser's levels and crash rule, to the RecoveryController
+(which also writes the crash log, as the recovery node does) and to the
+AgentCore; exactly one command drives the World one control period. Every
+parameter comes from the same place as the nodes': config/<node>.yaml
+under the caller's overrides (qpicar_ros.graphs.node_parameters).
+"""
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import fields
+from pathlib import Path
+
+from qpicar_ros import graphs
+from qpicar_ros.atomic_io import user_data_dir
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.discretise import Thresholds, is_crash, levels, valid_range
+from qpicar_ros.layout import SONAR_NAMES
+from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
+from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from sim_bridge.world import World, WorldConfig
+
+GRAPH = "sim"
+
+
+def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str = GRAPH) -> dict[str, dict]:
+    """Every node's parameters as the launcher would hand them to the node: config YAML, graph, overrides."""
+    overrides = overrides or {}
+    return {spec.name: graphs.node_parameters(spec, overrides.get(spec.name)) for spec in graphs.graph(graph)}
+
+
+def _pick(cls, params: Mapping, **renamed):
+    """The fields of dataclass `cls` found in `params` (node parameter names equal field names unless renamed)."""
+    out = {}
+    for f in fields(cls):
+        key = renamed.get(f.name, f.name)
+        if key in params:
+            out[f.name] = params[key]
+    return out
+
+
+def car_model(params: Mapping) -> CarModel:
+    return CarModel(**_pick(CarModel, params))
+
+
+def thresholds(params: Mapping) -> Thresholds:
+    return Thresholds(**_pick(Thresholds, params, crash="crash_distance", near="near_distance", far="far_distance"))
+
+
+def world_config(params: Mapping) -> WorldConfig:
+    values = _pick(WorldConfig, params)
+    values.pop("car", None)
+    for name in ("circle_obstacles", "segment_obstacles"):
+        if name in values:  # a flat list of numbers in YAML: (x, y, r) triples / (x1, y1, x2, y2) quadruples
+            flat, width = list(values[name]), 3 if name == "circle_obstacles" else 4
+            values[name] = tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
+    return WorldConfig(car=car_model(params), **values)
+
+
+def recovery_config(params: Mapping) -> RecoveryConfig:
+    values = _pick(RecoveryConfig, params)
+    values.pop("thresholds", None)
+    values.pop("car", None)
+    return RecoveryConfig(thresholds=thresholds(params), car=car_model(params), **values)
+
+
+class HeadlessRun:
+    """One training (or greedy evaluation) run of the sim graph's cores, tick by tick."""
+
+    def __init__(self, overrides: Mapping[str, Mapping] | None = None):
+        self.params = p = graph_parameters(overrides)
+        sim, disc, rec, agent = p["sim"], p["discretiser"], p["recovery"], p["agent"]
+        self.world = World(world_config(sim), seed=int(sim.get("seed", 0)))
+        self.thresholds = thresholds(disc)
+        self.writer = CrashLogWriter(rec["crash_log"])
+        self.recovery = RecoveryController(recovery_config(rec), seed=int(rec.get("seed", 0)),
+                                           first_episode=self.writer.last_episode + 1)
+        self.agent_config = AgentConfig.from_mapping(agent)
+        self.checkpoint = Path(agent["checkpoint"] or user_data_dir() / default_checkpoint_name(agent["algorithm"]))
+        self.overwrite = bool(agent.get("overwrite", False))
+        self.agent, _ = load_or_create(self.checkpoint, self.agent_config, self.overwrite)
+        self.car = car_model(agent)
+        self.ranges: dict[str, float] = {}  # latest valid reading of each sonar, as the nodes keep them
+        self.result = self.world.reset()
+        self.crashes = 0
+        self.durations_total = 0.0
+        self.invalid_readings = 0
+
+    @property
+    def sim_time(self) -> float:
+        return self.result.time
+
+    @property
+    def mean_duration(self) -> float:
+        return self.durations_total / self.crashes if self.crashes else math.nan
+
+    def tick(self) -> None:
+        """One control period: sense, discretise, recovery, agent, one command to the World."""
+        now = self.result.time
+        for name in SONAR_NAMES:
+            distance = valid_range(self.result.readings[name], self.world.config.sonar_min_range,
+                                   self.world.config.sonar_max_range)
+            if distance is None:
+                self.invalid_readings += 1
+            else:
+                self.ranges[name] = distance
+        if len(self.ranges) < len(SONAR_NAMES):  # a sensor never seen yet: the nodes would wait too
+            self.result = self.world.step(0.0, 0.0)
+            return
+        was_recovering = self.recovery.active
+        step = self.recovery.tick(now, self.ranges)
+        if step.crash is not None:
+            self.writer.append(step.episode_start, step.crash.crash_time)
+            self.crashes += 1
+            self.durations_total += step.crash.duration
+        state_levels = levels(self.ranges, self.thresholds)
+        # The agent sees every state; on a crash it learns the terminal step, while recovering it drops it.
+        action = self.agent.act(state_levels, is_crash(self.ranges, self.thresholds), self.ranges, now)
+        self.agent.learn_pending()
+        if step.active and not was_recovering:
+            self.agent.set_recovering(True)
+        if step.ended:
+            self.agent.set_recovering(False)
+        if step.command is not None:
+            command = step.command
+        elif action is not None:
+            command = self.car.action_twist(action)
+        else:  # a crash the recovery rule did not see (different thresholds): stop, as the nodes would leave it
+            command = (0.0, 0.0)
+        self.result = self.world.step(*command)
+
+    def run_until(self, t_end: float, progress: Callable[[float, int, float], None] | None = None,
+                  every_ticks: int = 500) -> None:
+        """Tick until the simulated clock reaches t_end (s); progress(sim_time, crashes, mean_duration)."""
+        ticks = 0
+        # The clock is a float sum of periods: stop at the tick nearest t_end, not one past it.
+        while self.result.time < t_end - 0.5 * self.world.config.control_period:
+            self.tick()
+            ticks += 1
+            if progress is not None and ticks % every_ticks == 0:
+                progress(self.result.time, self.crashes, self.mean_duration)
+
+    def close(self) -> None:
+        """Save the learner, as the agent node does at shutdown; a greedy evaluation writes nothing."""
+        if self.agent_config.learn and self.agent.steps:
+            self.agent.save(self.checkpoint, overwrite=self.overwrite)

@@ -1,0 +1,307 @@
+"""AgentCore: the one place where the per-tick agent logic lives (no ROS).
+
+The agent node and the headless runner both drive it, one call per learning state:
+
+    core = AgentCore(AgentConfig(algorithm="dqn"))
+    action = core.act(levels, crash, ranges, now)   # None on a crash state or while recovering
+    ...publish the action...
+    core.learn_pending()                            # learn after the command is out (act also flushes first)
+    core.set_recovering(True / False)               # from recovery/active
+
+Episodes: an episode starts at the first non-crash state after recovery and ends at the next
+crash state, whose transition is learned as terminal (no bootstrap). A transition whose next
+state was seen is always learned with bootstrapping; when an episode is cut short without a
+crash (time limit, `truncate`), only the action whose outcome was never seen is dropped, and
+the episode counts neither as a crash nor for the epsilon schedule.
+"""
+import math
+import uuid
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from qpicar_ros.learning import checkpoint
+from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, DQNConfig, DQNLearner
+from qpicar_ros.learning.observation import INPUTS, STATE_ENCODING_VERSION, level_vector, range_vector, table_index
+from qpicar_ros.learning.qlearning import N_ACTIONS, QLearningConfig, QTableLearner
+from qpicar_ros.learning.reward import reward
+from qpicar_ros.learning.schedule import EpsilonSchedule
+
+ALGORITHMS = ("qlearning", "dqn")
+KIND_OF = {"qlearning": "qtable", "dqn": "dqn"}
+# A DQN checkpoint only fits a network of the same shape and optimiser.
+DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Every agent hyperparameter; the field names are the agent node's parameter names."""
+
+    algorithm: str = "qlearning"
+    learn: bool = True  # False: greedy evaluation, no updates
+    seed: int = 0
+    epsilon_start: float = 0.7
+    epsilon_decay: float = 0.005
+    epsilon_min: float = 0.005
+    stats_window: int = 10  # episodes in the progress mean
+    q_learning_rate: float = 0.01
+    q_gamma: float = 0.1
+    dqn_mode: str = "thesis"
+    activation: str = "relu"
+    input: str = "levels"
+    hidden: tuple[int, ...] = (15,)
+    dqn_learning_rate: float = 0.01
+    dqn_gamma: float = 0.3
+    target_sync_steps: int = 100
+    reward_scale: float = 0.01
+    buffer_size: int = 10_000
+    batch_size: int = 32
+    learning_starts: int = 200
+    max_grad_norm: float = 10.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        for name, allowed in (("algorithm", ALGORITHMS), ("dqn_mode", MODES), ("activation", tuple(ACTIVATIONS)),
+                              ("input", INPUTS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+        if self.algorithm == "qlearning" and self.input != "levels":
+            raise ValueError("the Q-table indexes levels; input=ranges needs algorithm=dqn")
+        self.schedule()
+        self.dqn_config()
+
+    def schedule(self) -> EpsilonSchedule:
+        return EpsilonSchedule(self.epsilon_start, self.epsilon_decay, self.epsilon_min)
+
+    def qlearning_config(self) -> QLearningConfig:
+        return QLearningConfig(learning_rate=self.q_learning_rate, gamma=self.q_gamma)
+
+    def dqn_config(self) -> DQNConfig:
+        return DQNConfig(
+            mode=self.dqn_mode, activation=self.activation, hidden=self.hidden,
+            learning_rate=self.dqn_learning_rate, gamma=self.dqn_gamma, target_sync_steps=self.target_sync_steps,
+            reward_scale=self.reward_scale, buffer_size=self.buffer_size, batch_size=self.batch_size,
+            learning_starts=self.learning_starts, max_grad_norm=self.max_grad_norm,
+        )
+
+    @classmethod
+    def from_mapping(cls, values: Mapping) -> "AgentConfig":
+        """An AgentConfig from any mapping (e.g. node parameters); unknown keys are ignored."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+
+@dataclass(frozen=True)
+class EpisodeStats:
+    episode: int  # finished (crashed) episodes so far
+    epsilon: float  # for the next episode
+    duration: float  # crash-free duration of the last episode, s
+    mean_duration: float  # mean over the last stats_window episodes, s
+    loss: float  # mean loss of the last episode's learning steps (NaN for none)
+    steps: int  # transitions learned so far
+
+
+class AgentCore:
+    def __init__(self, config: AgentConfig, run_id: str | None = None):
+        self.config = config
+        self.run_id = run_id or uuid.uuid4().hex
+        self.rng = np.random.default_rng(config.seed)
+        if config.algorithm == "dqn":
+            import torch
+
+            torch.set_num_threads(1)  # a 5-15-3 net is fastest single-threaded; the car has few cores
+            self.learner = DQNLearner(config.dqn_config(), config.seed, self.rng)
+        else:
+            self.learner = QTableLearner(config.qlearning_config(), self.rng)
+        self.schedule = config.schedule()
+        self.episode = 0
+        self.steps = 0
+        self.recovering = False
+        self.dropped_states = 0  # states that arrived while recovering
+        self.truncated_episodes = 0
+        self._pending = None  # (obs, action) of the last command, awaiting its next state
+        self._queue = []  # transitions waiting for learn_pending()
+        self._episode_start = None
+        self._episode_losses = []
+        self._durations = deque(maxlen=config.stats_window)
+        self.last_duration = math.nan
+        self.last_loss = math.nan
+
+    @property
+    def epsilon(self) -> float:
+        return self.schedule.value(self.episode) if self.config.learn else 0.0
+
+    def observe(self, levels: Sequence[int], ranges: Mapping[str, float] | None = None):
+        if self.config.algorithm == "qlearning":
+            return table_index(levels)
+        if self.config.input == "ranges":
+            if ranges is None:
+                raise ValueError("input=ranges needs the five ranges with every state")
+            return range_vector(ranges)
+        return level_vector(levels)
+
+    def act(self, levels: Sequence[int], crash: bool, ranges: Mapping[str, float] | None = None,
+            now: float = 0.0) -> int | None:
+        """The action for this state, or None (crash state: learn the terminal step; recovering: drop)."""
+        self.learn_pending()
+        if crash:
+            if self._pending is not None:
+                self._enqueue(levels, None, terminal=True)
+                self.learn_pending()  # before the episode closes, so its loss counts for it
+                self._end_episode(now)
+            return None
+        if self.recovering:
+            self.dropped_states += 1
+            return None
+        obs = self.observe(levels, ranges)
+        if self._pending is None:
+            self._episode_start = now
+        else:
+            self._enqueue(levels, obs, terminal=False)
+        action = self._choose(obs)
+        self._pending = (obs, action)
+        return action
+
+    def learn_pending(self) -> None:
+        """Learn the queued transitions (the node calls this after publishing the command)."""
+        for obs, action, r, next_obs, terminal in self._queue:
+            loss = self.learner.learn(obs, action, r, next_obs, terminal)
+            self.steps += 1
+            if loss is not None:
+                self._episode_losses.append(loss)
+        self._queue.clear()
+
+    def set_recovering(self, active: bool) -> None:
+        """recovery/active. An episode still open when recovery ends saw no crash state: it is truncated."""
+        if self.recovering and not active and self._pending is not None:
+            self.truncate()
+        self.recovering = active
+
+    def truncate(self) -> None:
+        """Cut the running episode short without a crash (time limit): drop the unfinished action."""
+        self.learn_pending()
+        if self._pending is not None:
+            self.truncated_episodes += 1
+        self._pending = None
+        self._episode_start = None
+        self._episode_losses = []
+
+    @property
+    def stats_count(self) -> int:
+        """Episodes in the current progress mean (at most stats_window)."""
+        return len(self._durations)
+
+    def stats(self) -> EpisodeStats:
+        mean = float(np.mean(self._durations)) if self._durations else math.nan
+        return EpisodeStats(self.episode, self.epsilon, self.last_duration, mean, self.last_loss, self.steps)
+
+    def _choose(self, obs) -> int:
+        if self.config.learn and self.rng.random() < self.epsilon:
+            return int(self.rng.integers(N_ACTIONS))
+        return self.learner.greedy(obs)
+
+    def _enqueue(self, next_levels, next_obs, terminal: bool) -> None:
+        if not self.config.learn:
+            return
+        obs, action = self._pending
+        if next_obs is None:  # terminal: the target ignores the next state
+            next_obs = np.zeros_like(obs) if isinstance(obs, np.ndarray) else 0
+        self._queue.append((obs, action, reward(next_levels), next_obs, terminal))
+
+    def _end_episode(self, now: float) -> None:
+        self.last_duration = now - self._episode_start
+        self._durations.append(self.last_duration)
+        self.last_loss = float(np.mean(self._episode_losses)) if self._episode_losses else math.nan
+        self.episode += 1
+        self._pending = None
+        self._episode_start = None
+        self._episode_losses = []
+
+    # --- checkpoints -------------------------------------------------------------------------------------------
+
+    def metadata(self) -> dict:
+        return {
+            "algorithm": self.config.algorithm,
+            "hyperparameters": asdict(self.config),
+            "episode": self.episode,
+            "epsilon": self.epsilon,
+            "steps": self.steps,
+            "state_encoding": STATE_ENCODING_VERSION,
+            "run_id": self.run_id,
+        }
+
+    def save(self, path, overwrite: bool = False) -> None:
+        """Write the learner atomically; refuses a file of another run unless overwrite=True."""
+        self.learn_pending()
+        if self.config.algorithm == "qlearning":
+            payload = {"q": self.learner.q}
+        else:
+            payload = {
+                "policy": self.learner.q_network.state_dict(),
+                "target": self.learner.target_network.state_dict(),
+                "optimizer": self.learner.optimizer.state_dict(),
+            }
+        meta = self.metadata()
+        if self.config.algorithm == "dqn":
+            meta["learn_steps"] = self.learner.learn_steps
+        checkpoint.save(path, KIND_OF[self.config.algorithm], meta, payload, overwrite=overwrite)
+
+    @classmethod
+    def load(cls, path, config: AgentConfig) -> "AgentCore":
+        """An agent continuing the run saved at `path`, with `config`'s (compatible) hyperparameters.
+
+        Refuses (CheckpointError) a file of the other algorithm, another state encoding or, for
+        a DQN, another network shape, input or mode.
+        """
+        meta, payload = checkpoint.load(path, KIND_OF[config.algorithm])
+        if meta.get("state_encoding") != STATE_ENCODING_VERSION:
+            raise checkpoint.CheckpointError(
+                f"{path}: state encoding version {meta.get('state_encoding')!r}, this code uses "
+                f"{STATE_ENCODING_VERSION}; the learned values do not fit"
+            )
+        saved = meta.get("hyperparameters", {})
+        if config.algorithm == "dqn":
+            ours = asdict(config)
+            ours["hidden"] = list(ours["hidden"])
+            diff = [
+                f"{k}: file {saved.get(k)!r}, asked {ours[k]!r}" for k in DQN_ARCHITECTURE if saved.get(k) != ours[k]
+            ]
+            if diff:
+                raise checkpoint.CheckpointError(f"{path}: the saved network does not match ({'; '.join(diff)})")
+        core = cls(config, run_id=meta.get("run_id"))
+        try:
+            if config.algorithm == "qlearning":
+                q = payload["q"]
+                if q.shape != core.learner.q.shape:
+                    raise ValueError(f"Q-table shape {q.shape}, expected {core.learner.q.shape}")
+                core.learner.q[:] = q
+            else:
+                core.learner.q_network.load_state_dict(payload["policy"])
+                core.learner.target_network.load_state_dict(payload["target"])
+                core.learner.optimizer.load_state_dict(payload["optimizer"])
+                for group in core.learner.optimizer.param_groups:  # a changed learning rate applies
+                    group["lr"] = config.dqn_learning_rate
+                core.learner.learn_steps = int(meta.get("learn_steps", 0))
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise checkpoint.CheckpointError(f"{path}: unusable checkpoint contents ({e})") from None
+        core.episode = int(meta.get("episode", 0))
+        core.steps = int(meta.get("steps", 0))
+        return core
+
+
+def load_or_create(path, config: AgentConfig, overwrite: bool = False) -> tuple[AgentCore, bool]:
+    """(core, loaded): continue the run saved at `path` if there is one, else a new run.
+
+    With overwrite=True an existing file is ignored and will be replaced by the first save;
+    without it, a file that cannot be continued raises CheckpointError (and stays untouched).
+    """
+    if Path(path).exists() and not overwrite:
+        return AgentCore.load(path, config), True
+    return AgentCore(config), False
+
+
+def default_checkpoint_name(algorithm: str) -> str:
+    return f"agent_{algorithm}.npz" if algorithm == "qlearning" else f"agent_{algorithm}.pt"

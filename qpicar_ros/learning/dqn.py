@@ -1,0 +1,147 @@
+"""Deep Q-network (PyTorch): 5 inputs -> hidden layer(s) -> 3 Q-values, in two modes.
+
+`thesis` reproduces the report: every transition is learned online as it happens (a batch
+of one), the loss is the squared difference between the policy network's Q(s,a) and the
+target network's r + gamma max Q'(s'), the optimiser is plain gradient descent (SGD; the
+report says "backpropagation and gradient descent"), and the target network is a clone of
+the policy network re-synced every `target_sync_steps` transitions. No replay memory.
+
+`modern` adds the stabilisers the report names as future work: a replay buffer sampled in
+mini-batches, the Double DQN target (the policy network picks a', the target network rates
+it), Huber loss, Adam and gradient-norm clipping. Read top to bottom like CleanRL's dqn.py.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from qpicar_ros.learning.qlearning import N_ACTIONS
+
+MODES = ("thesis", "modern")
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "softplus": nn.Softplus}
+N_INPUTS = 5
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    mode: str = "thesis"
+    activation: str = "relu"
+    hidden: tuple[int, ...] = (15,)
+    learning_rate: float = 0.01
+    gamma: float = 0.3
+    target_sync_steps: int = 100  # copy policy -> target every this many learning steps
+    reward_scale: float = 0.01  # rewards are multiplied by this before learning (see msg_notes/agent.md)
+    # modern mode only
+    buffer_size: int = 10_000
+    batch_size: int = 32
+    learning_starts: int = 200  # transitions collected before the first mini-batch
+    max_grad_norm: float = 10.0
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"dqn mode must be one of {MODES}, got {self.mode!r}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)}, got {self.activation!r}")
+        if not self.hidden or any(h < 1 for h in self.hidden):
+            raise ValueError(f"hidden must list at least one positive layer width, got {self.hidden}")
+
+
+class QNetwork(nn.Module):
+    def __init__(self, hidden: tuple[int, ...], activation: str):
+        super().__init__()
+        layers, width = [], N_INPUTS
+        for h in hidden:
+            layers += [nn.Linear(width, h), ACTIVATIONS[activation]()]
+            width = h
+        layers.append(nn.Linear(width, N_ACTIONS))
+        self.network = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.network(x)
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions in numpy arrays, sampled uniformly with the agent's own Generator."""
+
+    def __init__(self, size: int):
+        self.obs = np.zeros((size, N_INPUTS), dtype=np.float32)
+        self.next_obs = np.zeros((size, N_INPUTS), dtype=np.float32)
+        self.actions = np.zeros(size, dtype=np.int64)
+        self.rewards = np.zeros(size, dtype=np.float32)
+        self.terminals = np.zeros(size, dtype=np.float32)
+        self.size, self.count, self.pos = size, 0, 0
+
+    def add(self, obs, action, reward, next_obs, terminal) -> None:
+        i = self.pos
+        self.obs[i], self.actions[i], self.rewards[i] = obs, action, reward
+        self.next_obs[i], self.terminals[i] = next_obs, float(terminal)
+        self.pos = (i + 1) % self.size
+        self.count = min(self.count + 1, self.size)
+
+    def sample(self, batch_size: int, rng: np.random.Generator):
+        idx = rng.integers(0, self.count, size=batch_size)
+        return self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.terminals[idx]
+
+
+class DQNLearner:
+    def __init__(self, config: DQNConfig, seed: int, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        torch.manual_seed(seed)  # network initialisation is the only use of torch's global RNG
+        self.q_network = QNetwork(config.hidden, config.activation)
+        self.target_network = QNetwork(config.hidden, config.activation)
+        self.target_network.load_state_dict(self.q_network.state_dict())
+        if config.mode == "thesis":
+            self.optimizer = torch.optim.SGD(self.q_network.parameters(), lr=config.learning_rate)
+            self.buffer = None
+        else:
+            self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=config.learning_rate)
+            self.buffer = ReplayBuffer(config.buffer_size)
+        self.learn_steps = 0
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self.q_network(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
+
+    def greedy(self, obs: np.ndarray) -> int:
+        return int(np.argmax(self.q_values(obs)))
+
+    def learn(self, obs, action: int, reward: float, next_obs, terminal: bool) -> float | None:
+        """Learn from one transition; return the loss, or None when no gradient step was taken."""
+        cfg = self.config
+        reward *= cfg.reward_scale
+        if self.buffer is None:
+            batch = (obs[None], np.array([action]), np.array([reward], dtype=np.float32), next_obs[None],
+                     np.array([float(terminal)], dtype=np.float32))
+        else:
+            self.buffer.add(obs, action, reward, next_obs, terminal)
+            if self.buffer.count < max(cfg.learning_starts, cfg.batch_size):
+                return None
+            batch = self.buffer.sample(cfg.batch_size, self.rng)
+        obs_b, actions_b, rewards_b, next_obs_b, terminals_b = (torch.from_numpy(np.asarray(x)) for x in batch)
+
+        # The TD target: no bootstrap past a terminal (crash) transition.
+        with torch.no_grad():
+            if self.buffer is None:
+                next_q = self.target_network(next_obs_b).max(dim=1).values
+            else:  # Double DQN: the policy network chooses a', the target network values it
+                next_actions = self.q_network(next_obs_b).argmax(dim=1, keepdim=True)
+                next_q = self.target_network(next_obs_b).gather(1, next_actions).squeeze(1)
+            td_target = rewards_b + cfg.gamma * next_q * (1.0 - terminals_b)
+        q_taken = self.q_network(obs_b).gather(1, actions_b.unsqueeze(1)).squeeze(1)
+        if self.buffer is None:
+            loss = nn.functional.mse_loss(q_taken, td_target)
+        else:
+            loss = nn.functional.smooth_l1_loss(q_taken, td_target)
+
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.buffer is not None:
+            nn.utils.clip_grad_norm_(self.q_network.parameters(), cfg.max_grad_norm)
+        self.optimizer.step()
+
+        self.learn_steps += 1
+        if self.learn_steps % cfg.target_sync_steps == 0:
+            self.target_network.load_state_dict(self.q_network.state_dict())
+        return float(loss.item())

@@ -1,0 +1,113 @@
+"""The crash-recovery node: the report's crash rule and random reverse (msg_notes/recovery.md).
+
+Thin wiring of qpicar_ros.recovery.RecoveryController: one tick per fresh
+set of the front, diagonal and rear sonars, on the node clock (ROS time, so
+simulated seconds with use_sim_time). Every crash is appended to the crash
+log before the event is published.
+"""
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, Float64MultiArray
+
+from qpicar_ros.atomic_io import user_data_dir
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.discretise import SonarInput
+from qpicar_ros.discretiser_node import (
+    LOG_THROTTLE_SEC,
+    declare_fields,
+    declare_thresholds,
+    sonar_subscriptions,
+    stamp_ns,
+)
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, DIAGONAL_SENSORS, RECOVERY_ACTIVE_TOPIC
+from qpicar_ros.messages import encode_record
+from qpicar_ros.node_runner import spin
+from qpicar_ros.params import declare
+from qpicar_ros.recovery import RecoveryConfig, RecoveryController, RecoveryStep
+
+RECOVERY_SENSORS = ("front", *DIAGONAL_SENSORS, "rear")
+# (parameter, field, description, low, high): the car model's names, as in the sim and the agent.
+CAR_PARAMS = (
+    ("wheelbase", "wheelbase", "wheelbase of the car, m", 0.01, 1.0),
+    ("max_steering", "max_steering", "steering limit either side of straight (the reverse's left/right), rad",
+     0.01, 1.5),
+    ("reverse_speed", "reverse_speed", "speed of the recovery reverse (magnitude), m/s", 0.01, 2.0),
+)
+RECOVERY_PARAMS = (
+    ("reverse_steps", "reverse_steps", "random reverse steps after a crash", 0, 20),
+    ("step_duration", "step_duration", "duration of one reverse step, s", 0.0, 10.0),
+    ("pause_before", "pause_before", "stop after the crash before reversing, s", 0.0, 10.0),
+    ("pause_after", "pause_after", "stop after the last reverse step, s", 0.0, 10.0),
+    ("rear_clearance", "rear_clearance", "reverse only while the rear sonar reads at least this, m", 0.0, 2.55),
+)
+# Latched, so a late joiner (an agent started after a crash) knows recovery is on.
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def default_crash_log() -> str:
+    return str(user_data_dir() / "crash_log.csv")
+
+
+class RecoveryNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recovery", **kwargs)
+        car = CarModel(**declare_fields(self, CarModel(), CAR_PARAMS, read_only=True))
+        config = RecoveryConfig(thresholds=declare_thresholds(self, read_only=True), car=car,
+                                **declare_fields(self, RecoveryConfig(), RECOVERY_PARAMS, read_only=True))
+        seed = declare(self, "seed", 0, "seed of the random reverse steerings", low=0, high=2**31 - 1, read_only=True)
+        stale_timeout = declare(self, "stale_timeout", 0.5,
+                                "no tick while a needed sonar has no valid reading for longer than this, s",
+                                low=0.01, high=60.0, read_only=True)
+        crash_log = declare(self, "crash_log", "", "crash-log CSV path; empty: <user data dir>/crash_log.csv",
+                            read_only=True)
+
+        self.writer = CrashLogWriter(crash_log or default_crash_log())
+        self.controller = RecoveryController(config, seed=seed, first_episode=self.writer.last_episode + 1)
+        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout)
+        self.log_failures = 0
+        self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
+        self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
+        self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, 10)
+        self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
+        self.active_pub.publish(Bool(data=False))
+        self.announced_active = False
+        self.get_logger().info(f"crash log {self.writer.path}, next episode {self.controller.episode}")
+
+    def _on_range(self, name: str, msg: Range) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if not self.input.reading(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg), now):
+            self.get_logger().warning(f"sonar/{name}: invalid reading {msg.range}, not used",
+                                      throttle_duration_sec=LOG_THROTTLE_SEC)
+        fresh = self.input.take_fresh(now)
+        if fresh is not None:
+            self._publish(self.controller.tick(now, fresh[0]))
+
+    def _publish(self, step: RecoveryStep) -> None:
+        if step.crash is not None:
+            self._log_crash(step)
+            self.crash_pub.publish(encode_record(step.crash))
+        if step.active != self.announced_active:
+            # Before the command: the state the last stop produces must find the agent out of recovery.
+            self.active_pub.publish(Bool(data=step.active))
+            self.announced_active = step.active
+        if step.command is not None:
+            twist = Twist()
+            twist.linear.x, twist.angular.z = step.command
+            self.cmd_pub.publish(twist)
+
+    def _log_crash(self, step: RecoveryStep) -> None:
+        crash = step.crash
+        self.get_logger().info(
+            f"crash: episode {crash.episode} ended at {crash.crash_time:.2f} s after {crash.duration:.2f} s")
+        try:
+            self.writer.append(step.episode_start, crash.crash_time, crash.episode)
+        except OSError as err:  # a full disk must not stop the recovery
+            self.log_failures += 1
+            self.get_logger().error(f"crash log {self.writer.path}: {err} ({self.log_failures} rows lost)")
+
+
+def main(args=None):
+    spin(RecoveryNode, args)

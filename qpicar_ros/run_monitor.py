@@ -1,0 +1,66 @@
+"""A listener the experiment puts into a training graph's domain: sim clock, crashes, progress.
+
+It only subscribes, so it never takes part in the lockstep tick protocol
+(msg_notes/topics.md); the experiment reads its fields between spins.
+"""
+import math
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64MultiArray
+
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, PROGRESS_TOPIC, SONAR_BY_NAME, STATE_TOPIC
+from qpicar_ros.messages import CrashEvent, Progress, decode_record
+
+
+class RunMonitorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("experiment_monitor", **kwargs)
+        self.sim_time = 0.0  # s, latest /clock
+        self.crashes: list[CrashEvent] = []
+        self.progress: Progress | None = None
+        self.bad_messages = 0
+        self.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(depth=1))
+        self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
+        self.create_subscription(Float64MultiArray, PROGRESS_TOPIC, self._on_progress, 10)
+
+    @property
+    def mean_duration(self) -> float:
+        """Mean crash-free duration over every crash so far (Table 1's metric), NaN before the first."""
+        if not self.crashes:
+            return math.nan
+        return sum(c.duration for c in self.crashes) / len(self.crashes)
+
+    def listeners_ready(self, nodes: int) -> bool:
+        """True once `nodes` nodes (discretiser, recovery, agent) listen on the graph's topics.
+
+        Discovery counts: the agent subscribes `state`, the discretiser and recovery the front sonar,
+        and all of them publish `cmd_vel` (the discretiser's stale stop, the recovery, the agent).
+        """
+        return (self.count_publishers(CMD_VEL_TOPIC) >= nodes and self.count_subscribers(STATE_TOPIC) >= 1
+                and self.count_subscribers(SONAR_BY_NAME["front"].topic) >= 2)
+
+    def foreign_nodes(self) -> list[str]:
+        """Names of the other nodes in this domain (before a graph starts: someone else's)."""
+        return [f"{ns.rstrip('/')}/{name}" for name, ns in self.get_node_names_and_namespaces()
+                if name != self.get_name()]
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def _on_crash(self, msg: Float64MultiArray) -> None:
+        try:
+            self.crashes.append(decode_record(CrashEvent, msg))
+        except ValueError as err:
+            self._bad(err)
+
+    def _on_progress(self, msg: Float64MultiArray) -> None:
+        try:
+            self.progress = decode_record(Progress, msg)
+        except ValueError as err:
+            self._bad(err)
+
+    def _bad(self, err: Exception) -> None:
+        self.bad_messages += 1
+        self.get_logger().warning(f"ignored a malformed message: {err}", throttle_duration_sec=5.0)

@@ -1,0 +1,183 @@
+#!/usr/bin/env python3
+"""Benchmark the simulator: headless World steps/s, and lockstep closed-loop ticks/s through ROS.
+
+    .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0]
+
+Closed loop: the sim node in lockstep mode and a trivial responder node that
+answers each complete six-sonar set with one Twist (random left/forward/right),
+either in one process on one executor, or as two processes (the sim node
+started with `python -m sim_bridge.sim_node`, i.e. node_runner.spin, or on an
+EventsExecutor). Each with rclpy's SingleThreadedExecutor and with its
+experimental EventsExecutor (C++ event queue, no wait-set rebuild per message).
+Everything is pinned to one CPU (--cpu), DDS stays on localhost in a ROS domain
+of its own.
+"""
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from qpicar_ros.ros_env import isolated_env  # noqa: E402
+
+
+def bench_headless(seconds: float) -> float:
+    import numpy as np
+
+    from sim_bridge.world import World
+
+    world = World(seed=0)
+    rng = np.random.default_rng(0)
+    twists = [world.car.action_twist(a) for a in range(3)]
+    world.reset()
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        for a in rng.integers(0, 3, size=1000):
+            if world.step(*twists[a]).contact:
+                world.reset()
+        steps += 1000
+    return steps / (time.perf_counter() - start)
+
+
+def make_responder(context=None):
+    import numpy as np
+    from geometry_msgs.msg import Twist
+    from rclpy.node import Node
+    from sensor_msgs.msg import Range
+
+    from qpicar_ros.car_model import CarModel
+    from qpicar_ros.layout import CMD_VEL_TOPIC, SONARS
+    from sim_bridge.sim_node import SENSOR_QOS
+
+    class Responder(Node):
+        """Answers every complete six-sonar set with one Twist."""
+
+        def __init__(self, **kwargs):
+            super().__init__("responder", **kwargs)
+            self.pending = set()
+            self.replies = 0
+            self.rng = np.random.default_rng(0)
+            self.twists = [CarModel().action_twist(a) for a in range(3)]
+            self.pub = self.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)
+            for s in SONARS:
+                self.create_subscription(Range, s.topic, lambda m, n=s.name: self.on_range(n), SENSOR_QOS)
+
+        def on_range(self, name):
+            self.pending.add(name)
+            if len(self.pending) == len(SONARS):
+                self.pending.clear()
+                msg = Twist()
+                msg.linear.x, msg.angular.z = self.twists[int(self.rng.integers(0, 3))]
+                self.pub.publish(msg)
+                self.replies += 1
+
+    return Responder(context=context) if context else Responder()
+
+
+def spin_for(executor, seconds: float, counter) -> float:
+    """Spin `seconds` after the loop is running; return counter() increments per wall second."""
+    deadline = time.monotonic() + 10.0
+    while counter() < 20 and time.monotonic() < deadline:  # discovery and the first timed-out ticks
+        executor.spin_once(timeout_sec=0.05)
+    first, start = counter(), time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        executor.spin_once(timeout_sec=0.05)
+    return (counter() - first) / (time.perf_counter() - start)
+
+
+EXECUTORS = ("single", "events")
+SIM_ON_EVENTS_EXECUTOR = """
+import rclpy
+from rclpy.experimental import EventsExecutor
+from sim_bridge.sim_node import SimNode
+rclpy.init()
+executor = EventsExecutor()
+executor.add_node(SimNode())
+try:
+    executor.spin()
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def make_executor(kind: str):
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def bench_one_process(seconds: float, kind: str) -> float:
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from sim_bridge.sim_node import SimNode
+
+    rclpy.init()
+    executor = make_executor(kind)
+    sim = SimNode(parameter_overrides=[Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.2)])
+    responder = make_responder()
+    executor.add_node(sim)
+    executor.add_node(responder)
+    try:
+        return spin_for(executor, seconds, lambda: sim.ticks)
+    finally:
+        executor.shutdown()
+        sim.destroy_node()
+        responder.destroy_node()
+        rclpy.try_shutdown()
+
+
+def bench_two_processes(seconds: float, kind: str) -> float:
+    import rclpy
+
+    entry = ["-m", "sim_bridge.sim_node"] if kind == "single" else ["-c", SIM_ON_EVENTS_EXECUTOR]
+    child = subprocess.Popen(
+        [sys.executable, *entry, "--ros-args", "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
+         "--log-level", "warn"],
+        cwd=Path(__file__).resolve().parent.parent, env=os.environ.copy(),
+    )
+    rclpy.init()
+    executor = make_executor(kind)
+    responder = make_responder()
+    executor.add_node(responder)
+    try:
+        return spin_for(executor, seconds, lambda: responder.replies)
+    finally:
+        executor.shutdown()
+        responder.destroy_node()
+        rclpy.try_shutdown()
+        child.send_signal(signal.SIGINT)
+        try:
+            child.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="wall seconds per measurement")
+    parser.add_argument("--cpu", type=int, default=0, help="pin to this CPU (-1: no pinning)")
+    args = parser.parse_args()
+    os.environ.update(isolated_env())  # localhost only, a free ROS domain; inherited by the child process
+    if args.cpu >= 0:
+        os.sched_setaffinity(0, {args.cpu})
+    print(f"cpu={args.cpu} ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} seconds={args.seconds}")
+    print(f"headless World steps/s (six 5-ray cones, random actions): {bench_headless(args.seconds):,.0f}", flush=True)
+    for kind in EXECUTORS:
+        one = bench_one_process(args.seconds, kind)
+        print(f"lockstep closed loop, {kind} executor, one process (sim + responder): {one:,.0f} ticks/s", flush=True)
+        two = bench_two_processes(args.seconds, kind)
+        print(f"lockstep closed loop, {kind} executor, two processes (sim | responder): {two:,.0f} ticks/s", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""The simulator node: the World of sim_bridge.world in the ROS graph (`ros2 run qpicar_ros sim`).
+
+Publishes /clock, the six sonar Ranges, sim/odom and sim/contact once per
+control period; drives the car from cmd_vel. Modes:
+  realtime  (default) a wall-clock timer steps the world every control_period / real_time_factor
+  lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
+            without a command for lockstep_timeout wall seconds the world advances holding the last one.
+The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
+"""
+import math
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
+from qpicar_ros.node_runner import spin
+from qpicar_ros.params import declare
+from sim_bridge.world import StepResult, World, WorldConfig
+
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+ODOM_FRAME, BASE_FRAME = "odom", "base_link"
+
+
+class SimNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("sim", **kwargs)
+        if self.get_parameter("use_sim_time").value:
+            # The sim is the clock source: waiting on its own /clock would stall it.
+            self.get_logger().warning("use_sim_time is ignored by the sim node: it publishes /clock")
+            self.set_parameters([Parameter("use_sim_time", value=False)])
+        self.mode = declare(self, "mode", "realtime", "realtime: wall-clock timer; lockstep: one period per cmd_vel",
+                            choices=("realtime", "lockstep"), read_only=True)
+        self.real_time_factor = declare(self, "real_time_factor", 1.0, "realtime mode: simulated s per wall s",
+                                        low=0.01, high=1000.0, read_only=True)
+        self.lockstep_timeout = declare(self, "lockstep_timeout", 0.5,
+                                        "lockstep mode: wall s without cmd_vel before advancing with the last one",
+                                        low=0.001, high=60.0, read_only=True)
+        self.cmd_timeout = declare(self, "cmd_timeout", 0.5,
+                                   "realtime mode: sim s without cmd_vel before the car stops (0: hold forever)",
+                                   low=0.0, high=3600.0, read_only=True)
+        stamped = declare(self, "use_stamped_cmd_vel", False, "subscribe cmd_vel as TwistStamped instead of Twist",
+                          read_only=True)
+        seed = declare(self, "seed", 0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1,
+                       read_only=True)
+        self.world = World(self._world_config(), seed=seed)
+
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
+        self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
+        self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
+        self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
+        self.create_service(Trigger, "sim/reset", self._on_reset)
+        if stamped:
+            self.create_subscription(TwistStamped, CMD_VEL_TOPIC, lambda m: self._on_cmd(m.twist), SENSOR_QOS)
+        else:
+            self.create_subscription(Twist, CMD_VEL_TOPIC, self._on_cmd, SENSOR_QOS)
+
+        self.command = (0.0, 0.0)
+        self.command_time = 0.0  # world time of the last cmd_vel
+        self.bad_commands = 0
+        self.ticks = 0
+        # A steady wall clock: independent of use_sim_time and of anything on /clock.
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.mode == "lockstep":
+            self.timer = self.create_timer(self.lockstep_timeout, self._on_lockstep_timeout, clock=wall)
+        else:
+            period = self.world.config.control_period / self.real_time_factor
+            self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
+        self.publish(self.world.reset())  # tick 0: the first sonar set, at the start pose
+        self.get_logger().info(
+            f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
+            f"arena {self.world.config.arena_diameter} m"
+        )
+
+    def _world_config(self) -> WorldConfig:
+        d = WorldConfig()
+        car = CarModel()
+
+        def p(name, default, description, low, high):
+            return declare(self, name, default, description, low=low, high=high, read_only=True)
+
+        return WorldConfig(
+            arena_diameter=p("arena_diameter", d.arena_diameter, "inner diameter of the circular wall (m)", 0.5, 20.0),
+            car_length=p("car_length", d.car_length, "car outline length (m)", 0.05, 2.0),
+            car_width=p("car_width", d.car_width, "car outline width (m)", 0.05, 2.0),
+            rear_axle_x=p("rear_axle_x", d.rear_axle_x, "rear axle position ahead of the car's centre (m)", -1.0, 1.0),
+            car=CarModel(
+                wheelbase=p("wheelbase", car.wheelbase, "wheelbase of the bicycle model (m)", 0.01, 2.0),
+                max_steering=p("max_steering", car.max_steering, "steering limit either side (rad)", 0.01, 1.4),
+            ),
+            max_speed=p("max_speed", d.max_speed, "|linear.x| is clipped to this (m/s)", 0.01, 10.0),
+            control_period=p("control_period", d.control_period, "simulated time of one step (s)", 0.001, 10.0),
+            substeps=p("substeps", d.substeps, "minimum integration substeps per control period", 1, 1000),
+            contact_skin=p("contact_skin", d.contact_skin, "the car touches a wall closer than this (m)", 1e-4, 0.05),
+            sonar_half_angle=p("sonar_half_angle", d.sonar_half_angle, "half the sonar beam cone (rad)", 0.0, 1.5),
+            sonar_rays=p("sonar_rays", d.sonar_rays, "rays sampled across each sonar cone", 1, 101),
+            sonar_noise_std=p("sonar_noise_std", d.sonar_noise_std, "Gaussian sonar noise (m)", 0.0, 1.0),
+            sonar_dropout=p("sonar_dropout", d.sonar_dropout, "probability of a NaN reading", 0.0, 1.0),
+            sonar_min_range=p("sonar_min_range", d.sonar_min_range, "Range.min_range (m)", 0.0, 1.0),
+            sonar_max_range=p("sonar_max_range", d.sonar_max_range, "Range.max_range (m)", 0.1, 20.0),
+            reset_clearance=p("reset_clearance", d.reset_clearance, "least wall distance after a reset (m)", 0.0, 5.0),
+            wall_segments=p("wall_segments", d.wall_segments, "segments of the circular wall polygon", 16, 4096),
+            circle_obstacles=self._obstacles("circle_obstacles", 3, "extra pillars: flat list x, y, radius, ... (m)"),
+            segment_obstacles=self._obstacles("segment_obstacles", 4, "extra walls: flat list x1, y1, x2, y2, ... (m)"),
+        )
+
+    def _obstacles(self, name: str, width: int, description: str) -> tuple:
+        # Declared with a type, not through params.declare: an empty default would make rclpy type it BYTE_ARRAY
+        # and refuse a YAML list of doubles.
+        self.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(description=description,
+                                                                                      read_only=True))
+        flat = list(self.get_parameter_or(name, Parameter(name, value=[])).value)
+        if len(flat) % width:
+            raise ValueError(f"{name} needs groups of {width} numbers, got {len(flat)}")
+        return tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
+
+    @staticmethod
+    def _range_template(sonar, cfg: WorldConfig) -> Range:
+        msg = Range()
+        msg.header.frame_id = sonar.frame_id
+        msg.radiation_type = Range.ULTRASOUND
+        msg.field_of_view = 2.0 * cfg.sonar_half_angle
+        msg.min_range, msg.max_range = cfg.sonar_min_range, cfg.sonar_max_range
+        return msg
+
+    # -- inputs ------------------------------------------------------------------------------------------------
+    def _on_cmd(self, msg: Twist) -> None:
+        linear_x, angular_z = msg.linear.x, msg.angular.z
+        if not (math.isfinite(linear_x) and math.isfinite(angular_z)):
+            self.bad_commands += 1
+            self.get_logger().warning(f"non-finite cmd_vel ({linear_x}, {angular_z}): stopping the car "
+                                      f"({self.bad_commands} so far)", throttle_duration_sec=5.0)
+            linear_x, angular_z = 0.0, 0.0
+        self.command = (linear_x, angular_z)
+        self.command_time = self.world.time
+        if self.mode == "lockstep":
+            self.timer.reset()
+            self.publish(self.world.step(*self.command))
+
+    def _on_lockstep_timeout(self) -> None:
+        self.publish(self.world.step(*self.command))
+
+    def _on_realtime_tick(self) -> None:
+        if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:
+            self.command = (0.0, 0.0)  # like the hardware driver: no fresh command, no motion
+        self.publish(self.world.step(*self.command))
+
+    def _on_reset(self, request, response):
+        result = self.world.reset()
+        response.success = True
+        response.message = f"car at x={result.pose[0]:.3f} y={result.pose[1]:.3f} yaw={result.pose[2]:.3f}"
+        return response
+
+    # -- outputs -----------------------------------------------------------------------------------------------
+    def publish(self, result: StepResult) -> None:
+        """One tick: /clock first, then the six sonars, odometry and contact, all stamped with the world time."""
+        self.ticks += 1
+        self.last_result = result
+        ns = round(result.time * 1e9)
+        clock = ClockMsg()
+        clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
+        self.clock_pub.publish(clock)
+        for sonar, msg, pub in zip(SONARS, self._ranges, self.range_pubs, strict=True):
+            msg.header.stamp = clock.clock
+            msg.range = result.readings[sonar.name]
+            pub.publish(msg)
+        self.odom_pub.publish(self._odometry(result, clock.clock))
+        self.contact_pub.publish(Bool(data=result.contact))
+
+    @staticmethod
+    def _odometry(result: StepResult, stamp) -> Odometry:
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id, odom.child_frame_id = ODOM_FRAME, BASE_FRAME
+        x, y, yaw = result.pose
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+        odom.twist.twist.linear.x, odom.twist.twist.angular.z = result.twist
+        return odom
+
+
+def main(args=None):
+    spin(SimNode, args)
+
+
+if __name__ == "__main__":
+    main()

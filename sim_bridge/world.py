@@ -1,0 +1,245 @@
+"""The simulated QPiCar in its circular arena: pymunk contact, bicycle kinematics, six cone sonars (no ROS).
+
+    world = World(WorldConfig(), seed=0)
+    result = world.reset()                  # random collision-free pose
+    result = world.step(0.25, 0.0)          # one control period of a Twist (linear.x m/s, angular.z rad/s)
+    result.readings["front"], result.contact, result.pose, result.time
+
+The car is a kinematic pymunk body (a rectangle) moved by the bicycle model of
+qpicar_ros.car_model.CarModel, integrated exactly over substeps short enough
+that no substep moves it further than the contact skin. A substep that would
+push the car's body into the wall or an obstacle is refused and the car stops
+there, touching: `contact` is the pymunk overlap of the car (plus the skin)
+with any wall shape, the ground truth for tests and statistics.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from sim_bridge.sonar import SonarArray, measure
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Every physical parameter of the simulation (SI units, angles in rad)."""
+
+    arena_diameter: float = 1.45  # m, inner diameter of the closed circular wall
+    car_length: float = 0.25  # m
+    car_width: float = 0.16  # m
+    rear_axle_x: float = -0.07  # m, rear axle behind the car's centre (base_link); wheelbase is car.wheelbase
+    car: CarModel = field(default_factory=CarModel)
+    max_speed: float = 1.0  # m/s, |linear.x| is clipped to this
+    control_period: float = 0.25  # s, simulated time of one step (one action of the real car: msg_notes/sim.md)
+    substeps: int = 4  # minimum integration substeps per control period
+    contact_skin: float = 0.005  # m, the car touches a wall closer than this
+    sonar_half_angle: float = math.radians(15.0)  # rad, half the beam cone
+    sonar_rays: int = 5  # rays sampled across each cone
+    sonar_noise_std: float = 0.005  # m, Gaussian noise before the 1 cm rounding
+    sonar_dropout: float = 0.0  # probability that a reading is NaN
+    sonar_min_range: float = SONAR_MIN_RANGE  # m
+    sonar_max_range: float = SONAR_MAX_RANGE  # m
+    reset_clearance: float = 0.15  # m, least distance of the car's outline from any wall after reset
+    wall_segments: int = 128  # the circular wall as a closed polygon of this many segments
+    circle_obstacles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius) m
+    segment_obstacles: tuple[tuple[float, float, float, float], ...] = ()  # (x1, y1, x2, y2) m
+
+    def __post_init__(self):
+        checks = {
+            "arena_diameter": self.arena_diameter > 0,
+            "car_length": self.car_length > 0,
+            "car_width": self.car_width > 0,
+            "max_speed": self.max_speed > 0,
+            "control_period": self.control_period > 0,
+            "substeps": self.substeps >= 1,
+            "contact_skin": self.contact_skin > 0,
+            "sonar_half_angle": 0 <= self.sonar_half_angle < math.pi / 2,
+            "sonar_rays": self.sonar_rays >= 1,
+            "sonar_noise_std": self.sonar_noise_std >= 0,
+            "sonar_dropout": 0 <= self.sonar_dropout <= 1,
+            "sonar_min_range": 0 <= self.sonar_min_range < self.sonar_max_range,
+            "reset_clearance": self.reset_clearance >= 0,
+            "wall_segments": self.wall_segments >= 16,
+            "arena fits the car": self.car_radius + self.reset_clearance < self.arena_radius,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"invalid WorldConfig: {', '.join(bad)} ({self})")
+
+    @property
+    def arena_radius(self) -> float:
+        return self.arena_diameter / 2.0
+
+    @property
+    def car_radius(self) -> float:
+        """Radius of the circle around the car's centre that holds its outline."""
+        return math.hypot(self.car_length / 2.0, self.car_width / 2.0)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    time: float  # s, simulated
+    readings: dict[str, float]  # sonar name -> Range.range (m, REP 117), exactly what the sim node publishes
+    contact: bool  # the car touches a wall or obstacle (ground truth)
+    pose: tuple[float, float, float]  # x, y (m, arena centre = origin), yaw (rad)
+    twist: tuple[float, float]  # linear.x (m/s), angular.z (rad/s) the car actually moved with (0, 0 when blocked)
+
+
+class World:
+    def __init__(self, config: WorldConfig | None = None, seed: int | None = 0):
+        self.config = cfg = config or WorldConfig()
+        self.car: CarModel = cfg.car
+        self.rng = np.random.default_rng(seed)
+        self.time = 0.0  # s, simulated: steps * control_period (a product, so it does not drift like a sum)
+        self._steps = 0
+        self.space = pymunk.Space()
+        self._add_walls()
+        # The car's shapes stay out of the space: they are only queried against it.
+        self._body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self._touch_shape = pymunk.Poly.create_box(self._body, (cfg.car_length, cfg.car_width), radius=cfg.contact_skin)
+        self._reset_shape = pymunk.Poly.create_box(
+            self._body, (cfg.car_length, cfg.car_width), radius=max(cfg.reset_clearance, 1e-6)
+        )
+        self.sonars = SonarArray(cfg.car_length, cfg.car_width, cfg.sonar_half_angle, cfg.sonar_rays)
+        # Inside this radius (of the car's centre) the car cannot touch the circular wall: skip the query.
+        self._free_radius = cfg.arena_radius - cfg.car_radius - cfg.contact_skin
+        self._has_obstacles = bool(cfg.circle_obstacles or cfg.segment_obstacles)
+        self._pose = (0.0, 0.0, 0.0)
+        self._depth = 0.0  # overlap of the car plus skin with the walls at _pose
+        self._move_to(0.0, 0.0, 0.0)
+
+    def _add_walls(self) -> None:
+        cfg = self.config
+        n = cfg.wall_segments
+        # Vertices just outside the circle so every chord's midpoint lies on it: the wall is never nearer than
+        # arena_radius (what the sonars see analytically), and at most 0.2 mm further (n = 128).
+        r = cfg.arena_radius / math.cos(math.pi / n)
+        pts = [(r * math.cos(2 * math.pi * i / n), r * math.sin(2 * math.pi * i / n)) for i in range(n)]
+        static = self.space.static_body
+        shapes = [pymunk.Segment(static, pts[i], pts[(i + 1) % n], 0.0) for i in range(n)]
+        shapes += [pymunk.Circle(static, r_, (x, y)) for x, y, r_ in cfg.circle_obstacles]
+        shapes += [pymunk.Segment(static, (x1, y1), (x2, y2), 0.0) for x1, y1, x2, y2 in cfg.segment_obstacles]
+        self.space.add(*shapes)
+
+    # -- state -------------------------------------------------------------------------------------------------
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self._pose
+
+    def set_pose(self, x: float, y: float, yaw: float) -> StepResult:
+        """Put the car at (x, y, yaw) (even into a wall: tests do) and sense there."""
+        self._move_to(x, y, yaw)
+        return self._result((0.0, 0.0))
+
+    def reset(self, seed: int | None = None) -> StepResult:
+        """A random pose whose outline is at least reset_clearance from every wall; the clock keeps running."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        cfg = self.config
+        max_r = cfg.arena_radius - cfg.car_radius - cfg.reset_clearance
+        for _ in range(1000):
+            r = max_r * math.sqrt(self.rng.random())  # uniform over the disc
+            phi, yaw = self.rng.uniform(-math.pi, math.pi, size=2)
+            self._move_to(r * math.cos(phi), r * math.sin(phi), float(yaw))
+            if not self._has_obstacles:
+                return self._result((0.0, 0.0))
+            self._place_body()
+            if not self.space.shape_query(self._reset_shape):
+                return self._result((0.0, 0.0))
+        raise RuntimeError("no collision-free pose found in 1000 tries: obstacles fill the arena")
+
+    # -- dynamics ----------------------------------------------------------------------------------------------
+    def step(self, linear_x: float, angular_z: float) -> StepResult:
+        """Advance one control period holding the Twist (linear.x, angular.z); return what the sensors see."""
+        cfg = self.config
+        if not (math.isfinite(linear_x) and math.isfinite(angular_z)):
+            linear_x, angular_z = 0.0, 0.0  # a NaN or infinite command stops the car
+        speed = max(-cfg.max_speed, min(cfg.max_speed, float(linear_x)))
+        steering = self.car.steering_from_twist(speed, float(angular_z))
+        yaw_rate = self.car.yaw_rate(speed, steering)
+        moved = (speed, yaw_rate)
+        if speed != 0.0:
+            if self._path_is_free(speed, yaw_rate):
+                self._move_to(*self._arc(speed, yaw_rate, cfg.control_period))
+            else:
+                n = max(cfg.substeps, math.ceil(abs(speed) * cfg.control_period / cfg.contact_skin))
+                for _ in range(n):
+                    if not self._try_move(speed, yaw_rate, cfg.control_period / n):
+                        moved = (0.0, 0.0)
+                        break
+        self._steps += 1
+        self.time = self._steps * cfg.control_period
+        return self._result(moved)
+
+    def _path_is_free(self, speed: float, yaw_rate: float) -> bool:
+        """True when the car cannot reach any wall within this period: one exact arc then replaces the substeps."""
+        if self._has_obstacles or self._depth > 0.0:
+            return False
+        x, y, _ = self._pose
+        # The centre moves at most this far: the rear axle's path plus the swing of the centre about it.
+        reach = math.hypot(speed, self.config.rear_axle_x * yaw_rate) * self.config.control_period
+        return math.hypot(x, y) + reach < self._free_radius
+
+    def _arc(self, speed: float, yaw_rate: float, dt: float) -> tuple[float, float, float]:
+        """The pose after `dt` of the bicycle model, integrated exactly: the rear axle runs on a circle."""
+        x, y, yaw = self._pose
+        ax = self.config.rear_axle_x
+        rx, ry = x + ax * math.cos(yaw), y + ax * math.sin(yaw)
+        new_yaw = yaw + yaw_rate * dt
+        if abs(yaw_rate) > 1e-9:
+            rho = speed / yaw_rate
+            rx += rho * (math.sin(new_yaw) - math.sin(yaw))
+            ry -= rho * (math.cos(new_yaw) - math.cos(yaw))
+        else:
+            rx += speed * dt * math.cos(yaw)
+            ry += speed * dt * math.sin(yaw)
+        new_yaw = math.atan2(math.sin(new_yaw), math.cos(new_yaw))
+        return rx - ax * math.cos(new_yaw), ry - ax * math.sin(new_yaw), new_yaw
+
+    def _try_move(self, speed: float, yaw_rate: float, dt: float) -> bool:
+        """Move one substep, or refuse it (and stay) if it would push the body into a wall it was not in."""
+        before = self._pose
+        was_penetrating = self._depth > self.config.contact_skin
+        self._move_to(*self._arc(speed, yaw_rate, dt))
+        if self._depth > self.config.contact_skin and not was_penetrating:
+            self._move_to(*before)
+            return False
+        return True
+
+    def _move_to(self, x: float, y: float, yaw: float) -> None:
+        self._pose = (float(x), float(y), float(yaw))
+        self._depth = self._penetration()
+
+    def _place_body(self) -> None:
+        x, y, yaw = self._pose
+        self._body.position = (x, y)
+        self._body.angle = yaw
+
+    def _penetration(self) -> float:
+        """How deep (m) the car plus its skin overlaps any wall shape; 0 when it does not touch."""
+        x, y, _ = self._pose
+        if not self._has_obstacles and x * x + y * y < self._free_radius * self._free_radius:
+            return 0.0
+        self._place_body()
+        hits = self.space.shape_query(self._touch_shape)
+        if not hits:
+            return 0.0
+        # Any overlap counts: a grazing touch can report a zero depth.
+        return max([1e-9] + [abs(p.distance) for h in hits for p in h.contact_point_set.points])
+
+    # -- sensing -----------------------------------------------------------------------------------------------
+    def true_distances(self) -> dict[str, float]:
+        """Noise-free distance (m) to the nearest echo of each sonar at the current pose."""
+        cfg = self.config
+        d = self.sonars.distances(*self._pose, cfg.arena_radius, cfg.circle_obstacles, cfg.segment_obstacles)
+        return dict(zip(self.sonars.names, d.tolist(), strict=True))
+
+    def _result(self, moved: tuple[float, float]) -> StepResult:
+        cfg = self.config
+        d = self.sonars.distances(*self._pose, cfg.arena_radius, cfg.circle_obstacles, cfg.segment_obstacles)
+        r = measure(d, self.rng, cfg.sonar_noise_std, cfg.sonar_dropout, cfg.sonar_min_range, cfg.sonar_max_range)
+        readings = dict(zip(self.sonars.names, r, strict=True))
+        return StepResult(self.time, readings, self._depth > 0.0, self._pose, moved)

@@ -1,0 +1,31 @@
+"""Helpers shared by the CLI tests: receiving from a node in another process, checking processes are gone."""
+import time
+
+from rclpy.node import Node
+
+
+def receive_one(executor, spin_until, msg_type, topic: str, timeout: float = 20.0):
+    """The first `msg_type` message on `topic`, received by a probe node on the test executor."""
+    node = Node("probe", context=executor.context)
+    executor.add_node(node)
+    got = []
+    node.create_subscription(msg_type, topic, got.append, 10)
+    assert spin_until(lambda: got, timeout=timeout), f"nothing on {topic} within {timeout} s"
+    return got[0]
+
+
+def alive(pid: int) -> bool:
+    """True while `pid` exists and is not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def wait_gone(pids, timeout: float = 10.0) -> list[int]:
+    """Wait until none of `pids` is alive; returns the ones still alive."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and any(alive(p) for p in pids):
+        time.sleep(0.05)
+    return [p for p in pids if alive(p)]

@@ -1,0 +1,61 @@
+"""A test node that plays the car: /clock, six Range publishers, and recorders of what comes back."""
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
+
+from qpicar_ros.layout import (
+    CMD_VEL_TOPIC,
+    CRASH_TOPIC,
+    RECOVERY_ACTIVE_TOPIC,
+    SONAR_BY_NAME,
+    SONAR_MAX_RANGE,
+    SONAR_MIN_RANGE,
+    SONAR_NAMES,
+    STATE_TOPIC,
+)
+
+SIM_TIME = [Parameter("use_sim_time", value=True)]
+CLEAR = dict.fromkeys(SONAR_NAMES, 1.0)
+
+
+def to_time(t: float) -> Time:
+    sec = int(t)
+    return Time(sec=sec, nanosec=round((t - sec) * 1e9))
+
+
+class SonarRig(Node):
+    def __init__(self, context):
+        super().__init__("sonar_rig", context=context)
+        self.clock_pub = self.create_publisher(Clock, "/clock", 1)
+        self.range_pubs = {n: self.create_publisher(Range, SONAR_BY_NAME[n].topic, 10) for n in SONAR_NAMES}
+        self.states, self.cmds, self.crashes, self.active, self.diagnostics = [], [], [], [], []
+        self.create_subscription(Int32MultiArray, STATE_TOPIC, self.states.append, 10)
+        self.create_subscription(Twist, CMD_VEL_TOPIC, self.cmds.append, 10)
+        self.create_subscription(Float64MultiArray, CRASH_TOPIC, self.crashes.append, 10)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, lambda m: self.active.append(m.data), latched)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
+
+    def publish_clock(self, t: float) -> None:
+        self.clock_pub.publish(Clock(clock=to_time(t)))
+
+    def publish_ranges(self, t: float, ranges: dict) -> None:
+        """One sonar set stamped `t`, as the sim sends it (the report's order, then the rear)."""
+        for name, value in ranges.items():
+            msg = Range(radiation_type=Range.ULTRASOUND, field_of_view=0.52, min_range=SONAR_MIN_RANGE,
+                        max_range=SONAR_MAX_RANGE, range=float(value))
+            msg.header.stamp = to_time(t)
+            msg.header.frame_id = SONAR_BY_NAME[name].frame_id
+            self.range_pubs[name].publish(msg)
+
+    def connected(self, *topics, sonars=SONAR_NAMES) -> bool:
+        """The `sonars` publishers have a subscriber, and every one of `topics` a publisher."""
+        return all(self.range_pubs[n].get_subscription_count() > 0 for n in sonars) and all(
+            self.count_publishers(topic) > 0 for topic in topics)

@@ -1,0 +1,218 @@
+"""The agent node on a real executor: the tick protocol, progress, bad input, checkpoints, sim time, ranges."""
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray, MultiArrayDimension
+
+from qpicar_ros.agent_node import AgentNode
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.layout import SONAR_BY_NAME, STATE_SENSORS
+from qpicar_ros.learning import checkpoint
+from qpicar_ros.learning.agent import AgentConfig, AgentCore
+from qpicar_ros.learning.checkpoint import CheckpointError
+from qpicar_ros.messages import Progress, StateRecord, decode_record, encode_state
+from qpicar_ros.recovery_node import LATCHED
+
+OPEN = (2, 2, 2, 2, 2)
+CRASH = (2, -1, 2, 2, 2)
+
+
+class Harness:
+    """A test node playing discretiser and recovery, recording what the agent publishes."""
+
+    def __init__(self, ros_context, executor, spin_until, agent):
+        self.node = Node("harness", context=ros_context)
+        self.agent, self.spin_until = agent, spin_until
+        executor.add_node(agent)
+        executor.add_node(self.node)
+        self.state_pub = self.node.create_publisher(Int32MultiArray, "state", 10)
+        self.active_pub = self.node.create_publisher(Bool, "recovery/active", LATCHED)
+        self.clock_pub = self.node.create_publisher(Clock, "/clock", 1)
+        self.range_pubs = {n: self.node.create_publisher(Range, SONAR_BY_NAME[n].topic, 10) for n in STATE_SENSORS}
+        self.cmds, self.progress, self.diagnostics = [], [], []
+        self.node.create_subscription(Twist, "cmd_vel", self.cmds.append, 10)
+        self.node.create_subscription(Float64MultiArray, "agent/progress",
+                                      lambda m: self.progress.append(decode_record(Progress, m)), 10)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
+        assert spin_until(lambda: self.state_pub.get_subscription_count() and self.node.count_publishers("cmd_vel"))
+
+    def send(self, levels, crash=False, stamp=0.0, expect_cmd=True):
+        """Publish one state; wait for its command, or make sure none comes."""
+        n = len(self.cmds)
+        sec = int(stamp)
+        self.state_pub.publish(encode_state(StateRecord(tuple(levels), crash, sec, int((stamp - sec) * 1e9))))
+        if expect_cmd:
+            assert self.spin_until(lambda: len(self.cmds) > n), "no cmd_vel for a state"
+        else:
+            self.spin_until(lambda: len(self.cmds) > n, timeout=0.2)
+            assert len(self.cmds) == n, "cmd_vel where the agent must be silent"
+        return self.cmds[-1] if expect_cmd else None
+
+    def set_recovering(self, active: bool):
+        self.active_pub.publish(Bool(data=active))
+        assert self.spin_until(lambda: self.agent.core.recovering == active)
+
+
+def make_agent(ros_context, tmp_path, **params):
+    suffix = ".pt" if params.get("algorithm") == "dqn" else ".npz"
+    params.setdefault("checkpoint", str(tmp_path / f"agent{suffix}"))
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    return AgentNode(context=ros_context, parameter_overrides=overrides)
+
+
+@pytest.fixture
+def harness(ros_context, executor, spin_until, tmp_path, request):
+    params = getattr(request, "param", {})
+    return Harness(ros_context, executor, spin_until, make_agent(ros_context, tmp_path, **params))
+
+
+def test_one_command_per_state_silent_on_crash_and_during_recovery(harness):
+    car = CarModel()
+    expected = {car.action_twist(a) for a in range(3)}
+    for i in range(5):
+        cmd = harness.send(OPEN, stamp=i * 0.1)
+        assert (cmd.linear.x, cmd.angular.z) in expected
+    harness.send(CRASH, crash=True, stamp=0.5, expect_cmd=False)
+    assert harness.spin_until(lambda: len(harness.progress) == 1)
+    assert harness.progress[0].episode == 1
+    harness.set_recovering(True)
+    harness.send(OPEN, stamp=0.6, expect_cmd=False)  # dropped while recovering
+    harness.set_recovering(False)
+    harness.send(OPEN, stamp=0.9)  # the next episode starts here
+    assert len(harness.cmds) == 6
+    assert harness.agent.core.dropped_states == 1
+
+
+def test_progress_and_diagnostics_report_the_episode(harness):
+    harness.send(OPEN)
+    harness.send(CRASH, crash=True, expect_cmd=False)
+    assert harness.spin_until(lambda: harness.progress)
+    p = harness.progress[0]
+    assert p.episode == 1 and p.epsilon == pytest.approx(0.695)
+    assert harness.spin_until(lambda: any(s.name == "agent: learning" for d in harness.diagnostics
+                                          for s in d.status), timeout=3.0)
+    values = {kv.key: kv.value for d in harness.diagnostics for s in d.status for kv in s.values}
+    assert values["algorithm"] == "qlearning" and float(values["latency_median_ms"]) >= 0.0
+
+
+def test_bad_state_is_counted_and_stops_the_car(harness):
+    msg = Int32MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="something,else", size=2, stride=2)]
+    msg.data = [1, 2]
+    harness.state_pub.publish(msg)
+    assert harness.spin_until(lambda: harness.cmds)
+    assert (harness.cmds[-1].linear.x, harness.cmds[-1].angular.z) == (0.0, 0.0)
+    assert harness.agent.bad_messages == 1
+    harness.send(OPEN)  # still alive and driving
+    assert harness.cmds[-1].linear.x > 0
+
+
+def test_checkpoint_is_written_on_shutdown_and_continued(ros_context, executor, spin_until, tmp_path):
+    agent = make_agent(ros_context, tmp_path)
+    h = Harness(ros_context, executor, spin_until, agent)
+    for _ in range(3):
+        h.send(OPEN)
+        h.send(CRASH, crash=True, expect_cmd=False)
+    executor.remove_node(agent)
+    agent.destroy_node()
+    meta, _ = checkpoint.load(tmp_path / "agent.npz", "qtable")
+    assert meta["episode"] == 3 and meta["run_id"] == agent.core.run_id
+    again = make_agent(ros_context, tmp_path)
+    assert again.core.episode == 3 and again.core.run_id == agent.core.run_id
+    again.destroy_node()
+
+
+def test_autosave_every_n_episodes(harness, tmp_path):
+    harness.agent.autosave_every = 2
+    for _ in range(2):
+        harness.send(OPEN)
+        harness.send(CRASH, crash=True, expect_cmd=False)
+    assert harness.spin_until(lambda: (tmp_path / "agent.npz").exists())
+    assert harness.agent.saves == 1
+
+
+def test_foreign_checkpoint_refuses_to_start_and_is_left_alone(ros_context, tmp_path):
+    path = tmp_path / "agent.npz"
+    path.write_bytes(b"not mine")
+    with pytest.raises(CheckpointError, match="not a qpicar_ros checkpoint"):
+        make_agent(ros_context, tmp_path)
+    assert path.read_bytes() == b"not mine"
+
+
+def test_dqn_checkpoint_for_qlearning_agent_is_refused(ros_context, tmp_path):
+    path = tmp_path / "agent.npz"
+    AgentCore(AgentConfig(algorithm="dqn")).save(path)
+    before = path.read_bytes()
+    with pytest.raises(CheckpointError, match="expected 'qtable'"):
+        make_agent(ros_context, tmp_path)
+    assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize("harness", [{"use_sim_time": True}], indirect=True)
+def test_sim_time_episode_duration_is_in_simulated_seconds(harness):
+    def at(t):
+        harness.clock_pub.publish(Clock(clock=_time_msg(t)))
+        assert harness.spin_until(lambda: abs(harness.agent._now() - t) < 1e-6)
+
+    at(100.0)
+    harness.send(OPEN, stamp=100.0)
+    at(112.5)
+    harness.send(CRASH, crash=True, stamp=112.5, expect_cmd=False)
+    assert harness.spin_until(lambda: harness.progress)
+    assert harness.progress[0].duration == pytest.approx(12.5)
+
+
+@pytest.mark.parametrize("harness", [{"algorithm": "dqn", "input": "ranges"}], indirect=True)
+def test_ranges_input_waits_for_the_ranges_of_the_state(harness):
+    stamp = 3.0
+    harness.send(OPEN, stamp=stamp, expect_cmd=False)  # ranges not there yet: the state is held
+    for name, pub in harness.range_pubs.items():
+        msg = Range(range=1.0 if name == "front" else math.inf, min_range=0.02, max_range=2.55)
+        msg.header.stamp = _time_msg(stamp)
+        pub.publish(msg)
+    assert harness.spin_until(lambda: harness.cmds), "the held state was not decided once its ranges arrived"
+
+
+def _time_msg(t):
+    from builtin_interfaces.msg import Time
+
+    sec = int(t)
+    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))
+
+
+@pytest.mark.parametrize("harness", [{"algorithm": "dqn", "input": "ranges"}], indirect=True)
+def test_ranges_input_state_without_its_ranges_is_dropped_not_doubled(harness):
+    def ranges_at(stamp, value=1.0):
+        for pub in harness.range_pubs.values():
+            msg = Range(range=value, min_range=0.02, max_range=2.55)
+            msg.header.stamp = _time_msg(stamp)
+            pub.publish(msg)
+
+    ranges_at(1.0)
+    assert harness.spin_until(lambda: harness.agent.lineup.ready(1.0))
+    harness.send(OPEN, stamp=1.0)  # lined up: decided at once
+    harness.send(OPEN, stamp=2.0, expect_cmd=False)  # held: no ranges at 2.0 yet
+    harness.send(OPEN, stamp=3.0, expect_cmd=False)  # the held one is dropped, not answered late
+    assert harness.agent.misaligned_states == 1
+    ranges_at(3.0, value=math.nan)  # invalid readings still complete the set, with the last valid range
+    assert harness.spin_until(lambda: len(harness.cmds) == 2)
+    assert harness.agent.lineup.ranges()["front"] == 1.0
+
+
+@pytest.mark.parametrize("harness", [{"use_sim_time": True}], indirect=True)
+def test_state_of_the_tick_recovery_ended_on_gets_no_second_command(harness):
+    # recovery/active=false may overtake the state of the same tick; recovery already sent that tick's stop.
+    harness.clock_pub.publish(Clock(clock=_time_msg(5.0)))
+    assert harness.spin_until(lambda: harness.agent._now() == 5.0)
+    harness.set_recovering(True)
+    harness.set_recovering(False)
+    harness.send(OPEN, stamp=5.0, expect_cmd=False)
+    assert harness.agent.states_before_recovery_end == 1
+    harness.send(OPEN, stamp=5.25)  # the next tick is the agent's
+    harness.send(OPEN, stamp=5.5)

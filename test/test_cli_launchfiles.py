@@ -1,0 +1,88 @@
+"""launch/*.launch.py: launch and launch_ros cannot be installed here, so they are replaced by recorders.
+
+What is checked is what could go wrong in our files: they compile, build the
+nodes of the right graph from qpicar_ros/graphs.py with existing executables
+and config files, honour the namespace and name:=value arguments, and end the
+launch when a node exits.
+"""
+import importlib.util
+import py_compile
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from qpicar_ros import graphs, launcher
+
+LAUNCH_DIR = Path(__file__).resolve().parents[1] / "launch"
+FILES = {"sim_train.launch.py": "sim", "sim_eval.launch.py": "eval", "car.launch.py": "car"}
+
+
+ACTIONS = ("DeclareLaunchArgument", "OpaqueFunction", "Shutdown")
+
+
+class Recorder:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+@pytest.fixture
+def fake_launch(monkeypatch):
+    modules = {
+        "launch": {"LaunchDescription": type("LaunchDescription", (Recorder,), {})},
+        "launch.actions": {n: type(n, (Recorder,), {}) for n in ACTIONS},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": type("Node", (Recorder,), {})},
+    }
+    for name, attrs in modules.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attrs)
+        monkeypatch.setitem(sys.modules, name, module)
+
+
+def nodes_of(path: Path, configurations: dict):
+    spec = importlib.util.spec_from_file_location(path.stem.replace(".", "_"), path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    actions = description.args[0]
+    declared = {a.args[0]: a.kwargs["default_value"] for a in actions if type(a).__name__ == "DeclareLaunchArgument"}
+    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction")
+    context = types.SimpleNamespace(launch_configurations={**declared, **configurations})
+    return declared, opaque.kwargs["function"](context)
+
+
+def test_every_launch_file_compiles():
+    assert {p.name for p in LAUNCH_DIR.glob("*.launch.py")} == set(FILES)
+    for name in FILES:
+        py_compile.compile(str(LAUNCH_DIR / name), doraise=True)
+
+
+@pytest.mark.parametrize("file_name", sorted(FILES))
+def test_launch_file_builds_its_graph_from_graphs_py(file_name, fake_launch):
+    graph = graphs.graph(FILES[file_name])
+    declared, nodes = nodes_of(LAUNCH_DIR / file_name, {})
+    assert declared == {"namespace": ""}
+    assert [n.kwargs["executable"] for n in nodes] == [s.executable for s in graph]
+    assert set(n.kwargs["executable"] for n in nodes) <= set(launcher.executables())
+    for node, spec in zip(nodes, graph, strict=True):
+        assert (graphs.config_dir() / spec.config).is_file()
+        assert node.kwargs["package"] == "qpicar_ros" and node.kwargs["name"] == spec.name
+        assert node.kwargs["namespace"] == ""
+        assert node.kwargs["parameters"] == [graphs.node_parameters(spec)]
+        assert type(node.kwargs["on_exit"]).__name__ == "Shutdown"
+
+
+def test_namespace_and_parameter_arguments_reach_the_nodes(fake_launch):
+    _, nodes = nodes_of(
+        LAUNCH_DIR / "sim_eval.launch.py",
+        {"namespace": "/car1", "agent.checkpoint": "/tmp/q.npz", "seed": "4", "some_other_launch_config": "x"},
+    )
+    by_name = {n.kwargs["name"]: n.kwargs for n in nodes}
+    assert all(kw["namespace"] == "/car1" for kw in by_name.values())
+    agent = by_name["agent"]["parameters"][0]
+    assert agent["checkpoint"] == "/tmp/q.npz" and agent["learn"] is False and agent["seed"] == 4
+    assert by_name["sim"]["parameters"][0]["seed"] == 4
+    assert by_name["sim"]["parameters"][0]["mode"] == "lockstep"
+    assert "some_other_launch_config" not in agent

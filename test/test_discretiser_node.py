@@ -1,0 +1,124 @@
+"""The discretiser node with real Range publishers on a sim clock, in one executor."""
+import math
+
+import pytest
+from rclpy.parameter import Parameter
+from sonar_rig import CLEAR, SIM_TIME, SonarRig
+
+from qpicar_ros.discretiser_node import DiscretiserNode
+from qpicar_ros.layout import CMD_VEL_TOPIC, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.messages import decode_state
+
+PERIOD = 0.1
+
+
+@pytest.fixture
+def graph(ros_context, executor, spin_until):
+    node = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
+    rig = SonarRig(ros_context)
+    executor.add_node(node)
+    executor.add_node(rig)
+    assert spin_until(lambda: rig.connected(STATE_TOPIC, CMD_VEL_TOPIC, "/diagnostics"))
+    return node, rig
+
+
+def tick(rig, spin_until, t, ranges=CLEAR, expect_state=True):
+    """One sim tick: /clock, then the sonars; wait for the state it should produce."""
+    before = len(rig.states)
+    rig.publish_clock(t)
+    rig.publish_ranges(t, ranges)
+    if expect_state:
+        assert spin_until(lambda: len(rig.states) > before), f"no state at t={t}"
+    return before
+
+
+def test_six_sonars_give_one_state_with_levels_crash_flag_and_stamp(graph, spin_until):
+    node, rig = graph
+    ranges = {"left_diag": 0.25, "front": 0.12, "right_diag": 0.19, "left": math.inf, "right": -math.inf,
+              "rear": 0.5}
+    tick(rig, spin_until, 3.25, ranges)
+    record = decode_state(rig.states[-1])
+    assert record.levels == (1, -1, 0, 2, -1)
+    assert record.crash is True
+    assert (record.stamp_sec, record.stamp_nanosec) == (3, 250_000_000)
+    tick(rig, spin_until, 3.35)
+    assert decode_state(rig.states[-1]).levels == (2, 2, 2, 2, 2) and not decode_state(rig.states[-1]).crash
+    assert len(rig.states) == 2 and node.states_published == 2  # one state per set, not per reading
+    assert rig.cmds == []  # with fresh data the discretiser never commands
+
+
+def test_invalid_reading_is_counted_and_not_used(graph, spin_until):
+    node, rig = graph
+    tick(rig, spin_until, 1.0, {**CLEAR, "front": 0.15})
+    tick(rig, spin_until, 1.1, {**CLEAR, "front": math.nan})
+    assert decode_state(rig.states[-1]).levels[STATE_SENSORS.index("front")] == 0  # last valid front stands
+    tick(rig, spin_until, 1.2, {**CLEAR, "front": 3.5})  # above max_range: invalid
+    tick(rig, spin_until, 1.3, {**CLEAR, "front": -0.3})  # negative: invalid
+    assert node.input.health["front"].invalid == 3 and node.input.health["front"].valid == 1
+
+
+def test_stale_sensor_stops_the_car_and_publishes_no_state(graph, spin_until):
+    node, rig = graph
+    t = 0.0
+    for _ in range(3):
+        tick(rig, spin_until, t)
+        t += PERIOD
+    states = len(rig.states)
+    no_front = {k: v for k, v in CLEAR.items() if k != "front"}
+    while t < 1.0:  # the front sonar falls silent for 0.8 s
+        rig.publish_clock(t)
+        rig.publish_ranges(t, no_front)
+        spin_until(lambda: False, timeout=0.02)
+        t += PERIOD
+    assert spin_until(lambda: rig.cmds), "no stop command while stale"
+    assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in rig.cmds)
+    assert len(rig.states) == states  # no state while stale
+    assert node.stale_stops >= 1
+    assert spin_until(lambda: any(
+        s.name.endswith("sonar/front") and s.level == s.ERROR for a in rig.diagnostics for s in a.status))
+
+    tick(rig, spin_until, t)  # fresh data returns
+    stops = len(rig.cmds)
+    for _ in range(5):
+        t += PERIOD
+        tick(rig, spin_until, t)
+    assert len(rig.cmds) == stops  # and the stale stop stops
+
+
+def test_never_heard_sensors_are_stale_after_the_timeout(graph, spin_until):
+    node, rig = graph
+    rig.publish_clock(10.0)
+    spin_until(lambda: False, timeout=0.05)
+    assert rig.cmds == []
+    rig.publish_clock(10.6)
+    assert spin_until(lambda: rig.cmds)
+    assert rig.states == []
+
+
+def test_diagnostics_report_each_sensor(graph, spin_until):
+    node, rig = graph
+    tick(rig, spin_until, 0.0)
+    tick(rig, spin_until, 0.1, {**CLEAR, "rear": math.nan})
+    for i in range(2, 11):  # to the first diagnostics at 1.0 s
+        tick(rig, spin_until, i * PERIOD)
+    assert spin_until(lambda: rig.diagnostics)
+    statuses = {s.name: s for s in rig.diagnostics[-1].status}
+    assert {f"discretiser: sonar/{n}" for n in CLEAR} <= set(statuses)
+    rear = {kv.key: kv.value for kv in statuses["discretiser: sonar/rear"].values}
+    assert rear["invalid"] == "1" and int(rear["valid"]) >= 9  # the timer may fire before the 1.0 s set
+    assert statuses["discretiser: sonar/rear"].level == statuses["discretiser: sonar/rear"].WARN
+    assert "discretiser: state" in statuses
+
+
+def test_thresholds_are_validated_and_changeable(graph, spin_until):
+    node, rig = graph
+    result = node.set_parameters([Parameter("near_distance", value=0.05)])[0]
+    assert not result.successful and "ascending" in result.reason
+    assert node.set_parameters([Parameter("far_distance", value=0.60)])[0].successful
+    tick(rig, spin_until, 0.0, {**CLEAR, "front": 0.5})
+    assert decode_state(rig.states[-1]).levels[STATE_SENSORS.index("front")] == 1
+
+
+def test_bad_thresholds_refuse_to_start(ros_context):
+    with pytest.raises(ValueError, match="ascending"):
+        DiscretiserNode(context=ros_context, parameter_overrides=[Parameter("crash_distance", value=0.25)])

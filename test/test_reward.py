@@ -1,0 +1,46 @@
+"""The reward against FACTS.md, and the epsilon schedule."""
+import pytest
+
+from qpicar_ros.learning.reward import reward
+from qpicar_ros.learning.schedule import EpsilonSchedule
+
+
+@pytest.mark.parametrize(
+    "levels, expected",
+    [
+        ((2, 2, 2, 2, 2), 25 * 5),  # open space everywhere
+        ((-1, -1, -1, -1, -1), -100 * 3 - 20 * 2),  # touching everywhere
+        ((0, 0, 0, 0, 0), 5 * 3 - 20 * 2),  # side level 0 is "anything else": -20
+        ((1, 1, 1, 1, 1), 15 * 5),
+        ((2, -1, 1, 2, 0), 25 - 100 + 15 + 25 - 20),  # front crash, left far, right near
+        ((0, 1, 2, 1, 2), 5 + 15 + 25 + 15 + 25),
+    ],
+)
+def test_reward_matches_facts_table(levels, expected):
+    assert reward(levels) == expected
+
+
+def test_reward_uses_sensor_order_left_diag_front_right_diag_left_right():
+    # The same multiset of levels scores differently on front and side sensors.
+    assert reward((0, 2, 2, 2, 2)) == 5 + 25 * 4
+    assert reward((2, 2, 2, 0, 2)) == 25 * 4 - 20
+
+
+def test_reward_refuses_wrong_length():
+    with pytest.raises(ValueError):
+        reward((2, 2, 2, 2))
+
+
+def test_epsilon_schedule_decays_linearly_per_episode_to_floor():
+    s = EpsilonSchedule(start=0.7, decay=0.005, floor=0.005)
+    assert s.value(0) == 0.7
+    assert s.value(1) == pytest.approx(0.695)
+    assert s.value(100) == pytest.approx(0.2)
+    assert s.value(139) == pytest.approx(0.005)
+    assert s.value(10_000) == 0.005
+
+
+@pytest.mark.parametrize("kwargs", [{"floor": 0.8}, {"start": 1.5}, {"decay": -0.1}])
+def test_epsilon_schedule_refuses_nonsense(kwargs):
+    with pytest.raises(ValueError):
+        EpsilonSchedule(**kwargs)

@@ -1,0 +1,183 @@
+"""The sim node over real DDS in one executor: Range topics, cmd_vel, lockstep ticks, /clock."""
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Range
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONARS
+from sim_bridge.sim_node import SENSOR_QOS, SimNode
+from sim_bridge.world import WorldConfig
+
+
+class Probe(Node):
+    """Records everything the sim publishes and sends it commands."""
+
+    def __init__(self, stamped=False, **kwargs):
+        super().__init__("probe", **kwargs)
+        self.ranges = {s.name: [] for s in SONARS}
+        self.clocks, self.odoms, self.contacts = [], [], []
+        for s in SONARS:
+            self.create_subscription(Range, s.topic, lambda m, n=s.name: self.ranges[n].append(m), SENSOR_QOS)
+        self.create_subscription(Clock, "/clock", lambda m: self.clocks.append(_seconds(m.clock)), 10)
+        self.create_subscription(Odometry, ODOM_TOPIC, self.odoms.append, SENSOR_QOS)
+        self.create_subscription(Bool, CONTACT_TOPIC, lambda m: self.contacts.append(m.data), SENSOR_QOS)
+        self.cmd_pub = self.create_publisher(TwistStamped if stamped else Twist, CMD_VEL_TOPIC, SENSOR_QOS)
+        self.stamped = stamped
+
+    def send(self, linear_x, angular_z):
+        msg = TwistStamped() if self.stamped else Twist()
+        twist = msg.twist if self.stamped else msg
+        twist.linear.x, twist.angular.z = float(linear_x), float(angular_z)
+        self.cmd_pub.publish(msg)
+
+
+def _seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def command_one_tick(sim, probe, spin_until, linear_x, angular_z) -> Odometry:
+    """Send one command and wait until the probe has the odometry of the tick it caused."""
+    ticks = sim.ticks
+    probe.send(linear_x, angular_z)
+    assert spin_until(lambda: sim.ticks == ticks + 1 and probe.odoms
+                      and _seconds(probe.odoms[-1].header.stamp) == pytest.approx(sim.world.time))
+    return probe.odoms[-1]
+
+
+def _pose(odom: Odometry) -> tuple[float, float, float]:
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    return p.x, p.y, 2.0 * math.atan2(q.z, q.w)
+
+
+@pytest.fixture
+def graph(ros_context, executor, spin_until):
+    """make(stamped=False, **sim_params) -> (sim, probe), both spinning in the test executor, connected."""
+
+    def make(stamped=False, **params):
+        overrides = [Parameter(k, value=v) for k, v in params.items()]
+        probe = Probe(stamped=stamped, context=ros_context)
+        executor.add_node(probe)
+        sim = SimNode(context=ros_context, parameter_overrides=overrides)
+        executor.add_node(sim)
+        assert spin_until(lambda: probe.cmd_pub.get_subscription_count() == 1
+                          and all(sim.count_subscribers(s.topic) == 1 for s in SONARS))
+        return sim, probe
+
+    return make
+
+
+def test_publishes_well_formed_ranges_on_all_six_topics(graph, spin_until):
+    sim, probe = graph(mode="realtime", real_time_factor=50.0)
+    assert spin_until(lambda: all(len(v) >= 3 for v in probe.ranges.values()))
+    for sonar in SONARS:
+        for msg in probe.ranges[sonar.name]:
+            assert msg.header.frame_id == sonar.frame_id
+            assert msg.radiation_type == Range.ULTRASOUND
+            assert msg.field_of_view == pytest.approx(2 * sim.world.config.sonar_half_angle)
+            assert msg.min_range == pytest.approx(SONAR_MIN_RANGE) and msg.max_range == pytest.approx(SONAR_MAX_RANGE)
+            # Inside the 1.45 m arena every sonar sees the wall within range, to 1 cm.
+            assert SONAR_MIN_RANGE <= msg.range <= 1.46
+            assert round(msg.range * 100) == pytest.approx(msg.range * 100, abs=1e-3)
+    # All six of a tick carry that tick's stamp.
+    stamps = [[_seconds(m.header.stamp) for m in probe.ranges[s.name][:3]] for s in SONARS]
+    assert all(s == stamps[0] for s in stamps)
+
+
+def test_clock_advances_in_realtime_mode(graph, spin_until):
+    sim, probe = graph(mode="realtime", real_time_factor=50.0)
+    assert spin_until(lambda: len(probe.clocks) >= 5)
+    # Whole periods, forward (/clock keeps only the last sample: a slow reader may skip one, never see it go back).
+    periods = [(b - a) / sim.world.config.control_period for a, b in zip(probe.clocks, probe.clocks[1:], strict=False)]
+    assert all(p >= 1 - 1e-9 and p == pytest.approx(round(p)) for p in periods)
+
+
+def test_twist_moves_the_car_as_commanded(graph, spin_until):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, sonar_noise_std=0.0)
+    sim.world.set_pose(0.0, 0.0, 0.5)
+    period = sim.world.config.control_period
+    for _ in range(4):
+        odom = command_one_tick(sim, probe, spin_until, 0.2, 0.0)
+    x, y, yaw = _pose(odom)
+    assert (x, y, yaw) == pytest.approx((0.8 * period * math.cos(0.5), 0.8 * period * math.sin(0.5), 0.5))
+    assert probe.odoms[-1].twist.twist.linear.x == pytest.approx(0.2)
+    assert probe.odoms[-1].header.frame_id == "odom" and probe.odoms[-1].child_frame_id == "base_link"
+    # A left turn turns left (REP 103: positive angular.z is counter-clockwise).
+    odom = command_one_tick(sim, probe, spin_until, 0.2, 1.0)
+    assert _pose(odom)[2] == pytest.approx(0.5 + 1.0 * period)
+    assert probe.contacts[-1] is False
+
+
+def test_lockstep_advances_exactly_one_period_per_command(graph, spin_until, executor):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0)
+    period = sim.world.config.control_period
+    assert spin_until(lambda: sim.ticks == 1)  # tick 0 at start-up; then nothing until a command arrives
+    for k in range(1, 6):
+        probe.send(0.1, 0.0)
+        assert spin_until(lambda k=k: len(probe.clocks) >= 1 and probe.clocks[-1] == pytest.approx(k * period))
+    for _ in range(20):  # no command: no tick
+        executor.spin_once(timeout_sec=0.01)
+    assert sim.ticks == 6
+    assert sim.world.time == pytest.approx(5 * period)
+    assert len(probe.ranges["front"]) == len(probe.clocks)
+
+
+def test_lockstep_timeout_advances_holding_the_last_command(graph, spin_until):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=0.02, sonar_noise_std=0.0)
+    sim.world.set_pose(0.0, 0.0, 0.0)
+    probe.send(0.2, 0.0)
+    assert spin_until(lambda: sim.ticks >= 6)
+    # Every tick, commanded or timed out, moved the car 0.2 m/s for one period.
+    assert sim.last_result.pose[0] == pytest.approx(0.2 * sim.world.time, abs=1e-9)
+
+
+def test_twist_stamped_is_selectable(graph, spin_until):
+    sim, probe = graph(stamped=True, mode="lockstep", lockstep_timeout=30.0, use_stamped_cmd_vel=True)
+    before = sim.world.pose
+    probe.send(-0.2, 0.0)
+    assert spin_until(lambda: sim.ticks == 2)
+    assert sim.world.pose[0] < before[0] if math.cos(before[2]) > 0 else sim.world.pose[0] > before[0]
+
+
+def test_non_finite_command_stops_the_car_and_is_counted(graph, spin_until):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0)
+    before = sim.world.pose
+    probe.send(math.nan, 0.0)
+    assert spin_until(lambda: sim.ticks == 2)
+    assert sim.bad_commands == 1 and sim.world.pose == before
+
+
+def test_reset_service_moves_the_car_to_a_new_pose(graph, spin_until, ros_context, executor):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0)
+    client = probe.create_client(Trigger, "sim/reset")
+    assert spin_until(client.service_is_ready)
+    before = sim.world.pose
+    future = client.call_async(Trigger.Request())
+    assert spin_until(future.done)
+    assert future.result().success and sim.world.pose != before
+
+
+def test_obstacle_parameters_are_read_as_groups(graph):
+    sim, _ = graph(mode="lockstep", lockstep_timeout=30.0, circle_obstacles=[0.3, 0.0, 0.05, -0.3, 0.0, 0.05])
+    assert sim.world.config.circle_obstacles == ((0.3, 0.0, 0.05), (-0.3, 0.0, 0.05))
+
+
+def test_config_yaml_declares_every_parameter_with_the_code_defaults(ros_context):
+    config = yaml.safe_load(Path(__file__).parent.parent.joinpath("config", "sim.yaml").read_text())
+    values = config["sim"]["ros__parameters"]
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
+    try:
+        declared = set(sim._parameters) - {"use_sim_time", "start_type_description_service"}
+        assert declared - set(values) == {"circle_obstacles", "segment_obstacles"}  # commented out: empty arena
+        assert sim.world.config == WorldConfig()  # the YAML repeats the code's defaults
+        assert sim.mode == "realtime"
+    finally:
+        sim.destroy_node()
