@@ -1,6 +1,7 @@
 # The agent node (msg_notes/agent.md). Defaults are the report's (FACTS.md); times in seconds of ROS time.
 agent:
   ros__parameters:
+    use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
     algorithm: qlearning        # qlearning | dqn
     learn: true                 # false: greedy evaluation of the loaded policy (no updates, no saves)
     seed: 0

@@ -1,6 +1,7 @@
 # The discretiser node (msg_notes/discretiser.md). Distances in metres, times in seconds of ROS time.
 discretiser:
   ros__parameters:
+    use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
     crash_distance: 0.12      # level -1 at or below (the report's crash distance)
     near_distance: 0.20       # level 0 at or below
     far_distance: 0.32        # level 1 at or below, level 2 above

@@ -12,21 +12,20 @@ from dataclasses import fields
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
 from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
+from qpicar_ros.command import CommandPublisher
 from qpicar_ros.discretise import valid_range
-from qpicar_ros.discretiser_node import LOG_THROTTLE_SEC, sonar_subscriptions, stamp_ns
+from qpicar_ros.discretiser_node import LOG_THROTTLE_SEC, sonar_subscriptions
 from qpicar_ros.layout import (
-    ACTION_NAMES,
-    CMD_VEL_TOPIC,
     CRASH_TOPIC,
     PROGRESS_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
+    RECOVERY_END_TOPIC,
     STATE_SENSORS,
     STATE_TOPIC,
 )
@@ -39,9 +38,18 @@ from qpicar_ros.learning.agent import (
 from qpicar_ros.learning.checkpoint import CheckpointError
 from qpicar_ros.learning.dqn import ACTIVATIONS, MODES
 from qpicar_ros.learning.observation import INPUTS, RangeLineup
-from qpicar_ros.messages import CrashEvent, Progress, decode_record, decode_state, encode_record
+from qpicar_ros.messages import (
+    CrashEvent,
+    Progress,
+    RecoveryEnd,
+    decode_record,
+    decode_state,
+    encode_record,
+    stamp_ns,
+)
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
+from qpicar_ros.recovery_gate import RecoveryGate
 from qpicar_ros.recovery_node import LATCHED
 
 # AgentConfig field -> (description, declare() keywords). Read at start-up (read-only).
@@ -114,7 +122,6 @@ class AgentNode(Node):
         self.overwrite = overwrite
         self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
         self.config = config
-        self.twists = [self._twist(a) for a in range(len(ACTION_NAMES))]
         self.bad_messages = 0
         self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self.crash_events = 0
@@ -123,15 +130,15 @@ class AgentNode(Node):
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
         self.lineup = RangeLineup(ranges_window) if config.input == "ranges" else None
         self._held = None  # (record, received) of a state waiting for its ranges
-        self._recovery_end = None  # node-clock time recovery/active=false arrived
-        self.states_before_recovery_end = 0
+        self.gate = RecoveryGate()
         self._destroyed = False
 
-        self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, 10)
+        self.commands = CommandPublisher(self)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
+        self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
         if self.lineup is not None:
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
@@ -145,11 +152,6 @@ class AgentNode(Node):
         if not config.learn and not loaded:
             self.get_logger().warning("learn=false without a checkpoint: evaluating an untrained policy")
 
-    def _twist(self, action: int) -> Twist:
-        twist = Twist()
-        twist.linear.x, twist.angular.z = self.car.action_twist(action)
-        return twist
-
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
@@ -162,9 +164,11 @@ class AgentNode(Node):
         except ValueError as err:
             self._bad(f"state: {err}")
             return
-        if self._sensed_during_recovery(record.stamp):
-            self.states_before_recovery_end += 1
+        if record.crash:
+            self.gate.on_crash_state()
+        elif self._answered_by_recovery(record.stamp_ns):
             return
+        self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest
         if self._held is not None:  # its ranges never came: acting on it now would be a second command this tick
             self._held = None
             self.misaligned_states += 1
@@ -192,30 +196,33 @@ class AgentNode(Node):
         episode = self.core.episode
         action = self.core.act(record.levels, record.crash, ranges, self._now())
         if action is not None:
-            self.cmd_pub.publish(self.twists[action])
+            self.commands.publish(*self.car.action_twist(action), record.stamp_ns)
             self.latencies.append(time.perf_counter() - received)
         self.core.learn_pending()
         if self.core.episode != episode:
             self._end_of_episode()
 
     def _on_recovery_active(self, msg: Bool) -> None:
-        if self.core.recovering and not msg.data:
-            self._recovery_end = self._now()
-        self.core.set_recovering(bool(msg.data))
+        self.gate.on_active(bool(msg.data))
+        self.core.set_recovering(self.gate.recovering)
 
-    def _sensed_during_recovery(self, stamp: float) -> bool:
-        """Whether a state was sensed no later than the end of recovery (so recovery already commanded its tick).
+    def _on_recovery_end(self, msg: Float64MultiArray) -> None:
+        try:
+            end = decode_record(RecoveryEnd, msg)
+        except ValueError as err:
+            self.bad_messages += 1
+            self.get_logger().warning(f"recovery/end: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
+            return
+        self.gate.on_end(end.stamp_ns)
+        self.core.set_recovering(False)
 
-        recovery/active=false and the state of the same tick come from different nodes, in either order;
-        answering that state too would send two commands in one tick. A Bool has no stamp, so the end is the
-        node clock when it arrived; the rule only applies while stamps and clock agree within a second.
-        """
-        if self._recovery_end is None:
-            return False
-        if 0.0 <= self._recovery_end - stamp < 1.0:
-            return True
-        self._recovery_end = None  # the first state after the end: the rule is done
-        return False
+    def _answered_by_recovery(self, stamp_ns: int) -> bool:
+        fallbacks = self.gate.fallbacks
+        answered = self.gate.answered(stamp_ns)
+        if self.gate.fallbacks != fallbacks:
+            self.get_logger().warning("a crash or recovery/active=false without the rest of the recovery "
+                                      f"messages: driving again after {self.gate.grace} states")
+        return answered
 
     def _on_crash(self, msg: Float64MultiArray) -> None:
         try:
@@ -232,7 +239,7 @@ class AgentNode(Node):
         self.get_logger().warning(f"{reason} ({self.bad_messages} bad so far); stopping the car",
                                   throttle_duration_sec=LOG_THROTTLE_SEC)
         if not self.core.recovering:  # while recovering, recovery owns the tick's command
-            self.cmd_pub.publish(Twist())
+            self.commands.stop(self.get_clock().now().nanoseconds)
 
     # --- episodes, progress, checkpoints -----------------------------------------------------------------------
 
@@ -279,7 +286,8 @@ class AgentNode(Node):
                 ("loss", s.loss), ("latency_median_ms", round(median, 3)), ("latency_p99_ms", round(p99, 3)),
                 ("bad_messages", self.bad_messages), ("dropped_states", self.core.dropped_states),
                 ("misaligned_states", self.misaligned_states),
-                ("states_before_recovery_end", self.states_before_recovery_end),
+                ("states_answered_by_recovery", self.gate.states_answered_by_recovery),
+                ("recovery_fallbacks", self.gate.fallbacks),
                 ("truncated_episodes", self.core.truncated_episodes), ("crash_events", self.crash_events),
                 ("checkpoint", self.checkpoint), ("saves", self.saves), ("save_failures", self.save_failures),
             )],

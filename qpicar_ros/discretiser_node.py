@@ -8,15 +8,15 @@ sonar is stale the node publishes no state and a zero Twist every
 import dataclasses
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Twist
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
 
+from qpicar_ros.command import CommandPublisher
 from qpicar_ros.discretise import SonarInput, Thresholds, is_crash, levels
-from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_NAMES, STATE_SENSORS, STATE_TOPIC
-from qpicar_ros.messages import StateRecord, encode_state
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.messages import StateRecord, encode_state, stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
 
@@ -60,10 +60,6 @@ def sonar_subscriptions(node: Node, names, callback) -> list:
     ]
 
 
-def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 class DiscretiserNode(Node):
     def __init__(self, **kwargs):
         super().__init__("discretiser", **kwargs)
@@ -83,7 +79,7 @@ class DiscretiserNode(Node):
         self.states_published = 0
         self.stale_stops = 0
         self.state_pub = self.create_publisher(Int32MultiArray, STATE_TOPIC, 10)
-        self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, 10)
+        self.commands = CommandPublisher(self)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._subs = sonar_subscriptions(self, SONAR_NAMES, self._on_range)
         self.create_timer(check_period, self._check_stale)
@@ -115,7 +111,7 @@ class DiscretiserNode(Node):
         if not stale:
             return
         # Only while stale: with fresh data the agent or recovery owns the tick's one command.
-        self.cmd_pub.publish(Twist())
+        self.commands.stop(self.get_clock().now().nanoseconds)
         self.stale_stops += 1
         self.get_logger().warning(f"stale sonars {', '.join(stale)}: no state, stopping the car",
                                   throttle_duration_sec=LOG_THROTTLE_SEC)

@@ -30,14 +30,22 @@ class NodeSpec:
     parameters: dict = field(default_factory=dict)
 
 
+# Lockstep runs the sim clock 50-100x faster than the wall: 0.5 simulated s is a few wall milliseconds, so a node
+# descheduled that long on a busy machine would look like a dead sonar. Ten control periods are still far less
+# than a human would notice on the real car, where the nodes' own 0.5 s default applies.
+LOCKSTEP_STALE_TIMEOUT = 2.5  # s, simulated
+
+
 def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
-    # The sim is the clock source and stamps with its world time; everyone else runs on /clock.
-    sim_time = {"use_sim_time": True}
-    agent = {**sim_time} if learn else {**sim_time, "learn": False}
+    # The sim is the clock source and stamps with its world time; everyone else runs on /clock. Commands are
+    # TwistStamped with the tick they answer, so the lockstep sim takes exactly one per tick (command.py).
+    stamped = {"use_stamped_cmd_vel": True}
+    sensing = {"use_sim_time": True, **stamped, "stale_timeout": LOCKSTEP_STALE_TIMEOUT}
+    agent = {"use_sim_time": True, **stamped} if learn else {"use_sim_time": True, **stamped, "learn": False}
     return (
-        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep"}),
-        NodeSpec("discretiser", "discretiser", "discretiser.yaml", {**sim_time}),
-        NodeSpec("recovery", "recovery", "recovery.yaml", {**sim_time}),
+        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", **stamped}),
+        NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
+        NodeSpec("recovery", "recovery", "recovery.yaml", sensing),
         NodeSpec("agent", "agent", "agent.yaml", agent),
     )
 

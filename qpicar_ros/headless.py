@@ -5,9 +5,10 @@
     run.close()                             # saves the checkpoint (learning runs)
 
 One iteration is one tick of the lockstep protocol of msg_notes/topics.md:
-the World's readings (what the sim node publishes) go, REP 117-checked,
-to the discretiser's levels and crash rule, to the RecoveryController
-(which also writes the crash log, as the recovery node does) and to the
+the World's readings (what the sim node publishes) go through the nodes'
+SonarInput (REP 117 validation, complete fresh sets, staleness) to the
+discretiser's levels and crash rule, to the RecoveryController (its crash
+rows go to the crash log, as the recovery node writes them) and to the
 AgentCore; exactly one command drives the World one control period. Every
 parameter comes from the same place as the nodes': config/<node>.yaml
 under the caller's overrides (qpicar_ros.graphs.node_parameters).
@@ -21,13 +22,15 @@ from qpicar_ros import graphs
 from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.discretise import Thresholds, is_crash, levels, valid_range
-from qpicar_ros.layout import SONAR_NAMES
+from qpicar_ros.discretise import SonarInput, Thresholds, is_crash, levels
+from qpicar_ros.layout import DIAGONAL_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
 from sim_bridge.world import World, WorldConfig
 
 GRAPH = "sim"
+# The sonars the recovery node ticks on (recovery_node.RECOVERY_SENSORS; that module imports rclpy).
+RECOVERY_SENSORS = ("front", *DIAGONAL_SENSORS, "rear")
 
 
 def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str = GRAPH) -> dict[str, dict]:
@@ -87,11 +90,13 @@ class HeadlessRun:
         self.overwrite = bool(agent.get("overwrite", False))
         self.agent, _ = load_or_create(self.checkpoint, self.agent_config, self.overwrite)
         self.car = car_model(agent)
-        self.ranges: dict[str, float] = {}  # latest valid reading of each sonar, as the nodes keep them
+        # The discretiser's and the recovery node's inputs: the same validation, sets and staleness.
+        self.state_input = SonarInput(STATE_SENSORS, SONAR_NAMES, float(disc.get("stale_timeout", 0.5)))
+        self.recovery_input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, float(rec.get("stale_timeout", 0.5)))
         self.result = self.world.reset()
         self.crashes = 0
         self.durations_total = 0.0
-        self.invalid_readings = 0
+        self.stale_ticks = 0
 
     @property
     def sim_time(self) -> float:
@@ -104,35 +109,38 @@ class HeadlessRun:
     def tick(self) -> None:
         """One control period: sense, discretise, recovery, agent, one command to the World."""
         now = self.result.time
-        for name in SONAR_NAMES:
-            distance = valid_range(self.result.readings[name], self.world.config.sonar_min_range,
-                                   self.world.config.sonar_max_range)
-            if distance is None:
-                self.invalid_readings += 1
-            else:
-                self.ranges[name] = distance
-        if len(self.ranges) < len(SONAR_NAMES):  # a sensor never seen yet: the nodes would wait too
-            self.result = self.world.step(0.0, 0.0)
-            return
+        cfg = self.world.config
+        for name in SONAR_NAMES:  # as the sim publishes them; each input validates (REP 117) and counts
+            value = self.result.readings[name]
+            for sonar_input in (self.state_input, self.recovery_input):
+                if name in sonar_input.health:
+                    sonar_input.reading(name, value, cfg.sonar_min_range, cfg.sonar_max_range, now, now)
+        state_set = self.state_input.take_fresh(now)
+        recovery_set = self.recovery_input.take_fresh(now)
         was_recovering = self.recovery.active
-        step = self.recovery.tick(now, self.ranges)
-        if step.crash is not None:
+        step = self.recovery.tick(now, recovery_set[0]) if recovery_set is not None else None
+        if step is not None and step.crash is not None:
             self.writer.append(step.episode_start, step.crash.crash_time)
             self.crashes += 1
             self.durations_total += step.crash.duration
-        state_levels = levels(self.ranges, self.thresholds)
-        # The agent sees every state; on a crash it learns the terminal step, while recovering it drops it.
-        action = self.agent.act(state_levels, is_crash(self.ranges, self.thresholds), self.ranges, now)
-        self.agent.learn_pending()
-        if step.active and not was_recovering:
+        action = None
+        if state_set is not None:
+            ranges = state_set[0]
+            # The agent sees every state; on a crash it learns the terminal step, while recovering it drops it.
+            action = self.agent.act(levels(ranges, self.thresholds), is_crash(ranges, self.thresholds), ranges, now)
+            self.agent.learn_pending()
+        if step is not None and step.active and not was_recovering:
             self.agent.set_recovering(True)
-        if step.ended:
+        if step is not None and step.ended:
             self.agent.set_recovering(False)
-        if step.command is not None:
+        if step is not None and step.command is not None:
             command = step.command
         elif action is not None:
             command = self.car.action_twist(action)
-        else:  # a crash the recovery rule did not see (different thresholds): stop, as the nodes would leave it
+        else:
+            # No fresh set (a sensor stale or not seen yet): the discretiser's stop; the lockstep sim
+            # would wait for its timeout and then advance holding the last command, a stop here.
+            self.stale_ticks += 1
             command = (0.0, 0.0)
         self.result = self.world.step(*command)
 

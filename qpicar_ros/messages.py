@@ -12,6 +12,11 @@ from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 from qpicar_ros.layout import STATE_SENSORS
 
 
+def stamp_ns(msg) -> int:
+    """The header stamp of a stamped message in integer nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
 @dataclass(frozen=True)
 class StateRecord:
     """One learning state: the five levels, the crash flag and the stamp of the newest reading."""
@@ -24,6 +29,10 @@ class StateRecord:
     @property
     def stamp(self) -> float:
         return self.stamp_sec + self.stamp_nanosec * 1e-9
+
+    @property
+    def stamp_ns(self) -> int:
+        return self.stamp_sec * 1_000_000_000 + self.stamp_nanosec
 
 
 STATE_LABEL = ",".join((*STATE_SENSORS, "crash", "stamp_sec", "stamp_nanosec"))
@@ -54,6 +63,23 @@ class CrashEvent:
 
 
 @dataclass(frozen=True)
+class RecoveryEnd:
+    """Recovery commanded every tick up to the sonar set stamped `stamp_*`; the next episode is `episode`.
+
+    The agent answers only states stamped later: recovery/active=false alone
+    (a Bool, no stamp) cannot tell it which tick recovery answered last.
+    """
+
+    episode: int
+    stamp_sec: int
+    stamp_nanosec: int
+
+    @property
+    def stamp_ns(self) -> int:
+        return self.stamp_sec * 1_000_000_000 + self.stamp_nanosec
+
+
+@dataclass(frozen=True)
 class Progress:
     episode: int
     epsilon: float
@@ -67,7 +93,7 @@ def _label(cls) -> str:
 
 
 def encode_record(record) -> Float64MultiArray:
-    """A CrashEvent or Progress as a labelled Float64MultiArray."""
+    """A CrashEvent, RecoveryEnd or Progress as a labelled Float64MultiArray (ints up to 2**53 stay exact)."""
     msg = Float64MultiArray()
     values = [float(v) for v in astuple(record)]
     msg.layout.dim = [MultiArrayDimension(label=_label(type(record)), size=len(values), stride=len(values))]

@@ -5,7 +5,6 @@ set of the front, diagonal and rear sonars, on the node clock (ROS time, so
 simulated seconds with use_sim_time). Every crash is appended to the crash
 log before the event is published.
 """
-from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
@@ -13,6 +12,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 
 from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
+from qpicar_ros.command import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.discretise import SonarInput
 from qpicar_ros.discretiser_node import (
@@ -20,10 +20,9 @@ from qpicar_ros.discretiser_node import (
     declare_fields,
     declare_thresholds,
     sonar_subscriptions,
-    stamp_ns,
 )
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, DIAGONAL_SENSORS, RECOVERY_ACTIVE_TOPIC
-from qpicar_ros.messages import encode_record
+from qpicar_ros.layout import CRASH_TOPIC, DIAGONAL_SENSORS, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC
+from qpicar_ros.messages import RecoveryEnd, encode_record, stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController, RecoveryStep
@@ -70,7 +69,8 @@ class RecoveryNode(Node):
         self.log_failures = 0
         self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
-        self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, 10)
+        self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
+        self.commands = CommandPublisher(self)
         self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
         self.active_pub.publish(Bool(data=False))
         self.announced_active = False
@@ -83,20 +83,23 @@ class RecoveryNode(Node):
                                       throttle_duration_sec=LOG_THROTTLE_SEC)
         fresh = self.input.take_fresh(now)
         if fresh is not None:
-            self._publish(self.controller.tick(now, fresh[0]))
+            ranges, newest_ns = fresh
+            self._publish(self.controller.tick(now, ranges), newest_ns)
 
-    def _publish(self, step: RecoveryStep) -> None:
+    def _publish(self, step: RecoveryStep, set_ns: int) -> None:
         if step.crash is not None:
             self._log_crash(step)
             self.crash_pub.publish(encode_record(step.crash))
+        if step.ended:
+            # Stamped, unlike the Bool: the agent answers only states sensed after this set.
+            sec, nanosec = divmod(set_ns, 1_000_000_000)
+            self.end_pub.publish(encode_record(RecoveryEnd(self.controller.episode, sec, nanosec)))
         if step.active != self.announced_active:
             # Before the command: the state the last stop produces must find the agent out of recovery.
             self.active_pub.publish(Bool(data=step.active))
             self.announced_active = step.active
         if step.command is not None:
-            twist = Twist()
-            twist.linear.x, twist.angular.z = step.command
-            self.cmd_pub.publish(twist)
+            self.commands.publish(*step.command, set_ns)
 
     def _log_crash(self, step: RecoveryStep) -> None:
         crash = step.crash

@@ -92,14 +92,16 @@ def spin_for(executor, seconds: float, counter) -> float:
 EXECUTORS = ("single", "events")
 SIM_ON_EVENTS_EXECUTOR = """
 import rclpy
+import rclpy.executors
 from rclpy.experimental import EventsExecutor
 from sim_bridge.sim_node import SimNode
 rclpy.init()
 executor = EventsExecutor()
 executor.add_node(SimNode())
 try:
-    executor.spin()
-except KeyboardInterrupt:
+    while rclpy.ok():  # spin_once: EventsExecutor.spin() of rclpy 7.1.6 neither ticked timers nor stopped here
+        executor.spin_once(timeout_sec=0.1)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
     pass
 """
 

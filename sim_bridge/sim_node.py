@@ -5,6 +5,8 @@ control period; drives the car from cmd_vel. Modes:
   realtime  (default) a wall-clock timer steps the world every control_period / real_time_factor
   lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
             without a command for lockstep_timeout wall seconds the world advances holding the last one.
+            With use_stamped_cmd_vel, only the first TwistStamped stamped with the current tick's time
+            advances it (qpicar_ros/command.py): a late or second command for a tick is dropped and counted.
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
 """
 import math
@@ -22,10 +24,12 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from qpicar_ros.car_model import CarModel
+from qpicar_ros.command import declare_stamped
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
+from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
-from sim_bridge.world import StepResult, World, WorldConfig
+from sim_bridge.world import StepResult, World, WorldConfig, grouped_obstacles
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -49,8 +53,7 @@ class SimNode(Node):
         self.cmd_timeout = declare(self, "cmd_timeout", 0.5,
                                    "realtime mode: sim s without cmd_vel before the car stops (0: hold forever)",
                                    low=0.0, high=3600.0, read_only=True)
-        stamped = declare(self, "use_stamped_cmd_vel", False, "subscribe cmd_vel as TwistStamped instead of Twist",
-                          read_only=True)
+        stamped = declare_stamped(self)
         seed = declare(self, "seed", 0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1,
                        read_only=True)
         self.world = World(self._world_config(), seed=seed)
@@ -62,13 +65,15 @@ class SimNode(Node):
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
         self.create_service(Trigger, "sim/reset", self._on_reset)
         if stamped:
-            self.create_subscription(TwistStamped, CMD_VEL_TOPIC, lambda m: self._on_cmd(m.twist), SENSOR_QOS)
+            self.create_subscription(TwistStamped, CMD_VEL_TOPIC, self._on_stamped_cmd, SENSOR_QOS)
         else:
             self.create_subscription(Twist, CMD_VEL_TOPIC, self._on_cmd, SENSOR_QOS)
 
         self.command = (0.0, 0.0)
         self.command_time = 0.0  # world time of the last cmd_vel
         self.bad_commands = 0
+        self.stale_commands = 0  # lockstep, stamped: commands not stamped with the current tick
+        self.tick_ns = 0  # stamp of the last published tick
         self.ticks = 0
         # A steady wall clock: independent of use_sim_time and of anything on /clock.
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -111,19 +116,16 @@ class SimNode(Node):
             sonar_max_range=p("sonar_max_range", d.sonar_max_range, "Range.max_range (m)", 0.1, 20.0),
             reset_clearance=p("reset_clearance", d.reset_clearance, "least wall distance after a reset (m)", 0.0, 5.0),
             wall_segments=p("wall_segments", d.wall_segments, "segments of the circular wall polygon", 16, 4096),
-            circle_obstacles=self._obstacles("circle_obstacles", 3, "extra pillars: flat list x, y, radius, ... (m)"),
-            segment_obstacles=self._obstacles("segment_obstacles", 4, "extra walls: flat list x1, y1, x2, y2, ... (m)"),
+            circle_obstacles=self._obstacles("circle_obstacles", "extra pillars: flat list x, y, radius, ... (m)"),
+            segment_obstacles=self._obstacles("segment_obstacles", "extra walls: flat list x1, y1, x2, y2, ... (m)"),
         )
 
-    def _obstacles(self, name: str, width: int, description: str) -> tuple:
+    def _obstacles(self, name: str, description: str) -> tuple:
         # Declared with a type, not through params.declare: an empty default would make rclpy type it BYTE_ARRAY
         # and refuse a YAML list of doubles.
         self.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(description=description,
                                                                                       read_only=True))
-        flat = list(self.get_parameter_or(name, Parameter(name, value=[])).value)
-        if len(flat) % width:
-            raise ValueError(f"{name} needs groups of {width} numbers, got {len(flat)}")
-        return tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
+        return grouped_obstacles(name, self.get_parameter_or(name, Parameter(name, value=[])).value)
 
     @staticmethod
     def _range_template(sonar, cfg: WorldConfig) -> Range:
@@ -135,6 +137,13 @@ class SimNode(Node):
         return msg
 
     # -- inputs ------------------------------------------------------------------------------------------------
+    def _on_stamped_cmd(self, msg: TwistStamped) -> None:
+        if self.mode == "lockstep" and stamp_ns(msg) != self.tick_ns:
+            self.stale_commands += 1
+            self.get_logger().debug(f"cmd_vel stamped {stamp_ns(msg)} ns answers no current tick: dropped")
+            return
+        self._on_cmd(msg.twist)
+
     def _on_cmd(self, msg: Twist) -> None:
         linear_x, angular_z = msg.linear.x, msg.angular.z
         if not (math.isfinite(linear_x) and math.isfinite(angular_z)):
@@ -167,7 +176,7 @@ class SimNode(Node):
         """One tick: /clock first, then the six sonars, odometry and contact, all stamped with the world time."""
         self.ticks += 1
         self.last_result = result
-        ns = round(result.time * 1e9)
+        self.tick_ns = ns = round(result.time * 1e9)
         clock = ClockMsg()
         clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(clock)
@@ -175,8 +184,11 @@ class SimNode(Node):
             msg.header.stamp = clock.clock
             msg.range = result.readings[sonar.name]
             pub.publish(msg)
-        self.odom_pub.publish(self._odometry(result, clock.clock))
-        self.contact_pub.publish(Bool(data=result.contact))
+        # Debug topics cost a message each per tick: only build them for a listener.
+        if self.odom_pub.get_subscription_count():
+            self.odom_pub.publish(self._odometry(result, clock.clock))
+        if self.contact_pub.get_subscription_count():
+            self.contact_pub.publish(Bool(data=result.contact))
 
     @staticmethod
     def _odometry(result: StepResult, stamp) -> Odometry:

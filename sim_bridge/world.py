@@ -79,6 +79,17 @@ class WorldConfig:
         return math.hypot(self.car_length / 2.0, self.car_width / 2.0)
 
 
+OBSTACLE_WIDTHS = {"circle_obstacles": 3, "segment_obstacles": 4}  # numbers per obstacle
+
+
+def grouped_obstacles(name: str, flat) -> tuple[tuple[float, ...], ...]:
+    """A flat parameter list (x, y, r, x, y, r, ... or x1, y1, x2, y2, ...) as WorldConfig's tuple of obstacles."""
+    flat, width = [float(v) for v in flat], OBSTACLE_WIDTHS[name]
+    if len(flat) % width:
+        raise ValueError(f"{name} needs groups of {width} numbers, got {len(flat)}")
+    return tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
+
+
 @dataclass(frozen=True)
 class StepResult:
     time: float  # s, simulated

@@ -13,6 +13,7 @@ from qpicar_ros.layout import (
     CMD_VEL_TOPIC,
     CRASH_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
+    RECOVERY_END_TOPIC,
     SONAR_BY_NAME,
     SONAR_MAX_RANGE,
     SONAR_MIN_RANGE,
@@ -35,6 +36,7 @@ class SonarRig(Node):
         self.clock_pub = self.create_publisher(Clock, "/clock", 1)
         self.range_pubs = {n: self.create_publisher(Range, SONAR_BY_NAME[n].topic, 10) for n in SONAR_NAMES}
         self.states, self.cmds, self.crashes, self.active, self.diagnostics = [], [], [], [], []
+        self.ends = []
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self.states.append, 10)
         self.create_subscription(Twist, CMD_VEL_TOPIC, self.cmds.append, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self.crashes.append, 10)
@@ -42,6 +44,7 @@ class SonarRig(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, lambda m: self.active.append(m.data), latched)
         self.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
+        self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self.ends.append, 10)
 
     def publish_clock(self, t: float) -> None:
         self.clock_pub.publish(Clock(clock=to_time(t)))

@@ -16,7 +16,7 @@ from qpicar_ros.layout import SONAR_BY_NAME, STATE_SENSORS
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.checkpoint import CheckpointError
-from qpicar_ros.messages import Progress, StateRecord, decode_record, encode_state
+from qpicar_ros.messages import Progress, RecoveryEnd, StateRecord, decode_record, encode_record, encode_state
 from qpicar_ros.recovery_node import LATCHED
 
 OPEN = (2, 2, 2, 2, 2)
@@ -33,6 +33,8 @@ class Harness:
         executor.add_node(self.node)
         self.state_pub = self.node.create_publisher(Int32MultiArray, "state", 10)
         self.active_pub = self.node.create_publisher(Bool, "recovery/active", LATCHED)
+        self.end_pub = self.node.create_publisher(Float64MultiArray, "recovery/end", 10)
+        self.last_stamp = 0.0
         self.clock_pub = self.node.create_publisher(Clock, "/clock", 1)
         self.range_pubs = {n: self.node.create_publisher(Range, SONAR_BY_NAME[n].topic, 10) for n in STATE_SENSORS}
         self.cmds, self.progress, self.diagnostics = [], [], []
@@ -45,6 +47,7 @@ class Harness:
     def send(self, levels, crash=False, stamp=0.0, expect_cmd=True):
         """Publish one state; wait for its command, or make sure none comes."""
         n = len(self.cmds)
+        self.last_stamp = stamp
         sec = int(stamp)
         self.state_pub.publish(encode_state(StateRecord(tuple(levels), crash, sec, int((stamp - sec) * 1e9))))
         if expect_cmd:
@@ -54,9 +57,20 @@ class Harness:
             assert len(self.cmds) == n, "cmd_vel where the agent must be silent"
         return self.cmds[-1] if expect_cmd else None
 
-    def set_recovering(self, active: bool):
+    def set_recovering(self, active: bool, end_stamp: float | None = None):
+        """Play the recovery node: active=true, or its end (recovery/end for the last state sent, then false)."""
+        if not active:
+            end = self.last_stamp if end_stamp is None else end_stamp
+            sec = int(end)
+            self.end_pub.publish(encode_record(RecoveryEnd(self.agent.core.episode + 1, sec,
+                                                           int(round((end - sec) * 1e9)))))
         self.active_pub.publish(Bool(data=active))
         assert self.spin_until(lambda: self.agent.core.recovering == active)
+
+    def crash_and_recover(self, stamp=0.0):
+        self.send(CRASH, crash=True, stamp=stamp, expect_cmd=False)
+        self.set_recovering(True)
+        self.set_recovering(False)
 
 
 def make_agent(ros_context, tmp_path, **params):
@@ -116,9 +130,9 @@ def test_bad_state_is_counted_and_stops_the_car(harness):
 def test_checkpoint_is_written_on_shutdown_and_continued(ros_context, executor, spin_until, tmp_path):
     agent = make_agent(ros_context, tmp_path)
     h = Harness(ros_context, executor, spin_until, agent)
-    for _ in range(3):
-        h.send(OPEN)
-        h.send(CRASH, crash=True, expect_cmd=False)
+    for i in range(3):
+        h.send(OPEN, stamp=2.0 * i)
+        h.crash_and_recover(stamp=2.0 * i + 1.0)
     executor.remove_node(agent)
     agent.destroy_node()
     meta, _ = checkpoint.load(tmp_path / "agent.npz", "qtable")
@@ -130,9 +144,9 @@ def test_checkpoint_is_written_on_shutdown_and_continued(ros_context, executor, 
 
 def test_autosave_every_n_episodes(harness, tmp_path):
     harness.agent.autosave_every = 2
-    for _ in range(2):
-        harness.send(OPEN)
-        harness.send(CRASH, crash=True, expect_cmd=False)
+    for i in range(2):
+        harness.send(OPEN, stamp=2.0 * i)
+        harness.crash_and_recover(stamp=2.0 * i + 1.0)
     assert harness.spin_until(lambda: (tmp_path / "agent.npz").exists())
     assert harness.agent.saves == 1
 
@@ -205,14 +219,30 @@ def test_ranges_input_state_without_its_ranges_is_dropped_not_doubled(harness):
     assert harness.agent.lineup.ranges()["front"] == 1.0
 
 
-@pytest.mark.parametrize("harness", [{"use_sim_time": True}], indirect=True)
 def test_state_of_the_tick_recovery_ended_on_gets_no_second_command(harness):
-    # recovery/active=false may overtake the state of the same tick; recovery already sent that tick's stop.
-    harness.clock_pub.publish(Clock(clock=_time_msg(5.0)))
-    assert harness.spin_until(lambda: harness.agent._now() == 5.0)
+    # recovery/end may overtake the state of the same tick; recovery already sent that tick's stop.
+    harness.send(CRASH, crash=True, stamp=4.0, expect_cmd=False)
     harness.set_recovering(True)
-    harness.set_recovering(False)
+    harness.set_recovering(False, end_stamp=5.0)
     harness.send(OPEN, stamp=5.0, expect_cmd=False)
-    assert harness.agent.states_before_recovery_end == 1
+    assert harness.agent.gate.states_answered_by_recovery == 1
     harness.send(OPEN, stamp=5.25)  # the next tick is the agent's
     harness.send(OPEN, stamp=5.5)
+
+
+def test_recovery_active_false_alone_does_not_end_recovery(harness):
+    # The Bool has no stamp and races the state of its tick: only recovery/end hands the ticks back.
+    harness.send(CRASH, crash=True, stamp=1.0, expect_cmd=False)
+    harness.set_recovering(True)
+    harness.active_pub.publish(Bool(data=False))
+    harness.send(OPEN, stamp=1.25, expect_cmd=False)
+    assert harness.agent.core.recovering
+
+
+def test_crash_without_a_recovery_node_resumes_after_the_grace_states(harness):
+    harness.send(CRASH, crash=True, stamp=1.0, expect_cmd=False)
+    grace = harness.agent.gate.grace
+    for i in range(grace):
+        harness.send(OPEN, stamp=1.25 + 0.25 * i, expect_cmd=False)
+    harness.send(OPEN, stamp=1.25 + 0.25 * grace)
+    assert harness.agent.gate.fallbacks == 1

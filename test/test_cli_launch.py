@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 from cli_helpers import alive, receive_one, wait_gone
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
@@ -162,7 +162,9 @@ def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, 
         executor.add_node(probe)
         states, commands = [], []
         probe.create_subscription(Int32MultiArray, "state", states.append, 10)
-        probe.create_subscription(Twist, "cmd_vel", commands.append, 10)
+        # The sim graph stamps its commands with the tick they answer (qpicar_ros/command.py); the car's are Twist.
+        command_type = TwistStamped if graph == "sim" else Twist
+        probe.create_subscription(command_type, "cmd_vel", commands.append, 10)
         # The graph works: the discretiser turns the sonars into states, the agent answers them.
         assert spin_until(lambda: len(states) > 20 and commands, timeout=30.0), "".join(lines)
         pids = [int(line.rsplit("[", 1)[1].rstrip("]\n")) for line in lines if "process started with pid [" in line]

@@ -25,6 +25,12 @@ def test_parameters_come_from_the_nodes_config_files(tmp_path):
     assert world_config({"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
 
 
+def test_the_runner_listens_to_the_sonars_the_nodes_listen_to():
+    from qpicar_ros import headless, recovery_node
+
+    assert headless.RECOVERY_SENSORS == recovery_node.RECOVERY_SENSORS
+
+
 def test_a_run_writes_one_crash_log_row_per_crash_and_stops_at_the_clock(tmp_path):
     run = HeadlessRun(overrides(tmp_path))
     run.run_until(60.0)
@@ -74,3 +80,14 @@ def test_a_restarted_run_continues_the_crash_log_numbering(tmp_path):
     second.run_until(20.0)
     rows = read_crash_log(tmp_path / "crash_log.csv")
     assert [r.episode for r in rows] == list(range(1, len(rows) + 1)) and len(rows) > n
+
+
+def test_dropped_readings_are_handled_as_the_nodes_handle_them(tmp_path):
+    """NaN readings (REP 117 invalid) keep the last valid value; a sensor without one for 0.5 s stops the car."""
+    settings = overrides(tmp_path)
+    settings["sim"]["sonar_dropout"] = 0.3
+    run = HeadlessRun(settings)
+    run.run_until(60.0)
+    assert run.state_input.health["front"].invalid > 0
+    assert run.stale_ticks > 0  # three NaNs in a row on one of six sensors happens within a minute
+    assert run.crashes == len(read_crash_log(tmp_path / "crash_log.csv")) > 0

@@ -6,7 +6,7 @@ from sonar_rig import CLEAR, SIM_TIME, SonarRig
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import read_crash_log
 from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC
-from qpicar_ros.messages import CrashEvent, decode_record
+from qpicar_ros.messages import CrashEvent, RecoveryEnd, decode_record
 from qpicar_ros.recovery_node import RECOVERY_SENSORS, RecoveryNode
 
 PERIOD = 0.1
@@ -56,7 +56,7 @@ def test_crash_gives_one_event_active_true_then_false_three_reverse_steps_and_on
     assert rig.active == [False]  # latched initial state
     t = drive(rig, spin_until, 5.0, 20, CLEAR, expect_command=False)
     assert rig.cmds == []  # not recovering: the agent's turn
-    recover(node, rig, spin_until, t)
+    t_after = recover(node, rig, spin_until, t)
 
     assert len(rig.crashes) == 1
     event = decode_record(CrashEvent, rig.crashes[0])
@@ -64,6 +64,10 @@ def test_crash_gives_one_event_active_true_then_false_three_reverse_steps_and_on
     assert event.crash_time == pytest.approx(7.0)
     assert event.duration == pytest.approx(2.0)  # the first tick (5.0 s) started episode 1
     assert rig.active == [False, True, False]
+    # The stamped end names the sonar set recovery commanded last: the agent answers only later states.
+    assert spin_until(lambda: rig.ends)
+    end = decode_record(RecoveryEnd, rig.ends[0])
+    assert end.episode == 2 and end.stamp_ns == round((t_after - PERIOD) * 1e9)
 
     car = CarModel()
     reverse = [c for c in rig.cmds if c.linear.x < 0.0]

@@ -33,9 +33,11 @@ class Probe(Node):
         self.cmd_pub = self.create_publisher(TwistStamped if stamped else Twist, CMD_VEL_TOPIC, SENSOR_QOS)
         self.stamped = stamped
 
-    def send(self, linear_x, angular_z):
+    def send(self, linear_x, angular_z, stamp_ns=0):
         msg = TwistStamped() if self.stamped else Twist()
         twist = msg.twist if self.stamped else msg
+        if self.stamped:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         twist.linear.x, twist.angular.z = float(linear_x), float(angular_z)
         self.cmd_pub.publish(msg)
 
@@ -147,6 +149,23 @@ def test_twist_stamped_is_selectable(graph, spin_until):
     assert sim.world.pose[0] < before[0] if math.cos(before[2]) > 0 else sim.world.pose[0] > before[0]
 
 
+def test_lockstep_takes_one_stamped_command_per_tick_and_drops_late_ones(graph, spin_until, executor):
+    # Two nodes answering the same tick (or a command arriving after a timeout tick) must not start a second
+    # tick chain: only the first command stamped with the current tick advances the world.
+    sim, probe = graph(stamped=True, mode="lockstep", lockstep_timeout=30.0, use_stamped_cmd_vel=True)
+    assert spin_until(lambda: sim.ticks == 1)
+    probe.send(0.1, 0.0, stamp_ns=sim.tick_ns)
+    assert spin_until(lambda: sim.ticks == 2)
+    late = sim.tick_ns - round(sim.world.config.control_period * 1e9)
+    probe.send(0.1, 0.0, stamp_ns=late)  # answers tick 1 again
+    assert spin_until(lambda: sim.stale_commands == 1)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert sim.ticks == 2
+    probe.send(0.1, 0.0, stamp_ns=sim.tick_ns)
+    assert spin_until(lambda: sim.ticks == 3)
+
+
 def test_non_finite_command_stops_the_car_and_is_counted(graph, spin_until):
     sim, probe = graph(mode="lockstep", lockstep_timeout=30.0)
     before = sim.world.pose
@@ -181,3 +200,36 @@ def test_config_yaml_declares_every_parameter_with_the_code_defaults(ros_context
         assert sim.mode == "realtime"
     finally:
         sim.destroy_node()
+
+
+def test_use_sim_time_is_refused_and_the_sim_still_ticks(graph, spin_until):
+    sim, probe = graph(mode="realtime", real_time_factor=50.0, use_sim_time=True)
+    assert sim.get_parameter("use_sim_time").value is False
+    assert spin_until(lambda: len(probe.clocks) >= 3)
+
+
+def test_inconsistent_parameters_are_refused_with_a_clear_error(ros_context):
+    with pytest.raises(ValueError, match="sonar_min_range"):
+        SimNode(context=ros_context, parameter_overrides=[Parameter("sonar_min_range", value=0.9),
+                                                          Parameter("sonar_max_range", value=0.5)])
+    with pytest.raises(ValueError, match="groups of 3"):
+        SimNode(context=ros_context, parameter_overrides=[Parameter("circle_obstacles", value=[0.1, 0.2])])
+
+
+def test_lockstep_node_reproduces_the_headless_world_exactly(graph, spin_until):
+    import numpy as np
+
+    from sim_bridge.world import World
+
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, seed=5)
+    commands = [(0.25, 1.7), (0.25, 0.0), (-0.25, -1.0), (0.25, -1.7)] * 3
+    for linear_x, angular_z in commands:
+        command_one_tick(sim, probe, spin_until, linear_x, angular_z)
+    assert spin_until(lambda: probe.ranges["front"]
+                      and _seconds(probe.ranges["front"][-1].header.stamp) == pytest.approx(sim.world.time))
+    world = World(sim.world.config, seed=5)
+    expected = [world.reset()] + [world.step(*c) for c in commands]
+    received = probe.ranges["front"][-len(commands):]
+    # Range.range is float32; the same seed and commands give the same readings, tick for tick.
+    assert [m.range for m in received] == [np.float32(r.readings["front"]) for r in expected[1:]]
+    assert sim.world.pose == expected[-1].pose

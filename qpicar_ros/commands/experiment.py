@@ -5,7 +5,7 @@ import time
 from pathlib import Path
 
 # --quick: the README's main job, a few simulated minutes per row (about two minutes of wall time in all).
-QUICK = {"minutes_q": 3.0, "minutes_dqn": 3.0, "eval_runs": 3, "eval_minutes": 2.0}
+QUICK = {"minutes_q": 5.0, "minutes_dqn": 5.0, "eval_runs": 3, "eval_minutes": 5.0}
 
 
 def register(subparsers) -> None:
