@@ -131,6 +131,7 @@ class AgentNode(Node):
         self.lineup = RangeLineup(ranges_window) if config.input == "ranges" else None
         self._held = None  # (record, received) of a state waiting for its ranges
         self.gate = RecoveryGate()
+        self._early = None  # (record, received) of the newest state seen while recovering
         self._destroyed = False
 
         self.commands = CommandPublisher(self)
@@ -164,11 +165,18 @@ class AgentNode(Node):
         except ValueError as err:
             self._bad(f"state: {err}")
             return
+        self._on_record(record, received)
+
+    def _on_record(self, record, received: float) -> None:
+        if self._answered_by_recovery(record.stamp_ns):
+            return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
         if record.crash:
             self.gate.on_crash_state()
-        elif self._answered_by_recovery(record.stamp_ns):
-            return
         self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest
+        # The newest state seen while recovering may be the first one after recovery's last tick, having
+        # overtaken recovery/end: it is answered when recovery/end comes, instead of the sim waiting out its
+        # lockstep timeout.
+        self._early = (record, received) if self.gate.recovering and not record.crash else None
         if self._held is not None:  # its ranges never came: acting on it now would be a second command this tick
             self._held = None
             self.misaligned_states += 1
@@ -215,13 +223,17 @@ class AgentNode(Node):
             return
         self.gate.on_end(end.stamp_ns)
         self.core.set_recovering(False)
+        early, self._early = self._early, None
+        if early is not None and early[0].stamp_ns > end.stamp_ns:
+            self._on_record(*early)
 
     def _answered_by_recovery(self, stamp_ns: int) -> bool:
         fallbacks = self.gate.fallbacks
         answered = self.gate.answered(stamp_ns)
         if self.gate.fallbacks != fallbacks:
             self.get_logger().warning("a crash or recovery/active=false without the rest of the recovery "
-                                      f"messages: driving again after {self.gate.grace} states")
+                                      f"messages: driving again after {self.gate.grace} states "
+                                      f"(latest: {', '.join(self.gate.trail)})")
         return answered
 
     def _on_crash(self, msg: Float64MultiArray) -> None:

@@ -90,37 +90,53 @@ def state_index(state_levels: Iterable[int]) -> int:
 
 
 class SonarSet:
-    """Latest valid reading of each sonar, and whether a fresh set of `required` is complete.
+    """The readings of one sonar set (one stamp), and whether every required sensor has reported in it.
 
-    A set is fresh when every required sensor has reported since the last
-    `take()`: with a valid reading (`update`) or an invalid one (`arrived`,
-    which keeps the previous valid reading). The real car's sensors report one
-    after another, the simulator's all at once with one stamp. Stamps may be
-    any comparable numbers; the nodes pass integer nanoseconds.
+    A set is the readings that share a stamp: the simulator stamps a tick's
+    six sonars with the tick's time, the hardware driver one poll's with the
+    poll's time. A reading with a newer stamp starts a new set (a set left
+    incomplete is dropped); one with an older stamp arrives too late and is
+    not used (`late`). Grouping by stamp matters when a node falls behind on
+    one topic: messages of different topics arrive in any order, and sets made
+    of whatever arrived last would mix two ticks. An invalid reading
+    (`arrived`) counts toward its set, the sensor's last valid value standing
+    in for it. Stamps may be any comparable numbers; the nodes pass integer
+    nanoseconds.
     """
 
     def __init__(self, required: Iterable[str]):
         self.required = tuple(required)
         self.latest: dict[str, float] = {}
-        self.stamps: dict = {}
+        self.stamp = None  # stamp of the set being collected
+        self.late = 0  # readings older than the set being collected, not used
         self._fresh: set[str] = set()
+        self._taken = False
 
     def update(self, name: str, distance: float, stamp) -> None:
-        self.latest[name] = distance
-        self.stamps[name] = stamp
-        self._fresh.add(name)
+        if self._join(stamp):
+            self.latest[name] = distance
+            self._fresh.add(name)
 
-    def arrived(self, name: str) -> None:
-        """`name` reported an invalid reading: it counts toward the set, its last valid reading stands."""
-        self._fresh.add(name)
+    def arrived(self, name: str, stamp) -> None:
+        """`name` reported an invalid reading: it counts toward its set, its last valid reading stands."""
+        if self._join(stamp):
+            self._fresh.add(name)
+
+    def _join(self, stamp) -> bool:
+        if self.stamp is None or stamp > self.stamp:
+            self.stamp, self._fresh, self._taken = stamp, set(), False
+        elif stamp < self.stamp:
+            self.late += 1
+            return False
+        return True
 
     def complete(self) -> bool:
-        return all(name in self._fresh and name in self.latest for name in self.required)
+        return not self._taken and all(name in self._fresh and name in self.latest for name in self.required)
 
     def take(self) -> tuple[dict[str, float], float]:
-        """The latest readings and the newest stamp among the required ones; starts a new set."""
-        self._fresh.clear()
-        return dict(self.latest), max(self.stamps[name] for name in self.required)
+        """The latest readings and the set's stamp; the set is handed out once."""
+        self._taken = True
+        return dict(self.latest), self.stamp
 
 
 @dataclass
@@ -161,7 +177,7 @@ class SonarInput:
         if distance is None:
             health.invalid += 1
             if name in self.sonars.required:
-                self.sonars.arrived(name)
+                self.sonars.arrived(name, stamp)
             return False
         health.valid += 1
         health.last_valid_time = now

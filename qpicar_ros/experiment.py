@@ -112,6 +112,7 @@ class RunOutcome:
     peak_rss_mb: float  # peak resident memory of the run's largest process (see msg_notes/experiment.md)
     graph_rss_mb: float  # the peaks of all of the run's processes added up
     summary: Summary = field(repr=False)
+    lockstep: dict = field(default_factory=dict)  # ROS paths: the sim's ticks, timeout_ticks, stale_commands
 
     @property
     def crash_log(self) -> Path:
@@ -174,15 +175,16 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: bool = True
     overrides = node_overrides(spec, run_dir)
     bar = ProgressBar(spec.label if spec.learn else f"eval {spec.name}", spec.minutes * 60.0, stream) \
         if progress else None
+    lockstep = {}
     if path == "headless":
         sim_time, wall_time, peaks_kb = _train_headless(spec, overrides, bar)
     else:
-        sim_time, wall_time, peaks_kb = _train_ros(spec, overrides, bar, single=path == "ros-single")
+        sim_time, wall_time, peaks_kb, lockstep = _train_ros(spec, overrides, bar, single=path == "ros-single")
     summary = run_summary(run_dir / "crash_log.csv", spec.minutes * 60.0)
     if bar is not None:
         bar.update(sim_time, summary.crashes, summary.mean_duration, final=True)
     return RunOutcome(spec, path, run_dir, sim_time, wall_time, max(peaks_kb.values()) / 1024.0,
-                      sum(peaks_kb.values()) / 1024.0, summary)
+                      sum(peaks_kb.values()) / 1024.0, summary, lockstep)
 
 
 def _train_headless(spec: RunSpec, overrides: dict, bar: ProgressBar | None):
@@ -262,7 +264,7 @@ def _train_ros(spec: RunSpec, overrides: dict, bar: ProgressBar | None, single: 
     if single or not peaks_kb:  # one process, or no /proc: what getrusage knows (the largest process so far)
         usage = resource.RUSAGE_SELF if single else resource.RUSAGE_CHILDREN
         peaks_kb = {"self": resource.getrusage(usage).ru_maxrss}
-    return monitor.sim_time, wall, peaks_kb
+    return monitor.sim_time, wall, peaks_kb, monitor.lockstep
 
 
 class _InProcessGraph:
@@ -459,6 +461,8 @@ def _beats(o: RunOutcome) -> str:
     if math.isnan(o.summary.mean_duration):
         return "-"
     mean = o.summary.mean_duration
+    if o.spec.minutes < target.minutes:
+        return f"n/a: {o.spec.minutes:g} of its {target.minutes:g} min"
     return f"yes: {mean:.2f} > {target.mean_duration}" if mean > target.mean_duration \
         else f"no: {mean:.2f} <= {target.mean_duration}"
 
@@ -475,11 +479,14 @@ def eval_markdown(evals: list[EvalOutcome]) -> str:
 
 def runs_markdown(outcomes: list[RunOutcome]) -> str:
     lines = ["| row | path | seeds (sim, recovery, agent) | simulated (min) | wall (s) | simulated / wall | "
-             "peak memory (MB): largest process / all |", "|---|---|---|---|---|---|---|"]
+             "peak memory (MB): largest process / all | lockstep: ticks / timeout ticks / late commands |",
+             "|---|---|---|---|---|---|---|---|"]
     for o in outcomes:
         seeds = ", ".join(str(v) for v in o.spec.seeds.values())
+        health = " / ".join(str(o.lockstep.get(k, "?")) for k in ("ticks", "timeout_ticks", "stale_commands")) \
+            if o.lockstep else "-"
         lines.append(f"| {o.spec.label} | {o.path} | {seeds} | {_fmt(o.sim_time / 60.0)} | {_fmt(o.wall_time, 1)} | "
-                     f"{_fmt(o.speedup, 1)}x | {_fmt(o.peak_rss_mb, 0)} / {_fmt(o.graph_rss_mb, 0)} |")
+                     f"{_fmt(o.speedup, 1)}x | {_fmt(o.peak_rss_mb, 0)} / {_fmt(o.graph_rss_mb, 0)} | {health} |")
     return "\n".join(lines) + "\n"
 
 
@@ -505,7 +512,7 @@ def write_results(out_dir: Path, command: str, outcomes: list[RunOutcome], evals
         "runs": [{"name": o.spec.name, "label": o.spec.label, "path": o.path, "seeds": o.spec.seeds,
                   "agent": o.spec.agent, "minutes": o.spec.minutes, "sim_time_s": o.sim_time,
                   "wall_time_s": o.wall_time, "speedup": o.speedup, "peak_rss_mb": o.peak_rss_mb,
-                  "graph_rss_mb": o.graph_rss_mb,
+                  "graph_rss_mb": o.graph_rss_mb, "lockstep": o.lockstep,
                   "mean_duration_s": o.summary.mean_duration, "crashes": o.summary.crashes,
                   "report": asdict(REPORT_TABLE1[o.spec.name]) if o.spec.name in REPORT_TABLE1 else None,
                   "crash_log": str(o.crash_log.relative_to(out_dir)),

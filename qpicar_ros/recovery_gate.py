@@ -12,6 +12,7 @@ state with no `recovery/active=true` (no recovery node running), or after
 `recovery/active=false` with no `recovery/end` (a recovery node restarted
 mid-recovery), the agent resumes after `grace` states and counts it.
 """
+from collections import deque
 
 
 class RecoveryGate:
@@ -23,13 +24,16 @@ class RecoveryGate:
         self.states_answered_by_recovery = 0  # states dropped because recovery commanded their tick
         self.fallbacks = 0  # recoveries ended by the grace count, not by recovery/end
         self._waiting: int | None = None  # states since a message that should have come, or None
+        self.trail = deque(maxlen=32)  # the latest inputs, for the log line of a fallback
 
     def on_crash_state(self) -> None:
+        self.trail.append("crash")
         self.recovering = True
         if not self.confirmed and self._waiting is None:
             self._waiting = 0
 
     def on_active(self, active: bool) -> None:
+        self.trail.append(f"active={active}")
         if active:
             self.recovering = self.confirmed = True
             self._waiting = None
@@ -37,12 +41,18 @@ class RecoveryGate:
             self._waiting = 0  # recovery/end should follow at once
 
     def on_end(self, stamp_ns: int) -> None:
+        self.trail.append(f"end@{stamp_ns * 1e-9:.2f}")
         self.recovering = self.confirmed = False
         self._waiting = None
         self.answered_until_ns = stamp_ns
 
     def answered(self, stamp_ns: int) -> bool:
-        """Whether recovery already commanded the tick of this (non-crash) state; call once per state."""
+        """Whether recovery already commanded the tick of this state; call once per state, crash or not.
+
+        A crash state sensed during the recovery that has ended, read late by a busy agent, is such a
+        state too: it must neither start a new recovery nor end an episode.
+        """
+        self.trail.append(f"state@{stamp_ns * 1e-9:.2f}")
         if self.answered_until_ns is not None:
             if stamp_ns <= self.answered_until_ns:
                 self.states_answered_by_recovery += 1

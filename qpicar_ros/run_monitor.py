@@ -5,6 +5,7 @@ It only subscribes, so it never takes part in the lockstep tick protocol
 """
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -21,6 +22,8 @@ class RunMonitorNode(Node):
         self.crashes: list[CrashEvent] = []
         self.progress: Progress | None = None
         self.bad_messages = 0
+        self.lockstep: dict[str, int] = {}  # the sim's timeout_ticks and stale_commands (its /diagnostics, 1 Hz)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(depth=1))
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
         self.create_subscription(Float64MultiArray, PROGRESS_TOPIC, self._on_progress, 10)
@@ -48,6 +51,12 @@ class RunMonitorNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "sim: world":
+                values = {kv.key: kv.value for kv in status.values}
+                self.lockstep = {k: int(values[k]) for k in ("ticks", "timeout_ticks", "stale_commands") if k in values}
 
     def _on_crash(self, msg: Float64MultiArray) -> None:
         try:

@@ -11,6 +11,7 @@ The node is the clock source: it never uses sim time itself, and stamps everythi
 """
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
@@ -73,6 +74,7 @@ class SimNode(Node):
         self.command_time = 0.0  # world time of the last cmd_vel
         self.bad_commands = 0
         self.stale_commands = 0  # lockstep, stamped: commands not stamped with the current tick
+        self.timeout_ticks = 0  # lockstep: ticks advanced by the timeout, holding the last command
         self.tick_ns = 0  # stamp of the last published tick
         self.ticks = 0
         # A steady wall clock: independent of use_sim_time and of anything on /clock.
@@ -82,6 +84,8 @@ class SimNode(Node):
         else:
             period = self.world.config.control_period / self.real_time_factor
             self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.publish(self.world.reset())  # tick 0: the first sonar set, at the start pose
         self.get_logger().info(
             f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
@@ -140,7 +144,8 @@ class SimNode(Node):
     def _on_stamped_cmd(self, msg: TwistStamped) -> None:
         if self.mode == "lockstep" and stamp_ns(msg) != self.tick_ns:
             self.stale_commands += 1
-            self.get_logger().debug(f"cmd_vel stamped {stamp_ns(msg)} ns answers no current tick: dropped")
+            self.get_logger().debug(f"cmd_vel stamped {stamp_ns(msg)} ns answers no current tick ({self.tick_ns} ns): "
+                                    "dropped")
             return
         self._on_cmd(msg.twist)
 
@@ -158,7 +163,23 @@ class SimNode(Node):
             self.publish(self.world.step(*self.command))
 
     def _on_lockstep_timeout(self) -> None:
+        self.timeout_ticks += 1
         self.publish(self.world.step(*self.command))
+
+    def _publish_diagnostics(self) -> None:
+        # Commands that came late or twice (stale_commands) and ticks nobody commanded in time (timeout_ticks)
+        # are what slows a lockstep graph down or would break it: visible here, not only in a debug log.
+        ok = self.bad_commands == 0
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: world",
+            message=f"{self.mode}, t={self.world.time:.2f} s", values=[KeyValue(key=k, value=str(v)) for k, v in (
+                ("sim_time_s", round(self.world.time, 3)), ("ticks", self.ticks), ("timeout_ticks", self.timeout_ticks),
+                ("stale_commands", self.stale_commands), ("bad_commands", self.bad_commands),
+                ("contact", self.last_result.contact))],
+        ))
+        self.diag_pub.publish(array)
 
     def _on_realtime_tick(self) -> None:
         if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:

@@ -230,6 +230,18 @@ def test_state_of_the_tick_recovery_ended_on_gets_no_second_command(harness):
     harness.send(OPEN, stamp=5.5)
 
 
+def test_state_overtaking_recovery_end_is_answered_when_the_end_comes(harness):
+    # The state of the first tick after recovery may reach the agent before recovery/end: the sim waits for
+    # its command, so it is answered as soon as recovery/end arrives, not dropped.
+    harness.send(CRASH, crash=True, stamp=4.0, expect_cmd=False)
+    harness.set_recovering(True)
+    harness.send(OPEN, stamp=5.25, expect_cmd=False)
+    n = len(harness.cmds)
+    harness.set_recovering(False, end_stamp=5.0)
+    assert harness.spin_until(lambda: len(harness.cmds) == n + 1)
+    harness.send(OPEN, stamp=5.5)
+
+
 def test_recovery_active_false_alone_does_not_end_recovery(harness):
     # The Bool has no stamp and races the state of its tick: only recovery/end hands the ticks back.
     harness.send(CRASH, crash=True, stamp=1.0, expect_cmd=False)

@@ -121,22 +121,34 @@ def test_state_index_is_base3_with_left_diag_most_significant():
     assert all_states == set(range(N_STATES))
 
 
-def test_sonar_set_completes_on_fresh_readings_and_keeps_the_newest_stamp():
+def test_sonar_set_completes_when_every_required_sensor_reported_with_one_stamp():
     sonars = SonarSet(("front", "rear"))
     sonars.update("front", 0.5, 10)
     assert not sonars.complete()
-    sonars.update("rear", 0.7, 12)
+    sonars.update("rear", 0.7, 10)
     assert sonars.complete()
-    assert sonars.take() == ({"front": 0.5, "rear": 0.7}, 12)
-    assert not sonars.complete()  # a new set starts
+    assert sonars.take() == ({"front": 0.5, "rear": 0.7}, 10)
+    assert not sonars.complete()  # handed out once
     sonars.update("front", 0.4, 13)
-    sonars.arrived("rear")  # invalid reading: counts, previous value stands
+    sonars.arrived("rear", 13)  # invalid reading: counts, previous value stands
     assert sonars.take() == ({"front": 0.4, "rear": 0.7}, 13)
+
+
+def test_sonar_set_never_mixes_two_ticks_when_one_topic_lags():
+    # The front of tick 1 is read after the other sensors of tick 2 have started tick 2's set: it is late,
+    # and tick 2's set waits for tick 2's front instead of using tick 1's.
+    sonars = SonarSet(("front", "rear"))
+    sonars.update("rear", 0.7, 1)
+    sonars.update("rear", 0.6, 2)
+    sonars.update("front", 0.10, 1)
+    assert not sonars.complete() and sonars.late == 1
+    sonars.update("front", 0.30, 2)
+    assert sonars.take() == ({"front": 0.30, "rear": 0.6}, 2)
 
 
 def test_sonar_set_never_completes_without_a_valid_reading():
     sonars = SonarSet(("front",))
-    sonars.arrived("front")
+    sonars.arrived("front", 1)
     assert not sonars.complete()
 
 

@@ -88,8 +88,6 @@ def test_headless_and_the_ros_graph_in_one_executor_give_the_same_run(tmp_path):
     assert read_crash_log(ros.crash_log) == read_crash_log(headless.crash_log)
 
 
-@pytest.mark.xfail(strict=False, reason="known race between recovery/active and state in the multi-process graph "
-                   "(msg_notes/experiment.md, 'Known problem'): some runs lose the lockstep")
 def test_headless_and_the_ros_graph_as_processes_agree_statistically(tmp_path):
     """Processes deliver messages of different topics in any order, so runs differ from headless tick by tick;
     the statistics must not. Tolerance: 35 % on the crash count and on the mean crash-free duration, about

@@ -50,3 +50,15 @@ def test_missing_recovery_messages_resume_after_the_grace_states():
     for k in range(4):
         gate.answered((10 + k) * T)
     assert not gate.recovering and gate.fallbacks == 2
+
+
+def test_a_late_crash_state_of_an_ended_recovery_does_not_silence_the_agent():
+    # A busy agent may read recovery/end before the crash states sensed during that recovery.
+    gate = RecoveryGate()
+    gate.on_crash_state()
+    gate.on_active(True)
+    gate.on_active(False)
+    gate.on_end(10 * T)
+    assert gate.answered(6 * T)  # a crash state of the pause, read late: dropped before on_crash_state
+    assert not gate.recovering
+    assert not gate.answered(11 * T)
