@@ -30,6 +30,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-spidev</exec_depend>
   <exec_depend>python3-smbus2</exec_depend>
+  <exec_depend>python3-gpiozero</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
