@@ -134,7 +134,9 @@ def run_summary(crash_log: Path, t_end: float) -> Summary:
     written after that are left out, so both paths count the same window.
     """
     rows = [row for row in read_crash_log(crash_log) if row.end_time <= t_end] if crash_log.exists() else []
-    return summarize(session_from_crash_rows(crash_log.name, rows))
+    # The sim clock starts at 0 and ran to t_end: the driving after the last crash is training time too
+    # (the figures' windows and the uncounted time below need it).
+    return summarize(session_from_crash_rows(crash_log.name, rows, start_time=0.0, end_time=t_end))
 
 
 class ProgressBar:
@@ -453,6 +455,13 @@ def table1_markdown(outcomes: list[RunOutcome]) -> str:
     row("total number of crashes", lambda o: str(o.summary.crashes), lambda r: str(r.crashes))
     row("training time (min)", lambda o: _fmt(o.spec.minutes, 1), lambda r: _fmt(float(r.minutes), 0))
     row("beats the report's average duration", lambda o: _beats(o), lambda r: "")
+    # Not in the report. Its average leaves out the driving after the last crash (no episode ends there), so a
+    # learner that stops crashing early scores low; these two rows show that stretch and time per crash.
+    row("crash-free driving after the last crash (s; not in the average)",
+        lambda o: _fmt(o.summary.uncounted_time, 0), lambda r: "")
+    row("training time per crash (s)", lambda o: _fmt(o.summary.training_time / o.summary.crashes
+                                                       if o.summary.crashes else math.nan, 1),
+        lambda r: _fmt(r.minutes * 60.0 / r.crashes, 1))
     return "\n".join(lines) + "\n"
 
 

@@ -42,7 +42,6 @@ RECOVERY_PARAMS = (
     ("pause_after", "pause_after", "stop after the last reverse step, s", 0.0, 10.0),
     ("rear_clearance", "rear_clearance", "reverse only while the rear sonar reads at least this, m", 0.0, 2.55),
 )
-CLOCK_AGREEMENT = 1.0  # s: a sonar set stamped within this of the node clock is dated by its stamp
 # Latched, so a late joiner (an agent started after a crash) knows recovery is on.
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -85,10 +84,10 @@ class RecoveryNode(Node):
         fresh = self.input.take_fresh(now)
         if fresh is not None:
             ranges, set_ns = fresh
-            # The set's sensor time dates the tick when it agrees with the clock: this node's /clock may lag the
-            # sonars by a tick in lockstep. A driver that stamps badly (or not at all) falls back to the clock.
-            set_time = set_ns * 1e-9
-            tick_time = set_time if abs(set_time - now) <= CLOCK_AGREEMENT else now
+            # The set's stamp dates the tick: this node's /clock may lag the sonars by ticks in lockstep, and
+            # mixing the two would make time run backwards (which the controller takes for a restarted
+            # simulator). Only a driver that does not stamp its readings leaves the clock to date them.
+            tick_time = set_ns * 1e-9 if set_ns > 0 else now
             self._publish(self.controller.tick(tick_time, ranges), set_ns)
 
     def _publish(self, step: RecoveryStep, set_ns: int) -> None:
