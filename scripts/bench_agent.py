@@ -62,10 +62,10 @@ def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from std_msgs.msg import Int32MultiArray
+    from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
     from qpicar_ros.agent_node import AgentNode
-    from qpicar_ros.messages import StateRecord, encode_state
+    from qpicar_ros.messages import RecoveryEnd, StateRecord, encode_record, encode_state
 
     context = Context()
     rclpy.init(context=context)
@@ -78,17 +78,22 @@ def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
     received = []
     driver.create_subscription(Twist, "cmd_vel", lambda m: received.append(time.perf_counter()), 10)
     pub = driver.create_publisher(Int32MultiArray, "state", 10)
+    end_pub = driver.create_publisher(Float64MultiArray, "recovery/end", 10)
     executor.add_node(agent)
     executor.add_node(driver)
-    while not (pub.get_subscription_count() and driver.count_publishers("cmd_vel")):
+    while not (pub.get_subscription_count() and end_pub.get_subscription_count()
+               and driver.count_publishers("cmd_vel")):
         executor.spin_once(timeout_sec=0.01)
     round_trips = []
     for i, (levels, crash) in enumerate(states(n)):
         before = len(received)
         t0 = time.perf_counter()
         pub.publish(encode_state(StateRecord(levels, crash, i // 10, (i % 10) * 100_000_000)))
-        if crash:  # silent: let the agent take it, then go on
-            executor.spin_once(timeout_sec=0.01)
+        if crash:  # silent; recovery (played here) hands the ticks back at once
+            sec, nanosec = i // 10, (i % 10) * 100_000_000
+            end_pub.publish(encode_record(RecoveryEnd(agent.core.episode + 1, sec, nanosec)))
+            while agent.gate.recovering or agent.gate.answered_until_ns is None:
+                executor.spin_once(timeout_sec=0.01)
             continue
         deadline = t0 + 2.0
         while len(received) == before and time.perf_counter() < deadline:
