@@ -488,7 +488,8 @@ def eval_markdown(evals: list[EvalOutcome]) -> str:
 
 def runs_markdown(outcomes: list[RunOutcome]) -> str:
     lines = ["| row | path | seeds (sim, recovery, agent) | simulated (min) | wall (s) | simulated / wall | "
-             "peak memory (MB): largest process / all | lockstep: ticks / timeout ticks / late commands |",
+             "peak memory (MB): largest process / all | "
+             "lockstep (the sim's last 1 Hz diagnostics): ticks / timeout ticks / late commands |",
              "|---|---|---|---|---|---|---|---|"]
     for o in outcomes:
         seeds = ", ".join(str(v) for v in o.spec.seeds.values())
