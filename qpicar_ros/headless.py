@@ -26,7 +26,7 @@ from qpicar_ros.discretise import SonarInput, Thresholds, is_crash, levels
 from qpicar_ros.layout import DIAGONAL_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from sim_bridge.world import World, WorldConfig
+from sim_bridge.world import World, WorldConfig, grouped_obstacles
 
 GRAPH = "sim"
 # The sonars the recovery node ticks on (recovery_node.RECOVERY_SENSORS; that module imports rclpy).
@@ -61,9 +61,8 @@ def world_config(params: Mapping) -> WorldConfig:
     values = _pick(WorldConfig, params)
     values.pop("car", None)
     for name in ("circle_obstacles", "segment_obstacles"):
-        if name in values:  # a flat list of numbers in YAML: (x, y, r) triples / (x1, y1, x2, y2) quadruples
-            flat, width = list(values[name]), 3 if name == "circle_obstacles" else 4
-            values[name] = tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
+        if name in values:  # a flat list of numbers in YAML, grouped as the sim node groups it
+            values[name] = grouped_obstacles(name, values[name])
     return WorldConfig(car=car_model(params), **values)
 
 
