@@ -116,46 +116,46 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
-def bench_one_process(seconds: float, kind: str) -> float:
+def closed_loop_rate(seconds: float, kind: str, make_nodes, counter) -> float:
+    """rclpy up, the nodes from make_nodes() on a `kind` executor, counter(nodes)'s rate, everything down."""
     import rclpy
+
+    rclpy.init()
+    executor = make_executor(kind)
+    nodes = make_nodes()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        return spin_for(executor, seconds, lambda: counter(nodes))
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def bench_one_process(seconds: float, kind: str) -> float:
     from rclpy.parameter import Parameter
 
     from sim_bridge.sim_node import SimNode
 
-    rclpy.init()
-    executor = make_executor(kind)
-    sim = SimNode(parameter_overrides=[Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.2)])
-    responder = make_responder()
-    executor.add_node(sim)
-    executor.add_node(responder)
-    try:
-        return spin_for(executor, seconds, lambda: sim.ticks)
-    finally:
-        executor.shutdown()
-        sim.destroy_node()
-        responder.destroy_node()
-        rclpy.try_shutdown()
+    def make_nodes():
+        lockstep = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.2)]
+        return [SimNode(parameter_overrides=lockstep), make_responder()]
+
+    return closed_loop_rate(seconds, kind, make_nodes, lambda nodes: nodes[0].ticks)
 
 
 def bench_two_processes(seconds: float, kind: str) -> float:
-    import rclpy
-
     entry = ["-m", "sim_bridge.sim_node"] if kind == "single" else ["-c", SIM_ON_EVENTS_EXECUTOR]
     child = subprocess.Popen(
         [sys.executable, *entry, "--ros-args", "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
          "--log-level", "warn"],
         cwd=Path(__file__).resolve().parent.parent, env=os.environ.copy(),
     )
-    rclpy.init()
-    executor = make_executor(kind)
-    responder = make_responder()
-    executor.add_node(responder)
     try:
-        return spin_for(executor, seconds, lambda: responder.replies)
+        return closed_loop_rate(seconds, kind, lambda: [make_responder()], lambda nodes: nodes[0].replies)
     finally:
-        executor.shutdown()
-        responder.destroy_node()
-        rclpy.try_shutdown()
         child.send_signal(signal.SIGINT)
         try:
             child.wait(timeout=10)
