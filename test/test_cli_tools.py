@@ -49,7 +49,9 @@ def test_echo_csv_prints_a_header_and_one_row_per_message(sim_process, capsys):
 
 
 def test_echo_of_a_topic_nobody_publishes_fails_after_the_discovery_wait(sim_process, capsys):
-    assert qpicar(["echo", "sonar/ghost", "--wait", "0.5"]) == 1
+    # The wait must outlast discovery of the sim's topics (a fresh node on a loaded 2-core machine took more
+    # than 0.5 s), since the error lists them.
+    assert qpicar(["echo", "sonar/ghost", "--wait", "3"]) == 1
     err = capsys.readouterr().err
     assert "topic /sonar/ghost does not exist" in err and "/sonar/front" in err
 
