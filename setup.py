@@ -8,7 +8,8 @@ PACKAGE = "qpicar_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge"],
+    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge",
+              "sim_bridge.commands", "sim_bridge.experiment"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

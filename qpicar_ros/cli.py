@@ -3,15 +3,24 @@ import argparse
 import importlib
 import sys
 
-# One module per subcommand under qpicar_ros/commands, each with register(subparsers).
-COMMANDS = ("run", "launch", "echo", "topics", "report", "experiment", "hardware_check")
+# One module per subcommand, each with register(subparsers), imported by its full path: a command that drives
+# the simulator lives in sim_bridge/commands/, since qpicar_ros never imports sim_bridge statically.
+COMMANDS = (
+    "qpicar_ros.commands.run",
+    "qpicar_ros.commands.launch",
+    "qpicar_ros.commands.echo",
+    "qpicar_ros.commands.topics",
+    "qpicar_ros.commands.report",
+    "sim_bridge.commands.experiment",
+    "qpicar_ros.commands.hardware_check",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="qpicar", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
-        importlib.import_module(f"qpicar_ros.commands.{name}").register(sub)
+    for module in COMMANDS:
+        importlib.import_module(module).register(sub)
     return parser
 
 

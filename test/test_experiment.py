@@ -6,7 +6,8 @@ import pytest
 
 from qpicar_ros import cli
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.experiment import REPORT_TABLE1, report_specs, run_experiment, train
+from qpicar_ros.results_report import REPORT_TABLE1
+from sim_bridge.experiment import report_specs, run_experiment, train
 
 SHORT_ROWS = ("qtable", "dqn_relu")
 
@@ -43,13 +44,13 @@ def assert_results_folder(out, rows, eval_runs):
 def test_a_headless_experiment_writes_every_output_file(tmp_path):
     out = tmp_path / "results"
     specs = report_specs(0.5, 0.5, seed=3, only=SHORT_ROWS)
-    result = run_experiment(specs, out, "test", path="headless", eval_runs=2, eval_minutes=0.25, progress=False)
+    result = run_experiment(specs, out, "test", path="headless", eval_runs=2, eval_minutes=0.25)
     record = assert_results_folder(out, SHORT_ROWS, 2)
     assert record["runs"][0]["path"] == "headless"
     assert result.table == (out / "table.md").read_text()
     # Results are never overwritten.
     with pytest.raises(FileExistsError):
-        run_experiment(specs, out, "test", path="headless", eval_runs=0, progress=False)
+        run_experiment(specs, out, "test", path="headless", eval_runs=0)
 
 
 def test_the_command_refuses_bad_options_and_an_existing_results_folder(tmp_path, capsys):
@@ -82,8 +83,8 @@ def test_headless_and_the_ros_graph_in_one_executor_give_the_same_run(tmp_path):
     same ticks, and one executor delivers each tick's messages in the same order every time.
     """
     (spec,) = report_specs(1.0, 1.0, seed=11, only=("dqn_relu",))
-    ros = train(spec, tmp_path / "ros", "ros-single", progress=False)
-    headless = train(spec, tmp_path / "headless", "headless", progress=False)
+    ros = train(spec, tmp_path / "ros", "ros-single")
+    headless = train(spec, tmp_path / "headless", "headless")
     assert ros.summary.crashes > 5
     assert read_crash_log(ros.crash_log) == read_crash_log(headless.crash_log)
 
@@ -94,8 +95,8 @@ def test_headless_and_the_ros_graph_as_processes_agree_statistically(tmp_path):
     three times the spread of either over seeds for a 2-minute Q-table run (headless, seeds 0-7: 19-21 crashes,
     2.3-3.0 s)."""
     (spec,) = report_specs(2.0, 2.0, seed=11, only=("qtable",))
-    ros = train(spec, tmp_path / "ros", "ros", progress=False)
-    headless = train(spec, tmp_path / "headless", "headless", progress=False)
+    ros = train(spec, tmp_path / "ros", "ros")
+    headless = train(spec, tmp_path / "headless", "headless")
     a, b = ros.summary, headless.summary
     assert b.crashes > 5
     assert math.isclose(a.crashes, b.crashes, rel_tol=0.35)

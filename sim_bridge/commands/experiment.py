@@ -47,19 +47,13 @@ def _pick(value, quick: bool, key: str, default):
 
 
 def run(args) -> int:
-    from qpicar_ros.experiment import report_specs, run_experiment
+    from sim_bridge.commands.progress import ProgressBar, print_evaluation
+    from sim_bridge.experiment import report_specs, run_experiment
 
-    minutes_q = _pick(args.minutes_q, args.quick, "minutes_q", 120.0)
-    minutes_dqn = _pick(args.minutes_dqn, args.quick, "minutes_dqn", 75.0)
-    eval_runs = _pick(args.eval_runs, args.quick, "eval_runs", 10)
-    eval_minutes = _pick(args.eval_minutes, args.quick, "eval_minutes", 10.0)
-    for name, value in (("--minutes-q", minutes_q), ("--minutes-dqn", minutes_dqn), ("--eval-minutes", eval_minutes)):
-        if not value > 0:
-            print(f"qpicar experiment: {name} must be positive, got {value}", file=sys.stderr)
-            return 2
-    if eval_runs < 0:
-        print(f"qpicar experiment: --eval-runs must be >= 0, got {eval_runs}", file=sys.stderr)
+    lengths = _lengths(args)
+    if lengths is None:
         return 2
+    minutes_q, minutes_dqn, eval_runs, eval_minutes = lengths
     try:
         specs = report_specs(minutes_q, minutes_dqn, args.seed, modern=not args.no_modern,
                              only=tuple(args.rows) if args.rows else None)
@@ -70,17 +64,34 @@ def run(args) -> int:
     command = "qpicar " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["experiment"] \
         else "qpicar experiment " + _describe(args)
     path = "headless" if args.headless else ("ros" if args.graph == "processes" else "ros-single")
+    bar = None if args.no_progress else ProgressBar()
     try:
         result = run_experiment(specs, out, command, path=path,
                                 eval_runs=eval_runs, eval_minutes=eval_minutes, eval_seed=args.eval_seed,
                                 eval_path=args.eval_path, figures=not args.no_figures,
-                                progress=not args.no_progress)
+                                progress=bar.update if bar else None, on_eval=print_evaluation if bar else None)
     except (FileExistsError, RuntimeError) as err:
         print(f"qpicar experiment: {err}", file=sys.stderr)
         return 1
     print(result.table)
     print(f"results in {result.out_dir}/")
     return 0
+
+
+def _lengths(args) -> tuple[float, float, int, float] | None:
+    """(minutes_q, minutes_dqn, eval_runs, eval_minutes) from the options and --quick; None (said why) if bad."""
+    minutes_q = _pick(args.minutes_q, args.quick, "minutes_q", 120.0)
+    minutes_dqn = _pick(args.minutes_dqn, args.quick, "minutes_dqn", 75.0)
+    eval_runs = _pick(args.eval_runs, args.quick, "eval_runs", 10)
+    eval_minutes = _pick(args.eval_minutes, args.quick, "eval_minutes", 10.0)
+    for name, value in (("--minutes-q", minutes_q), ("--minutes-dqn", minutes_dqn), ("--eval-minutes", eval_minutes)):
+        if not value > 0:
+            print(f"qpicar experiment: {name} must be positive, got {value}", file=sys.stderr)
+            return None
+    if eval_runs < 0:
+        print(f"qpicar experiment: --eval-runs must be >= 0, got {eval_runs}", file=sys.stderr)
+        return None
+    return minutes_q, minutes_dqn, eval_runs, eval_minutes
 
 
 def _describe(args) -> str:
