@@ -101,3 +101,29 @@ def test_headless_and_the_ros_graph_as_processes_agree_statistically(tmp_path):
     assert b.crashes > 5
     assert math.isclose(a.crashes, b.crashes, rel_tol=0.35)
     assert math.isclose(a.mean_duration, b.mean_duration, rel_tol=0.35)
+
+
+def test_the_core_reports_progress_through_callbacks_and_the_cli_draws_it(tmp_path):
+    """The experiment reports RunProgress / EvalOutcome to its callbacks and prints nothing itself."""
+    import io
+
+    from sim_bridge.commands.progress import ProgressBar, print_evaluation
+
+    reports, evals = [], []
+    specs = report_specs(5.0, 5.0, seed=3, only=("qtable",))  # headless reports every 500 ticks (125 s)
+    run_experiment(specs, tmp_path / "results", "test", path="headless", eval_runs=1, eval_minutes=0.25,
+                   figures=False, progress=reports.append, on_eval=evals.append)
+    assert {r.label for r in reports} == {"Q-table"} and [r.final for r in reports].count(True) == 1
+    assert reports[-1].final and reports[-1].sim_time >= 300.0 - 0.05 and reports[-1].total_s == 300.0
+    assert [r.sim_time for r in reports] == sorted(r.sim_time for r in reports) and len(reports) > 2
+    assert [e.name for e in evals] == ["qtable"] and evals[0].runs == 1
+
+    stream = io.StringIO()  # not a terminal: the first report, then at most one line per every_s, and the last
+    bar = ProgressBar(stream, every_s=3600.0)
+    for r in reports:
+        bar.update(r)
+    print_evaluation(evals[0], stream)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 3 and lines[0].startswith("[          Q-table] |")
+    assert f"crashes {reports[-1].crashes:4d}" in lines[1] and "5.00/5.0 sim min" in lines[1]
+    assert lines[2].startswith("[    greedy qtable] 1 runs x 0.25 sim min")
