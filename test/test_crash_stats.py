@@ -17,9 +17,8 @@ from qpicar_ros.crash_stats import (
 )
 from qpicar_ros.crashlog import CrashLogWriter, CrashRow
 
-# The original experiment's logs sit beside the project tree (../shared/reference/original-logs).
-ORIGINAL_LOGS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "original-logs"
-RELU_LOG = ORIGINAL_LOGS / "crash_log_dqn_relu.txt"
+# The original experiment's DQN (ReLU) log, committed whole (test/data/README.md).
+RELU_LOG = Path(__file__).resolve().parent / "data" / "crash_log_dqn_relu.txt"
 
 DQN_TWO_SESSIONS = """[
 0,1000.00
@@ -154,7 +153,6 @@ def test_binary_file_is_refused(tmp_path):
         load_log(path)
 
 
-@pytest.mark.skipif(not RELU_LOG.is_file(), reason="the original experiment's logs are not on this machine")
 def test_original_relu_log_gives_table_1():
     sessions = load_log(RELU_LOG)
     summary = summarize(sessions)

@@ -6,7 +6,7 @@ import pytest
 from qpicar_ros.cli import main
 from qpicar_ros.crashlog import CrashLogWriter
 
-RELU_LOG = Path(__file__).resolve().parents[2] / "shared" / "reference" / "original-logs" / "crash_log_dqn_relu.txt"
+RELU_LOG = Path(__file__).resolve().parent / "data" / "crash_log_dqn_relu.txt"  # the original log (data/README.md)
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -66,7 +66,6 @@ def test_report_errors_name_file_and_line(tmp_path, capsys):
     assert main(["report", str(good), "--label", "a", "--label", "b"]) == 2
 
 
-@pytest.mark.skipif(not RELU_LOG.is_file(), reason="the original experiment's logs are not on this machine")
 def test_report_on_the_original_relu_log(capsys):
     assert main(["report", str(RELU_LOG)]) == 0
     out = capsys.readouterr().out
