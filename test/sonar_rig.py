@@ -1,4 +1,8 @@
-"""A test node that plays the car: /clock, six Range publishers, and recorders of what comes back."""
+"""A test node that plays the car: /clock, six Range publishers, and recorders of what comes back.
+
+And counters of what a node under test did (messages handled, messages published, timer runs), so a
+test waits for that event instead of for a fixed time, and can tell "published nothing" for certain.
+"""
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
@@ -62,3 +66,41 @@ class SonarRig(Node):
         """The `sonars` publishers have a subscriber, and every one of `topics` a publisher."""
         return all(self.range_pubs[n].get_subscription_count() > 0 for n in sonars) and all(
             self.count_publishers(topic) > 0 for topic in topics)
+
+
+class Calls:
+    """How many times a node under test has run some callbacks (counted when they return) or published."""
+
+    def __init__(self, targets):
+        """targets: (object, attribute) pairs whose callable attribute is wrapped with the counter."""
+        if not targets:
+            raise ValueError("nothing to count")
+        self.count = 0
+        for obj, attribute in targets:
+            setattr(obj, attribute, self._counted(getattr(obj, attribute)))
+
+    def _counted(self, fn):
+        def counted(*args, **kwargs):  # one positional argument: rclpy calls a subscription with the message only
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.count += 1
+
+        return counted
+
+
+def handled(node: Node, *topics: str) -> Calls:
+    """Messages `node` has handled on any of `topics` (its subscription callbacks returned)."""
+    names = {node.resolve_topic_name(t) for t in topics}
+    return Calls([(sub, "callback") for sub in node.subscriptions if sub.topic_name in names])
+
+
+def published(node: Node, topic: str) -> Calls:
+    """Messages `node` has published on `topic`."""
+    name = node.resolve_topic_name(topic)
+    return Calls([(pub, "publish") for pub in node.publishers if pub.topic_name == name])
+
+
+def timer_runs(node: Node, period: float) -> Calls:
+    """Runs of `node`'s timers of this period (s)."""
+    return Calls([(timer, "callback") for timer in node.timers if timer.timer_period_ns == round(period * 1e9)])

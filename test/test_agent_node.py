@@ -8,6 +8,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
+from sonar_rig import handled, published
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
 from qpicar_ros.agent_node import AgentNode
@@ -43,18 +44,20 @@ class Harness:
                                       lambda m: self.progress.append(decode_record(Progress, m)), 10)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 10)
         assert spin_until(lambda: self.state_pub.get_subscription_count() and self.node.count_publishers("cmd_vel"))
+        self.states_handled, self.agent_cmds = handled(agent, "state"), published(agent, "cmd_vel")
 
     def send(self, levels, crash=False, stamp=0.0, expect_cmd=True):
         """Publish one state; wait for its command, or make sure none comes."""
-        n = len(self.cmds)
+        n, handled_before, published_before = len(self.cmds), self.states_handled.count, self.agent_cmds.count
         self.last_stamp = stamp
         sec = int(stamp)
         self.state_pub.publish(encode_state(StateRecord(tuple(levels), crash, sec, int((stamp - sec) * 1e9))))
         if expect_cmd:
             assert self.spin_until(lambda: len(self.cmds) > n), "no cmd_vel for a state"
         else:
-            self.spin_until(lambda: len(self.cmds) > n, timeout=0.2)
-            assert len(self.cmds) == n, "cmd_vel where the agent must be silent"
+            assert self.spin_until(lambda: self.states_handled.count > handled_before), "the agent never got the state"
+            assert self.agent_cmds.count == published_before and len(self.cmds) == n, (
+                "cmd_vel where the agent must be silent")
         return self.cmds[-1] if expect_cmd else None
 
     def set_recovering(self, active: bool, end_stamp: float | None = None):

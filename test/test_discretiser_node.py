@@ -3,10 +3,10 @@ import math
 
 import pytest
 from rclpy.parameter import Parameter
-from sonar_rig import CLEAR, SIM_TIME, SonarRig
+from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, timer_runs
 
 from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.layout import CMD_VEL_TOPIC, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, STATE_SENSORS, STATE_TOPIC
 from qpicar_ros.messages import decode_state
 
 PERIOD = 0.1
@@ -65,10 +65,12 @@ def test_stale_sensor_stops_the_car_and_publishes_no_state(graph, spin_until):
         t += PERIOD
     states = len(rig.states)
     no_front = {k: v for k, v in CLEAR.items() if k != "front"}
+    tick_handled = handled(node, "/clock", *(SONAR_BY_NAME[n].topic for n in no_front))
     while t < 1.0:  # the front sonar falls silent for 0.8 s
+        before = tick_handled.count
         rig.publish_clock(t)
         rig.publish_ranges(t, no_front)
-        spin_until(lambda: False, timeout=0.02)
+        assert spin_until(lambda n=before: tick_handled.count == n + 1 + len(no_front)), f"tick {t} not handled"
         t += PERIOD
     assert spin_until(lambda: rig.cmds), "no stop command while stale"
     assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in rig.cmds)
@@ -87,9 +89,13 @@ def test_stale_sensor_stops_the_car_and_publishes_no_state(graph, spin_until):
 
 def test_never_heard_sensors_are_stale_after_the_timeout(graph, spin_until):
     node, rig = graph
+    clock, stale_checks = handled(node, "/clock"), timer_runs(node, node.get_parameter("stale_check_period").value)
+    stops = published(node, CMD_VEL_TOPIC)
     rig.publish_clock(10.0)
-    spin_until(lambda: False, timeout=0.05)
-    assert rig.cmds == []
+    assert spin_until(lambda: clock.count == 1)
+    checks = stale_checks.count
+    assert spin_until(lambda: stale_checks.count > checks)  # the stale check ran at 10.0 s
+    assert stops.count == 0 and rig.cmds == []
     rig.publish_clock(10.6)
     assert spin_until(lambda: rig.cmds)
     assert rig.states == []

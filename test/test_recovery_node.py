@@ -1,11 +1,11 @@
 """The recovery node with real Range publishers on a sim clock, in one executor."""
 import pytest
 from rclpy.parameter import Parameter
-from sonar_rig import CLEAR, SIM_TIME, SonarRig
+from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published
 
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, SONAR_BY_NAME
 from qpicar_ros.messages import CrashEvent, RecoveryEnd, decode_record
 from qpicar_ros.recovery_node import RECOVERY_SENSORS, RecoveryNode
 
@@ -22,19 +22,23 @@ def start(ros_context, executor, spin_until, log_path, **params):
     executor.add_node(rig)
     assert spin_until(lambda: rig.connected(CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, sonars=RECOVERY_SENSORS)
                       and rig.active)
+    rig.tick_handled = handled(node, "/clock", *(SONAR_BY_NAME[n].topic for n in RECOVERY_SENSORS))
+    rig.node_cmds = published(node, CMD_VEL_TOPIC)
     return node, rig
 
 
 def drive(rig, spin_until, t, ticks, ranges, expect_command):
     """`ticks` sim ticks from `t`; while recovering the node answers each one with exactly one command."""
     for _ in range(ticks):
-        before = len(rig.cmds)
+        before, handled_before, published_before = len(rig.cmds), rig.tick_handled.count, rig.node_cmds.count
         rig.publish_clock(t)
         rig.publish_ranges(t, ranges)
         if expect_command:
             assert spin_until(lambda n=before: len(rig.cmds) > n), f"no command at t={t:.1f}"
         else:
-            spin_until(lambda: False, timeout=0.01)
+            assert spin_until(lambda n=handled_before: rig.tick_handled.count == n + 1 + len(RECOVERY_SENSORS)), (
+                f"tick t={t:.1f} not handled")
+            assert rig.node_cmds.count == published_before, f"a command at t={t:.1f}"
         t += PERIOD
     return t
 
