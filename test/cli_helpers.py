@@ -1,4 +1,5 @@
-"""Helpers shared by the CLI tests: receiving from a node in another process, checking processes are gone."""
+"""Helpers shared by the CLI tests: receiving from a node in another process, checking processes are gone,
+and running a discovering command until what it reports is there."""
 import time
 
 from rclpy.node import Node
@@ -29,3 +30,18 @@ def wait_gone(pids, timeout: float = 10.0) -> list[int]:
     while time.monotonic() < deadline and any(alive(p) for p in pids):
         time.sleep(0.05)
     return [p for p in pids if alive(p)]
+
+
+def until_discovered(attempt, done, timeout: float = 30.0, first_wait: float = 0.5):
+    """attempt(wait) -> result, with a discovery wait of 0.5, 1, 2, ... s, until done(result) or `timeout` s pass.
+
+    A command's fresh node needs its own discovery time, which no fixed wait bounds on a loaded machine;
+    the last result is returned for the test to assert on.
+    """
+    deadline = time.monotonic() + timeout
+    wait = first_wait
+    while True:
+        result = attempt(wait)
+        if done(result) or time.monotonic() + wait >= deadline:
+            return result
+        wait *= 2

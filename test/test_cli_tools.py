@@ -8,7 +8,7 @@ import sys
 
 import pytest
 import yaml
-from cli_helpers import receive_one
+from cli_helpers import receive_one, until_discovered
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
@@ -49,16 +49,24 @@ def test_echo_csv_prints_a_header_and_one_row_per_message(sim_process, capsys):
 
 
 def test_echo_of_a_topic_nobody_publishes_fails_after_the_discovery_wait(sim_process, capsys):
-    # The wait must outlast discovery of the sim's topics (a fresh node on a loaded 2-core machine took more
-    # than 0.5 s), since the error lists them.
-    assert qpicar(["echo", "sonar/ghost", "--wait", "3"]) == 1
-    err = capsys.readouterr().err
+    # The error lists the topics the command discovered: waits grow until the sim's are among them (a fresh
+    # node on a loaded 2-core machine took more than 0.5 s).
+    def echo_ghost(wait):
+        return qpicar(["echo", "sonar/ghost", "--wait", str(wait)]), capsys.readouterr().err
+
+    code, err = until_discovered(echo_ghost, lambda result: "/sonar/front" in result[1])
+    assert code == 1
     assert "topic /sonar/ghost does not exist" in err and "/sonar/front" in err
 
 
 def test_topics_lists_the_six_sonars_with_type_publisher_and_rate(sim_process, capsys):
-    assert qpicar(["topics", "--wait", "3", "--duration", "2"]) == 0
-    lines = {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
+    def topics(wait):
+        code = qpicar(["topics", "--wait", str(wait), "--duration", "2"])
+        return code, {line.split()[0]: line.split() for line in capsys.readouterr().out.splitlines()}
+
+    expected = ["/clock", *(f"/{sonar.topic}" for sonar in SONARS)]
+    code, lines = until_discovered(topics, lambda result: all(topic in result[1] for topic in expected))
+    assert code == 0
     for sonar in SONARS:
         topic, type_, pubs, _, _, _, rate, unit = lines[f"/{sonar.topic}"]
         assert type_ == "[sensor_msgs/msg/Range]" and pubs == "1" and unit == "Hz"
