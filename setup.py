@@ -18,20 +18,21 @@ setup(
     # ROS 2 packages (rclpy, messages) come from apt on a ROS machine and from
     # requirements.txt on the pip route, so they are not listed here.
     install_requires=["setuptools", "numpy", "pymunk>=7,<8", "PyYAML"],
-    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["octasonic", "spidev", "smbus2", "gpiozero"]},
+    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["spidev", "smbus2", "gpiozero"]},
     zip_safe=True,
     maintainer="qpicar_ros developers",
     maintainer_email="qpicar@example.com",
     description="Q-learning and DQN for the six-sonar QPiCar robot car in ROS 2",
     license="MIT",
     tests_require=["pytest"],
+    # Each node's script imports its module lazily (qpicar_ros/entry_points.py): Ctrl-C during start-up is quiet.
     entry_points={
         "console_scripts": [
-            "sim = sim_bridge.sim_node:main",
-            "discretiser = qpicar_ros.discretiser_node:main",
-            "recovery = qpicar_ros.recovery_node:main",
-            "agent = qpicar_ros.agent_node:main",
-            "hardware = qpicar_ros.hardware_node:main",
+            "sim = qpicar_ros.entry_points:sim",
+            "discretiser = qpicar_ros.entry_points:discretiser",
+            "recovery = qpicar_ros.entry_points:recovery",
+            "agent = qpicar_ros.entry_points:agent",
+            "hardware = qpicar_ros.entry_points:hardware",
             "qpicar = qpicar_ros.cli:main",
         ],
     },

@@ -2,9 +2,10 @@
 
     ros2 launch qpicar_ros sim_train.launch.py [namespace:=/car1] [node.param:=value ...] [param:=value ...]
 
-The graph is defined once, in qpicar_ros/graphs.py ("sim"), shared with `qpicar launch sim`.
+The graph is defined once, in qpicar_ros/graphs.py ("sim"), shared with `qpicar launch sim`;
+--show-args lists the arguments (qpicar_ros/launch_files.py), and an unknown one is refused.
 """
-from qpicar_ros.graphs import launch_description
+from qpicar_ros.launch_files import launch_description
 
 
 def generate_launch_description():

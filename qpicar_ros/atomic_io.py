@@ -1,4 +1,5 @@
 """Writing the files a user cares about without ever leaving half of one behind."""
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -38,7 +39,12 @@ def append_line_durable(path: str | os.PathLike, line: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
-        os.write(fd, line.encode())
+        data = line.encode()
+        size = os.fstat(fd).st_size
+        written = os.write(fd, data)
+        if written != len(data):  # a full disk can take part of a write without an error: undo the torn line
+            os.ftruncate(fd, size)
+            raise OSError(errno.ENOSPC, f"short write ({written} of {len(data)} bytes), undone", str(path))
         os.fsync(fd)
     finally:
         os.close(fd)

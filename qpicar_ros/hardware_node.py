@@ -18,12 +18,14 @@ from sensor_msgs.msg import Range
 from std_srvs.srv import SetBool
 
 from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller
+from qpicar_ros.hardware.pca9685 import ChannelError
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONARS
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
 
 QOS = QoSProfile(depth=10)  # reliable, volatile (msg_notes/topics.md)
 DRIVE_RETRY_PERIOD = 2.0  # s between attempts to bring up a missing PCA9685
+BAD_COMMAND_WARN_HOLD = 5.0  # s the drive diagnostic stays WARN after a non-finite cmd_vel
 
 
 class HardwareNode(Node):
@@ -45,6 +47,7 @@ class HardwareNode(Node):
         self._next_drive_attempt = 0.0
         self.estop = False
         self.drive_errors = self.bad_commands = self.commands = 0
+        self.last_bad_command = None  # steady time of the last non-finite cmd_vel
         self.drive_error = ""
         self._bring_up_drive()
 
@@ -85,6 +88,7 @@ class HardwareNode(Node):
         v, w = msg.linear.x, msg.angular.z
         if not (math.isfinite(v) and math.isfinite(w)):
             self.bad_commands += 1
+            self.last_bad_command = time.monotonic()
             self.get_logger().warn(f"non-finite cmd_vel ({v}, {w}): stopping", throttle_duration_sec=2.0)
             self._safe_stop()
             return
@@ -136,6 +140,8 @@ class HardwareNode(Node):
             self.driver, self._resources = make_driver(self.config, self.devices)
             self.driver.emergency_stop(self.estop)
             self.drive_error = ""
+        except ChannelError:  # a channel parameter the chip does not have: no retry can help, refuse to start
+            raise
         except Exception as exc:
             self.drive_errors += 1
             self.drive_error = repr(exc)
@@ -158,6 +164,9 @@ class HardwareNode(Node):
             drive.level, drive.message = DiagnosticStatus.ERROR, f"not up: {self.drive_error}"
         elif d.estopped:
             drive.level, drive.message = DiagnosticStatus.WARN, "emergency stop latched"
+        elif self.last_bad_command is not None and time.monotonic() - self.last_bad_command < BAD_COMMAND_WARN_HOLD:
+            drive.level = DiagnosticStatus.WARN
+            drive.message = f"non-finite cmd_vel refused, car stopped ({self.bad_commands} so far)"
         else:
             drive.level = DiagnosticStatus.WARN if self.drive_error else DiagnosticStatus.OK
             drive.message = self.drive_error or "ok"

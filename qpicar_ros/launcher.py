@@ -15,6 +15,7 @@ killed supervisor leaves no orphans: call launch_graph from a thread that
 lives as long as the graph (the main thread, normally).
 """
 import ctypes
+import functools
 import os
 import shutil
 import signal
@@ -213,7 +214,7 @@ class GraphProcesses:
             stdout=stdout,
             stderr=subprocess.STDOUT if stdout is not None else None,
             start_new_session=True,  # own process group: Ctrl-C reaches the launcher, which stops nodes in order
-            preexec_fn=_child_setup,
+            preexec_fn=functools.partial(_child_setup, os.getpid()),
         )
         proc = NodeProcess(name, command, popen)
         self.processes.append(proc)
@@ -305,12 +306,25 @@ def _signal_group(proc: NodeProcess, sig: int) -> None:
         pass
 
 
-def _child_setup() -> None:
+def _child_setup(launcher_pid: int) -> None:
     # Runs in the child between fork and exec. A launcher started in the background of a shell has
     # SIGINT ignored, which its children would inherit: give them the default, so SIGINT stops them.
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-    # Ask Linux to SIGTERM the child when the launcher dies.
+    # Ask Linux to SIGTERM the child when the launcher dies (the node then stops cleanly, and
+    # node_runner's shutdown deadline ends it even if DDS teardown hangs).
     try:
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):
         pass
+    if os.getppid() != launcher_pid:  # the launcher died before the request took effect: no node to run
+        os._exit(1)
+
+
+def restore_sigint() -> None:
+    """Make Ctrl-C reach this process even if it was started with SIGINT ignored (`cmd &` in a script).
+
+    Python installs its KeyboardInterrupt handler only when SIGINT is not ignored at start-up, so a
+    launcher started in the background of a script would ignore SIGINT and never stop its graph.
+    """
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)

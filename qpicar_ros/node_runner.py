@@ -1,30 +1,118 @@
-"""The `main()` of every node, as in ros2/examples' minimal nodes."""
+"""The `main()` of every node, as in ros2/examples' minimal nodes, plus the process rules of msg_notes/faults.md.
+
+- Ctrl-C or SIGTERM is a clean stop: `destroy_node` (where nodes save their files and stop the car)
+  runs, then the process ends with `os._exit`, skipping an interpreter teardown that takes seconds
+  with torch loaded (the DQN agent: ~4 s, beyond `ros2 launch`'s SIGTERM escalation).
+- A node that cannot start (bad file, bad parameter) prints one line naming it and exits 1, no traceback.
+- A signal during start-up ends the process quietly with 0: nothing ran, nothing was lost.
+- Once shutdown has begun the process has SHUTDOWN_DEADLINE seconds; if DDS teardown hangs (seen after
+  the launcher was killed), SIGALRM's default action ends it: it can never spin on as an orphan.
+- A file still unsaved at the end (a crash log on a read-only mount, a failed final checkpoint save)
+  is named in one line and the exit code is 1, so the launch that ran the node does not report success.
+"""
+import ctypes
+import os
+import signal
+import sys
+import traceback
+
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from qpicar_ros import crashlog, unsaved
+
+SHUTDOWN_DEADLINE = 5  # s from the stop request to the end of the process, whatever hangs
+# What a node raises when its files or parameters cannot be used: the message says which (start-up refusal).
+REFUSALS = (ValueError, OSError, ParameterException)
+
 
 def spin(node_class, args=None) -> None:
-    """Init, spin `node_class()` until Ctrl-C or SIGTERM, destroy it, shut down.
+    """Init, spin `node_class()` until Ctrl-C or SIGTERM, destroy it, shut down, exit (never returns).
 
     rclpy's default signal handlers turn SIGINT and SIGTERM into a context
-    shutdown, so `destroy_node` (where nodes save their files and stop the
-    car) runs on both. Discovery range and domain come from the environment
-    (the project's scripts and tests set both; see ros_env).
+    shutdown, so `destroy_node` runs on both. Discovery range and domain come
+    from the environment (the project's scripts and tests set both; see ros_env).
     """
-    rclpy.init(args=args)
+    try:
+        code = run(node_class, args)
+    except SystemExit as e:  # sys.exit() in a callback: its code is the node's
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except KeyboardInterrupt:  # a second Ctrl-C while stopping: stop now
+        code = 0
+    except BaseException:  # a bug: the traceback is the useful report
+        traceback.print_exc()
+        code = 1
+    exit_now(code)
+
+
+def run(node_class, args=None) -> int:
+    """Everything `spin` does but the exit; returns the exit code."""
+    try:
+        rclpy.init(args=args)
+    except KeyboardInterrupt:
+        return 0
     node = None
     try:
-        node = node_class()
+        try:
+            node = node_class()
+        except REFUSALS as err:
+            if not rclpy.ok():  # Ctrl-C while starting: whatever failed, failed because of it
+                return 0
+            print(f"[ERROR] [{_name(node_class)}]: refusing to start: {one_line(err)}", file=sys.stderr)
+            return 1
+        except (KeyboardInterrupt, ExternalShutdownException, _rclpy.RCLError):
+            if rclpy.ok():
+                raise
+            return 0
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except _rclpy.RCLError:
-        # A signal can shut the context down between the executor's context check and its
-        # wait-set creation; that is the same clean shutdown, reported as an RCLError.
+    except (_rclpy.RCLError, RuntimeError):
+        # A signal can shut the context down between the executor's context check and its wait set (an
+        # RCLError), or while it takes a message ("Unable to convert call argument '0' to Python object"):
+        # both are the same clean shutdown. While the context is up they are real errors.
         if rclpy.ok():
             raise
     finally:
+        signal.alarm(SHUTDOWN_DEADLINE)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    return _unsaved_files(_name(node_class))
+
+
+def _unsaved_files(name: str) -> int:
+    crashlog.flush_all()  # last retry of rows kept in memory
+    missing = unsaved.pending()
+    for path, reason in missing.items():
+        print(f"[ERROR] [{name}]: {path}: {reason}", file=sys.stderr)
+    return 1 if missing else 0
+
+
+def exit_now(code: int) -> None:
+    """Flush Python's and C's buffered output (rcutils logs through stdio), then end the process at once."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+    os._exit(code)
+
+
+def one_line(err: BaseException) -> str:
+    """An exception as one line that names the file when the OS gave one."""
+    if isinstance(err, OSError) and err.filename is not None and err.strerror:
+        text = f"{err.filename}: {err.strerror}"
+    else:
+        text = str(err) or type(err).__name__
+    return " ".join(text.split())
+
+
+def _name(node_class) -> str:
+    return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] not in ("", "-c") else node_class.__name__

@@ -87,6 +87,14 @@ def grouped_obstacles(name: str, flat) -> tuple[tuple[float, ...], ...]:
     flat, width = [float(v) for v in flat], OBSTACLE_WIDTHS[name]
     if len(flat) % width:
         raise ValueError(f"{name} needs groups of {width} numbers, got {len(flat)}")
+    # A NaN or negative size makes every sonar read -inf with the car nowhere near it: refuse the parameter.
+    for i, value in enumerate(flat):
+        if not math.isfinite(value):
+            raise ValueError(f"{name}[{i}] = {value}: obstacle coordinates and sizes must be finite")
+    if name == "circle_obstacles":
+        for i in range(2, len(flat), width):
+            if flat[i] <= 0.0:
+                raise ValueError(f"{name}[{i}] = {flat[i]}: an obstacle's radius must be positive (m)")
     return tuple(tuple(flat[i:i + width]) for i in range(0, len(flat), width))
 
 

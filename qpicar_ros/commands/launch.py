@@ -18,7 +18,8 @@ graphs:
   car    the real car: hardware, discretiser, recovery, agent, wall-clock time
 
 Ctrl-C (or SIGTERM) stops every node (SIGINT first, so the agent saves its checkpoint); if one node exits,
-the others are stopped too. Exit code 0 after a clean stop, 1 if a node failed, 2 for bad arguments."""
+the others are stopped too. Exit code 0 after a clean stop, 1 if a node failed (or could not save its
+files), 2 for bad arguments."""
 
 
 def register(subparsers) -> None:
@@ -47,7 +48,8 @@ def run(args) -> int:
     except (ValueError, FileNotFoundError) as e:
         print(f"qpicar launch: {e}", file=sys.stderr)
         return 2
-    # SIGTERM (e.g. from a service manager) ends the graph like Ctrl-C does.
+    # SIGTERM (e.g. from a service manager) ends the graph like Ctrl-C does; so does SIGINT, even inherited ignored.
+    launcher.restore_sigint()
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         while not handle.wait(timeout=0.2):
@@ -57,7 +59,12 @@ def run(args) -> int:
     finally:
         handle.stop(timeout=args.stop_timeout)
         signal.signal(signal.SIGTERM, previous)
-    failed = handle.first_exit is not None and handle.first_exit.returncode != 0
+    # Any node ending badly fails the launch: one that exited on its own, one whose final save failed
+    # (node_runner exits 1), one that had to be killed.
+    failed = {name: code for name, code in handle.returncodes.items() if code != 0}
+    if failed:
+        print(f"qpicar launch: not a clean stop: {', '.join(f'{n} exit {c}' for n, c in failed.items())}",
+              file=sys.stderr)
     return 1 if failed else 0
 
 

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from qpicar_ros.car_model import CarModel
+from qpicar_ros.hardware.pca9685 import check_channel
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,7 @@ class ServoCalibration:
 
 class SteeringServo:
     def __init__(self, pwm, calibration: ServoCalibration, max_steering: float):
+        check_channel(calibration.channel, "servo_channel")
         self.pwm = pwm
         self.calibration = calibration
         self.max_steering = max_steering
@@ -57,7 +59,8 @@ class RearMotors:
         if len(pwm_channels) != len(direction_pins):
             raise ValueError("one direction pin per motor PWM channel")
         self.pwm = pwm
-        self.pwm_channels = tuple(pwm_channels)
+        # Checked here, before any command: a channel the chip does not have would fail every command later.
+        self.pwm_channels = tuple(check_channel(c, "motor_pwm_channels") for c in pwm_channels)
         self.direction_pins = tuple(direction_pins)  # gpiozero DigitalOutputDevice (or anything with .value)
         self.reversed_polarity = reversed_polarity
         self.duty = 0.0  # signed, + = forward
@@ -84,7 +87,12 @@ class RearMotors:
 
 @dataclass(frozen=True)
 class SpeedMapping:
-    """Speed (m/s) -> PWM duty: the car model's forward speed runs at `speed_scale` (the report's 65 %)."""
+    """Speed (m/s) -> PWM duty: the car model's forward speed runs at `speed_scale` (the report's 65 %).
+
+    The duty is clamped to +-speed_scale, not +-1: the car was calibrated, and learned, at that speed
+    (forward and the recovery reverse alike), so a faster command (a teleop tool, a bad message) runs
+    it at the configured maximum, never at 100 % PWM.
+    """
 
     forward_speed: float = CarModel().forward_speed
     speed_scale: float = 0.65
@@ -93,7 +101,7 @@ class SpeedMapping:
     def duty(self, linear_x: float) -> float:
         if abs(linear_x) < self.min_speed:
             return 0.0
-        return max(-1.0, min(1.0, linear_x / self.forward_speed * self.speed_scale))
+        return max(-self.speed_scale, min(self.speed_scale, linear_x / self.forward_speed * self.speed_scale))
 
 
 class CarDriver:
@@ -112,18 +120,22 @@ class CarDriver:
         self.estopped = False
         self.last_command_time = None  # None: stopped, no live command
         self.timeouts = 0  # times the watchdog stopped the car
+        self.non_finite_commands = 0  # NaN/inf Twists refused (the car stopped instead); diagnostics WARN on them
 
     def start(self) -> None:
         self.motors.stop()
         self.steering.centre()
 
     def command(self, linear_x: float, angular_z: float, now: float) -> bool:
-        """Apply a Twist; returns False (and keeps the car stopped) while the emergency stop is latched."""
+        """Apply a Twist; returns False (and keeps the car stopped) while the emergency stop is latched
+        or when the Twist is not finite (counted in `non_finite_commands`)."""
         if self.estopped:
             self.motors.stop()
             return False
         if not (math.isfinite(linear_x) and math.isfinite(angular_z)):
-            raise ValueError(f"non-finite Twist linear.x={linear_x} angular.z={angular_z}")
+            self.non_finite_commands += 1
+            self.safe_stop()
+            return False
         self.steering.steer(self.car.steering_from_twist(linear_x, angular_z))
         self.motors.run(self.speed.duty(linear_x))
         self.last_command_time = now if self.motors.duty else None

@@ -1,10 +1,12 @@
 """The Octasonic breakout's sonar readings as REP 117 ranges, surviving SPI trouble (no ROS).
 
-The protocol is the PyPI `octasonic` library's: one SPI byte per request, the command
+The protocol is the PyPI `octasonic` library's (v1.1): one SPI byte per request, the command
 in the high nibble and the parameter (channel, count, ...) in the low nibble; the reply
 comes back during the next byte, which the library sends as 0x00. The library opens
-bus 0 at a hard-coded 600 Hz, so `OctasonicBoard` keeps its protocol but takes an SPI
-device that we open with the bus, device and speed of our parameters.
+bus 0 at a hard-coded 600 Hz and imports spidev when it is imported, so `OctasonicBoard`
+speaks the same protocol itself on an SPI device that we open with the bus, device and
+speed of our parameters: the fake devices need no hardware library at all, the real car
+only spidev.
 
 What the firmware's readings mean (andygrove/octasonic-firmware): integer centimetres;
 `max_distance` (255 at power-up) when the echo did not come back in time (nothing within
@@ -15,20 +17,54 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from octasonic import Octasonic
-
 from qpicar_ros.layout import SONAR_MIN_RANGE
 
 ZERO_MEANS = ("invalid", "too_close")  # raw 0 -> NaN, or -inf
 MAX_MEANS = ("no_echo", "max_range")  # raw max_distance -> +inf, or max_range itself
+# The library's command codes (octasonic/octasonic.py), high nibble of the request byte.
+CMD_NO_COMMAND, CMD_GET_PROTOCOL_VERSION, CMD_SET_SENSOR_COUNT, CMD_GET_SENSOR_COUNT = 0x0, 0x1, 0x2, 0x3
+CMD_GET_SENSOR_READING, CMD_SET_INTERVAL, CMD_TOGGLE_LED, CMD_SET_MAX_DISTANCE = 0x4, 0x5, 0x6, 0x7
+CMD_GET_MAX_DISTANCE, CMD_GET_FIRMWARE_VERSION_MAJOR, CMD_GET_FIRMWARE_VERSION_MINOR = 0x8, 0x9, 0xA
 
 
-class OctasonicBoard(Octasonic):
-    """The `octasonic` library's protocol on an SPI device opened by the caller."""
+class OctasonicBoard:
+    """The `octasonic` library's protocol (and method names) on an SPI device opened by the caller."""
 
-    def __init__(self, spi):  # the library's __init__ would open bus 0 at 600 Hz itself
+    def __init__(self, spi):
         self.spi = spi
-        self.send(0x00, 0x00)  # as the library does: prime the reply register, ignore the answer
+        self.send(CMD_NO_COMMAND, 0x00)  # as the library does: prime the reply register, ignore the answer
+
+    def send(self, cmd: int, param: int) -> int:
+        """One request byte, then a no-command byte during which the reply comes back."""
+        self.spi.xfer([(cmd << 4) | param])
+        return self.spi.xfer([CMD_NO_COMMAND])[0]
+
+    def get_protocol_version(self) -> int:
+        return self.send(CMD_GET_PROTOCOL_VERSION, 0x00)
+
+    def get_firmware_version(self) -> str:  # protocol version 2
+        return f"{self.send(CMD_GET_FIRMWARE_VERSION_MAJOR, 0)}.{self.send(CMD_GET_FIRMWARE_VERSION_MINOR, 0)}"
+
+    def set_sensor_count(self, count: int) -> None:
+        self.send(CMD_SET_SENSOR_COUNT, count)
+
+    def get_sensor_count(self) -> int:
+        return self.send(CMD_GET_SENSOR_COUNT, 0x00)
+
+    def get_sensor_reading(self, index: int) -> int:
+        return self.send(CMD_GET_SENSOR_READING, index)
+
+    def toggle_led(self) -> None:
+        self.send(CMD_TOGGLE_LED, 0x00)
+
+    def set_max_distance(self, max_distance: int) -> None:
+        self.send(CMD_SET_MAX_DISTANCE, max_distance)
+
+    def get_max_distance(self) -> int:
+        return self.send(CMD_GET_MAX_DISTANCE, 0x00)
+
+    def set_interval(self, interval: int) -> None:
+        self.send(CMD_SET_INTERVAL, interval)
 
     def close(self) -> None:
         self.spi.close()

@@ -18,6 +18,17 @@ COUNTS = 4096  # 12-bit counter per PWM period
 N_CHANNELS = 16
 
 
+class ChannelError(ValueError):
+    """A PCA9685 channel number that does not exist: a parameter error, so the node refuses to start."""
+
+
+def check_channel(channel, parameter: str) -> int:
+    """`channel` if it is one of the chip's 0..15, else ChannelError naming `parameter` (e.g. motor_pwm_channels)."""
+    if isinstance(channel, bool) or not isinstance(channel, int) or not 0 <= channel < N_CHANNELS:
+        raise ChannelError(f"{parameter}: PCA9685 channel {channel!r} is not in 0..{N_CHANNELS - 1}")
+    return channel
+
+
 def prescale_for(frequency: float, oscillator: float = OSCILLATOR_HZ) -> int:
     """PRE_SCALE for an output `frequency` (datasheet 7.3.5): round(osc / (4096 f)) - 1, limited to 3..255."""
     prescale = round(oscillator / (COUNTS * frequency)) - 1
@@ -58,8 +69,7 @@ class PCA9685:
 
     def set_counts(self, channel: int, on: int, off: int) -> None:
         """Output high from count `on` to count `off` of each 4096-count period."""
-        if not 0 <= channel < N_CHANNELS:
-            raise ValueError(f"PCA9685 channel {channel} is not in 0..15")
+        check_channel(channel, "channel")
         if not (0 <= on < COUNTS and 0 <= off < COUNTS):
             raise ValueError(f"PWM counts must be in 0..4095, got on={on} off={off}")
         self._write_channel_registers(LED0_ON_L + 4 * channel, on, off)

@@ -2,9 +2,11 @@
 
 Neither format can execute code on load: numpy reads with allow_pickle=False (the metadata is a
 JSON string in a unicode array), torch with weights_only=True. Writes are atomic (temp file,
-fsync, rename). A file is only replaced when it belongs to the same run (`run_id` in its
-metadata) or the caller passes overwrite=True; anything unreadable or foreign is refused and
-left untouched.
+fsync, rename). Loading checks the values too (`check_values`): every number of the payload must be
+finite and every counter of the metadata a whole number in 0..MAX_COUNTER, so a damaged file is
+refused with one line naming the file and the field instead of steering the car by NaN. A file is
+only replaced when it belongs to the same run (`run_id` in its metadata) or the caller passes
+overwrite=True; anything unreadable or foreign is refused and left untouched.
 """
 import io
 import json
@@ -14,11 +16,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from qpicar_ros import unsaved
 from qpicar_ros.atomic_io import atomic_write_bytes
 
 FORMAT = "qpicar_ros.checkpoint"
 FORMAT_VERSION = 1
 KINDS = ("qtable", "dqn")
+COUNTERS = ("episode", "steps", "learn_steps")  # metadata fields that count something: whole numbers >= 0
+# No run makes more: 10^12 control steps at 10 Hz are 3,000 years. Larger means a damaged or hand-made file.
+MAX_COUNTER = 10**12
 
 
 class CheckpointError(ValueError):
@@ -28,6 +34,15 @@ class CheckpointError(ValueError):
 def save(path: str | os.PathLike, kind: str, metadata: dict, payload: dict, overwrite: bool = False) -> None:
     """Write a checkpoint atomically. `payload`: {"q": ndarray} for qtable, state_dicts for dqn."""
     path = Path(path)
+    try:
+        _save(path, kind, metadata, payload, overwrite)
+    except Exception as err:
+        unsaved.mark(path, f"checkpoint not saved ({err})")
+        raise
+    unsaved.clear(path)
+
+
+def _save(path: Path, kind: str, metadata: dict, payload: dict, overwrite: bool) -> None:
     metadata = {"format": FORMAT, "format_version": FORMAT_VERSION, "kind": kind, **metadata}
     if path.exists() and not overwrite:
         _check_same_run(path, metadata.get("run_id"))
@@ -53,7 +68,46 @@ def load(path: str | os.PathLike, kind: str | None = None) -> tuple[dict, dict]:
         )
     if kind is not None and metadata.get("kind") != kind:
         raise CheckpointError(f"{path}: holds a {metadata.get('kind')!r} checkpoint, expected {kind!r}")
+    check_values(path, metadata, payload)
     return metadata, payload
+
+
+def check_values(path, metadata: dict, payload: dict) -> None:
+    """CheckpointError naming `path` and the field: a counter that is not a whole number in 0..MAX_COUNTER,
+    a non-finite epsilon, or a NaN/inf anywhere in the payload (Q-table, network weights, optimizer state)."""
+    for name in COUNTERS:
+        if name not in metadata:
+            continue
+        value = metadata[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CheckpointError(f"{path}: field {name!r} = {value!r} is not a whole number")
+        if not 0 <= value <= MAX_COUNTER:
+            raise CheckpointError(f"{path}: field {name!r} = {value} is outside 0..{MAX_COUNTER}")
+    epsilon = metadata.get("epsilon", 0.0)
+    if isinstance(epsilon, bool) or not isinstance(epsilon, int | float) or not np.isfinite(epsilon):
+        raise CheckpointError(f"{path}: field 'epsilon' = {epsilon!r} is not a finite number")
+    for name, values in _arrays(payload):
+        bad = int(np.size(values) - np.count_nonzero(np.isfinite(values)))
+        if bad:
+            raise CheckpointError(f"{path}: field {name!r} holds {bad} non-finite value(s) (NaN or inf)")
+
+
+def _arrays(tree, prefix: str = ""):
+    """(dotted name, ndarray) of every numeric array or tensor in a nested payload (state_dicts included)."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _arrays(value, f"{prefix}{key}.")
+    elif isinstance(tree, list | tuple):
+        for i, value in enumerate(tree):
+            yield from _arrays(value, f"{prefix}{i}.")
+    elif isinstance(tree, torch.Tensor):
+        if tree.is_floating_point():
+            yield prefix.rstrip("."), tree.detach().cpu().numpy()
+    elif isinstance(tree, np.ndarray):
+        if np.issubdtype(tree.dtype, np.floating):
+            yield prefix.rstrip("."), tree
+    elif isinstance(tree, float):
+        yield prefix.rstrip("."), np.float64(tree)
 
 
 def _read(path: Path) -> tuple[dict, dict]:

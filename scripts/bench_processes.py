@@ -1,0 +1,75 @@
+"""How long the sim graph's processes take to come up and to go away (msg_notes/faults.md, issue 13: 15, 21).
+
+    .venv/bin/python scripts/bench_processes.py [--algorithm dqn] [--runs 2]
+
+Per run: the graph starts under the project's launcher (qpicar_ros.launcher.launch_graph, as
+`qpicar launch sim` does) in a private ROS domain and data directory; "first command" is the
+wall time from the launch to the first cmd_vel on the graph (the agent's answer to the first state);
+after a few more seconds every node gets SIGINT at once and each one's exit time and code is
+recorded. Prints one line per run.
+"""
+import argparse
+import os
+import sys
+import tempfile
+import threading
+import time
+
+from qpicar_ros import launcher, ros_env
+
+
+def one_run(algorithm: str, settle: float) -> dict:
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+
+    data = tempfile.mkdtemp(prefix="qpicar_bench_")
+    env = dict(os.environ, QPICAR_DATA_DIR=data)
+    overrides = {"agent": {"algorithm": algorithm, "checkpoint": f"{data}/agent.ckpt"},
+                 "recovery": {"crash_log": f"{data}/crash_log.csv"}}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("bench_processes", context=context)
+    first = threading.Event()
+    node.create_subscription(TwistStamped, "cmd_vel", lambda _msg: first.set(), 10)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    t0 = time.monotonic()
+    handle = launcher.launch_graph("sim", overrides, env=env, output=None)
+    while not first.is_set() and time.monotonic() - t0 < 60 and handle.alive():
+        executor.spin_once(timeout_sec=0.05)
+    first_command = time.monotonic() - t0 if first.is_set() else float("nan")
+    executor.shutdown()
+    node.destroy_node()
+    context.try_shutdown()
+    time.sleep(settle)
+    stopped = {}
+    t_sig = time.monotonic()
+    stopper = threading.Thread(target=handle.stop, kwargs={"timeout": 10.0})
+    stopper.start()
+    while len(stopped) < len(handle.processes):
+        for p in handle.processes:
+            if p.name not in stopped and p.returncode is not None:
+                stopped[p.name] = (time.monotonic() - t_sig, p.returncode)
+        time.sleep(0.005)
+    stopper.join()
+    return {"first_command": first_command, "stopped": stopped}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algorithm", default="dqn", choices=("dqn", "qlearning"))
+    parser.add_argument("--runs", type=int, default=2)
+    parser.add_argument("--settle", type=float, default=3.0, help="seconds of running after the first command")
+    args = parser.parse_args()
+    ros_env.localhost_only()
+    os.environ["ROS_DOMAIN_ID"] = str(ros_env.claim_domain_id())
+    for i in range(args.runs):
+        r = one_run(args.algorithm, args.settle)
+        stops = ", ".join(f"{n} {t:.2f} s (exit {c})" for n, (t, c) in r["stopped"].items())
+        print(f"run {i + 1} {args.algorithm}: first command {r['first_command']:.2f} s after launch; "
+              f"after SIGINT: {stops}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
