@@ -25,10 +25,10 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-pymunk-pip</exec_depend>
-  <exec_depend>python3-torch-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-spidev</exec_depend>
+  <!-- Keys checked against ros/rosdistro rosdep/{base,python}.yaml for ubuntu noble. pymunk and torch
+       (torch==2.13.0, the CPU wheel) are pip-only and left out: see the README's ROS-route paragraph. -->
+  <exec_depend>python3-spidev-pip</exec_depend>
   <exec_depend>python3-smbus2</exec_depend>
   <exec_depend>python3-gpiozero</exec_depend>
 
