@@ -36,7 +36,7 @@ def spin(node_class, args=None) -> None:
     from the environment (the project's scripts and tests set both; see ros_env).
     """
     try:
-        code = run(node_class, args)
+        code = _run(node_class, args)
     except SystemExit as e:  # sys.exit() in a callback: its code is the node's
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
     except KeyboardInterrupt:  # a second Ctrl-C while stopping: stop now
@@ -44,11 +44,13 @@ def spin(node_class, args=None) -> None:
     except BaseException:  # a bug: the traceback is the useful report
         traceback.print_exc()
         code = 1
+    if code == 0:
+        code = _unsaved_files(_name(node_class))
     exit_now(code)
 
 
-def run(node_class, args=None) -> int:
-    """Everything `spin` does but the exit; returns the exit code."""
+def _run(node_class, args=None) -> int:
+    """Everything `spin` does but the checks at the end and the exit; returns the exit code."""
     try:
         rclpy.init(args=args)
     except KeyboardInterrupt:
@@ -80,7 +82,7 @@ def run(node_class, args=None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return _unsaved_files(_name(node_class))
+    return 0
 
 
 def _unsaved_files(name: str) -> int:

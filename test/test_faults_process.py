@@ -1,0 +1,212 @@
+"""Fault injection with real processes: start-up refusals, signals, shutdown, the launcher (issue 13).
+
+The principles: msg_notes/faults.md.
+
+The nodes run as `ros2 run` starts them (their console scripts); test/fault_nodes.py injects what cannot
+be provoked from outside (a take failing at shutdown, a destroy that hangs, a crash log that cannot be
+written).
+"""
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import types
+from pathlib import Path
+
+import pytest
+from cli_helpers import alive, wait_gone
+
+from qpicar_ros import graphs, launcher
+from qpicar_ros.commands import launch as launch_command
+from qpicar_ros.learning import checkpoint
+from qpicar_ros.learning.agent import AgentConfig, AgentCore
+from qpicar_ros.node_runner import SHUTDOWN_DEADLINE
+
+FAULT_NODE = str(Path(__file__).resolve().parent / "fault_nodes.py")
+
+
+def node_env(tmp_path) -> dict:
+    return dict(os.environ, QPICAR_DATA_DIR=str(tmp_path / "data"), PYTHONUNBUFFERED="1")
+
+
+def run_node(executable: str, params: dict, tmp_path, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    args = [a for k, v in params.items() for a in ("-p", f"{k}:={v}")]
+    return subprocess.run([*launcher.executable_command(executable), "--ros-args", *args], env=node_env(tmp_path),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def assert_one_line_refusal(out: subprocess.CompletedProcess, *names: str) -> str:
+    text = out.stdout + out.stderr
+    assert out.returncode == 1, text
+    assert "Traceback" not in text, text
+    lines = [line for line in text.splitlines() if "refusing to start" in line]
+    assert len(lines) == 1, text
+    for name in names:
+        assert name in lines[0], lines[0]
+    return lines[0]
+
+
+# --- 16: start-up refusals: one line naming the file or parameter ----------------------------------------------
+def test_a_binary_crash_log_is_one_line(tmp_path):
+    log = tmp_path / "crash_log.csv"
+    log.write_bytes(bytes(range(256)) * 4)
+    assert_one_line_refusal(run_node("recovery", {"crash_log": log}, tmp_path), str(log))
+    assert log.read_bytes() == bytes(range(256)) * 4
+
+
+def test_a_directory_instead_of_the_crash_log_is_one_line(tmp_path):
+    log = tmp_path / "crash_log.csv"
+    log.mkdir()
+    assert_one_line_refusal(run_node("recovery", {"crash_log": log}, tmp_path), str(log), "directory")
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    """A directory nobody can write to: a read-only tmpfs for root (chmod does not stop root), else mode 0555."""
+    path = tmp_path / "ro"
+    path.mkdir()
+    if os.geteuid() != 0:
+        path.chmod(0o555)
+        yield path
+        path.chmod(0o755)
+        return
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(path)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a read-only tmpfs here")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", str(path)], check=False)
+
+
+def test_a_read_only_directory_for_a_new_crash_log_is_one_line(tmp_path, read_only_dir):
+    log = read_only_dir / "crash_log.csv"
+    line = assert_one_line_refusal(run_node("recovery", {"crash_log": log}, tmp_path), str(log))
+    assert "Read-only" in line or "Permission denied" in line
+
+
+def test_a_corrupt_checkpoint_is_one_line_naming_file_and_field(tmp_path):
+    path = tmp_path / "agent_qlearning.npz"
+    AgentCore(AgentConfig()).save(path)
+    meta, data = checkpoint._read(path)
+    data["q"][0, 0] = math.nan
+    checkpoint.save(path, "qtable", meta, data, overwrite=True)
+    before = path.read_bytes()
+    assert_one_line_refusal(run_node("agent", {"checkpoint": path}, tmp_path), str(path), "'q'")
+    assert path.read_bytes() == before
+
+
+def test_bad_graph_parameters_are_one_line_naming_the_parameter(tmp_path):
+    out = run_node("hardware", {"use_fake_devices": "true", "motor_pwm_channels": "[4,99]"}, tmp_path)
+    assert_one_line_refusal(out, "motor_pwm_channels", "99")
+    out = run_node("sim", {"circle_obstacles": "[0.5,0.5,-0.1]"}, tmp_path)
+    assert_one_line_refusal(out, "circle_obstacles[2]")
+
+
+# --- 21: Ctrl-C before the node is up ----------------------------------------------------------------------------
+@pytest.mark.parametrize("delay", [0.3, 1.2])
+def test_sigint_while_the_agent_starts_prints_no_traceback(tmp_path, delay):
+    proc = subprocess.Popen([*launcher.executable_command("agent"), "--ros-args", "-p", "algorithm:=dqn"],
+                            env=node_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(delay)  # inside the imports (torch alone takes seconds)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    assert proc.returncode in (0, -signal.SIGINT), out  # -2: before Python installed its handler
+
+
+# --- 14: the take that fails while the context shuts down ------------------------------------------------------
+def test_a_take_error_during_shutdown_is_a_clean_stop_but_not_while_running(tmp_path):
+    out = subprocess.run([sys.executable, FAULT_NODE, "--ros-args", "-p", "take_error_at_shutdown:=true"],
+                         env=node_env(tmp_path), capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr
+    out = subprocess.run([sys.executable, FAULT_NODE, "--ros-args", "-p", "take_error_while_up:=true"],
+                         env=node_env(tmp_path), capture_output=True, text=True, timeout=30)
+    assert out.returncode == 1 and "RuntimeError: Unable to convert" in out.stderr  # a real error stays loud
+
+
+# --- 9: a file not saved at the end fails the exit code, and the launch ----------------------------------------
+def test_unwritten_crash_log_rows_make_the_node_exit_1_naming_the_file(tmp_path):
+    log = tmp_path / "crash_log.csv"
+    out = subprocess.run([sys.executable, FAULT_NODE, "--ros-args", "-p", f"unwritable_crash_log:={log}",
+                          "-p", "exit_after:=0.5"], env=node_env(tmp_path), capture_output=True, text=True, timeout=30)
+    assert out.returncode == 1, out.stderr
+    lines = [line for line in out.stderr.splitlines() if str(log) in line and "not written" in line]
+    assert lines and "Traceback" not in out.stderr, out.stderr
+
+
+def test_a_launch_whose_node_could_not_save_exits_1(tmp_path, monkeypatch, capsys):
+    log = tmp_path / "crash_log.csv"
+    specs = (graphs.NodeSpec(FAULT_NODE, "faulty", None, {"unwritable_crash_log": str(log), "exit_after": 1.0}),
+             graphs.NodeSpec(FAULT_NODE, "other", None, {}))
+    monkeypatch.setitem(graphs.GRAPHS, "faults", specs)
+    monkeypatch.setenv("QPICAR_DATA_DIR", str(tmp_path / "data"))
+    args = types.SimpleNamespace(graph="faults", assignments=[], dry_run=False, no_prefix=False, stop_timeout=5.0)
+    assert launch_command.run(args) == 1
+    assert "faulty exit 1" in capsys.readouterr().err
+
+
+# --- 12 and 15: nothing outlives a killed launcher, even a node whose teardown hangs ----------------------------
+SUPERVISOR = """
+import sys, time
+from qpicar_ros import graphs, launcher
+specs = (graphs.NodeSpec(sys.argv[1], "faulty", None, {"hang_on_destroy": True}),
+         graphs.NodeSpec(sys.argv[1], "other", None, {}))
+g = launcher.launch_graph(specs, output=None)
+print(" ".join(str(p.pid) for p in g.processes), flush=True)
+time.sleep(600)
+"""
+
+
+def test_kill_9_of_the_launcher_leaves_no_orphan_even_with_a_hung_teardown(tmp_path):
+    sup = subprocess.Popen([sys.executable, "-c", SUPERVISOR, FAULT_NODE], env=node_env(tmp_path),
+                           stdout=subprocess.PIPE, text=True)
+    pids = [int(p) for p in sup.stdout.readline().split()]
+    assert len(pids) == 2 and all(alive(p) for p in pids)
+    time.sleep(2.0)  # let both nodes come up (the hang is in destroy_node, after spinning)
+    sup.kill()
+    sup.wait()
+    t0 = time.monotonic()
+    left = wait_gone(pids, timeout=SHUTDOWN_DEADLINE + 5.0)
+    for pid in left:  # do not leave them behind if the test fails
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"orphans after kill -9 of the launcher: {left}"
+    assert time.monotonic() - t0 <= SHUTDOWN_DEADLINE + 5.0
+
+
+# --- 13 and the acceptance: a launcher started with SIGINT ignored stops the sim graph cleanly within 3 s --------
+def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tmp_path):
+    data = tmp_path / "data"
+    cmd = [*launcher.executable_command("qpicar"), "launch", "sim", "agent.algorithm:=dqn",
+           f"agent.checkpoint:={data}/agent.pt", f"recovery.crash_log:={data}/crash_log.csv"]
+    proc = subprocess.Popen(cmd, env=node_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # as `cmd &` in a script
+    lines, up = [], threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("[agent]") and "checkpoint" in line:
+                up.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert up.wait(60), "".join(lines)
+        time.sleep(2.0)  # a few hundred lockstep ticks
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=20)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    reader.join(5)
+    text = "".join(lines)
+    assert proc.returncode == 0, text
+    assert "Traceback" not in text and "sending SIGTERM" not in text, text
+    assert elapsed < 3.0, f"{elapsed:.2f} s from SIGINT to the last node's exit\n{text}"
+    assert (data / "agent.pt").is_file()  # the agent saved on the way out
