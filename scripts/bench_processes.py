@@ -14,6 +14,7 @@ import sys
 import tempfile
 import threading
 import time
+from pathlib import Path
 
 from qpicar_ros import launcher, ros_env
 
@@ -52,7 +53,7 @@ def one_run(algorithm: str, settle: float) -> dict:
                 stopped[p.name] = (time.monotonic() - t_sig, p.returncode)
         time.sleep(0.005)
     stopper.join()
-    return {"first_command": first_command, "stopped": stopped}
+    return {"first_command": first_command, "stopped": stopped, "saved": Path(f"{data}/agent.ckpt").is_file()}
 
 
 def main() -> int:
@@ -67,7 +68,7 @@ def main() -> int:
         r = one_run(args.algorithm, args.settle)
         stops = ", ".join(f"{n} {t:.2f} s (exit {c})" for n, (t, c) in r["stopped"].items())
         print(f"run {i + 1} {args.algorithm}: first command {r['first_command']:.2f} s after launch; "
-              f"after SIGINT: {stops}", flush=True)
+              f"after SIGINT: {stops}; checkpoint saved: {r['saved']}", flush=True)
     return 0
 
 
