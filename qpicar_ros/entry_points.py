@@ -8,10 +8,25 @@ import importlib
 import os
 import sys
 
+# Console script -> the module whose main() it runs.
+NODE_MODULES = {
+    "sim": "sim_bridge.sim_node",
+    "discretiser": "qpicar_ros.discretiser_node",
+    "recovery": "qpicar_ros.recovery_node",
+    "agent": "qpicar_ros.agent_node",
+    "hardware": "qpicar_ros.hardware_node",
+}
 
-def _main(module_name: str):
+
+def node_module(entry_point: str) -> str:
+    """The node module behind a console script's 'module:function' (this module's functions map to NODE_MODULES)."""
+    module, _, function = entry_point.partition(":")
+    return NODE_MODULES[function] if module == __name__ else module
+
+
+def _main(executable: str):
     try:
-        module = importlib.import_module(module_name)
+        module = importlib.import_module(NODE_MODULES[executable])
     except KeyboardInterrupt:
         sys.stderr.flush()
         os._exit(0)
@@ -19,20 +34,20 @@ def _main(module_name: str):
 
 
 def sim():
-    return _main("sim_bridge.sim_node")
+    return _main("sim")
 
 
 def discretiser():
-    return _main("qpicar_ros.discretiser_node")
+    return _main("discretiser")
 
 
 def recovery():
-    return _main("qpicar_ros.recovery_node")
+    return _main("recovery")
 
 
 def agent():
-    return _main("qpicar_ros.agent_node")
+    return _main("agent")
 
 
 def hardware():
-    return _main("qpicar_ros.hardware_node")
+    return _main("hardware")
