@@ -54,6 +54,32 @@ class SonarArray:
             t = np.minimum(t, _ray_segment(ox, oy, dx, dy, x1, y1, x2, y2))
         return t.reshape(len(self.names), self.rays_per_sonar).min(axis=1)
 
+    def echo_distances(self, x, y, yaw, wall_radius: float, circles, segments, min_cos_incidence: float) -> np.ndarray:
+        """Like distances(), but each sonar from its own pose (arrays x, y, yaw in SONARS order), and a surface
+        hit at an incidence whose cosine is below `min_cos_incidence` sends no echo: the ray sees past it."""
+        c, s = np.repeat(np.cos(yaw), self.rays_per_sonar), np.repeat(np.sin(yaw), self.rays_per_sonar)
+        x, y = np.repeat(x, self.rays_per_sonar), np.repeat(y, self.rays_per_sonar)
+        ox, oy = x + c * self._mx - s * self._my, y + s * self._mx + c * self._my
+        dx, dy = c * self._ux - s * self._uy, s * self._ux + c * self._uy
+
+        def echo(t, cos_incidence):
+            return np.where((t > 0.0) & (cos_incidence < min_cos_incidence), np.inf, t)
+
+        # The hit point's normal is (origin + t * direction - centre) / radius, so cos = |b + t| / radius.
+        b = ox * dx + oy * dy
+        t = _ray_inside_circle(ox, oy, dx, dy, wall_radius)
+        t = echo(t, np.abs(b + t) / wall_radius)
+        for cx, cy, r in circles:
+            tc = _ray_outside_circle(ox - cx, oy - cy, dx, dy, r)
+            bc = (ox - cx) * dx + (oy - cy) * dy
+            with np.errstate(invalid="ignore"):
+                t = np.minimum(t, echo(tc, np.abs(bc + tc) / r))
+        for x1, y1, x2, y2 in segments:
+            ex, ey = x2 - x1, y2 - y1
+            ts = _ray_segment(ox, oy, dx, dy, x1, y1, x2, y2)
+            t = np.minimum(t, echo(ts, np.abs(dx * ey - dy * ex) / math.hypot(ex, ey)))
+        return t.reshape(len(self.names), self.rays_per_sonar).min(axis=1)
+
 
 def _ray_inside_circle(ox, oy, dx, dy, radius: float) -> np.ndarray:
     """Distance along each unit ray from inside a circle (centre 0) to its rim; 0 for an origin on or outside it."""

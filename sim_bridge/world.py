@@ -19,7 +19,8 @@ import numpy as np
 import pymunk
 
 from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from sim_bridge.fidelity import Board, Drivetrain, FidelityProfile, PoseHistory, measure_ping
 from sim_bridge.sonar import SonarArray, measure
 
 
@@ -46,6 +47,7 @@ class WorldConfig:
     wall_segments: int = 128  # the circular wall as a closed polygon of this many segments
     circle_obstacles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius) m
     segment_obstacles: tuple[tuple[float, float, float, float], ...] = ()  # (x1, y1, x2, y2) m
+    fidelity: FidelityProfile = field(default_factory=FidelityProfile)  # sim_bridge/fidelity.py; default ideal
 
     def __post_init__(self):
         checks = {
@@ -97,6 +99,8 @@ class StepResult:
     contact: bool  # the car touches a wall or obstacle (ground truth)
     pose: tuple[float, float, float]  # x, y (m, arena centre = origin), yaw (rad)
     twist: tuple[float, float]  # linear.x (m/s), angular.z (rad/s) the car actually moved with (0, 0 when blocked)
+    # sonar name -> simulated time (s) the reading was captured (the ping of its board slot); `time` when ideal
+    capture_times: dict[str, float] = field(default_factory=dict)
 
 
 class World:
@@ -121,6 +125,25 @@ class World:
         self._pose = (0.0, 0.0, 0.0)
         self._depth = 0.0  # overlap of the car plus skin with the walls at _pose
         self._move_to(0.0, 0.0, 0.0)
+        self._fidelity_episode()
+
+    # -- fidelity hooks (sim_bridge/fidelity.py); the ideal profile keeps the original paths -------------------
+    def _fidelity_episode(self) -> None:
+        """Sample this episode's fidelity parameters and restart the drivetrain, board and pose history."""
+        cfg = self.config
+        self.fidelity = profile = cfg.fidelity.sampled(self.rng)  # plain numbers; no draw for constants
+        self._drivetrain = self._board = None
+        if not profile.actuation.is_ideal:
+            self._drivetrain = Drivetrain(profile.actuation, self.car.max_steering, self.car.forward_speed,
+                                          self.car.wheelbase)
+        if not profile.sensing.is_ideal:
+            channels = tuple(SONAR_BY_NAME[name].channel for name in self.sonars.names)
+            board = Board(profile.sensing, channels, 0.0)
+            board.phase = float(self.rng.uniform(0.0, board.cycle)) if board.cycle > 0.0 else 0.0
+            self._board = board
+            self._history = PoseHistory(board.cycle + board.s.ping_period + cfg.control_period)
+            self._history.restart(self.time, self._pose)
+            self._min_cos = math.cos(profile.sensing.grazing_angle)
 
     def _add_walls(self) -> None:
         cfg = self.config
@@ -143,6 +166,7 @@ class World:
     def set_pose(self, x: float, y: float, yaw: float) -> StepResult:
         """Put the car at (x, y, yaw) (even into a wall: tests do) and sense there."""
         self._move_to(x, y, yaw)
+        self._teleported()
         return self._result((0.0, 0.0))
 
     def reset(self, seed: int | None = None) -> StepResult:
@@ -155,14 +179,23 @@ class World:
             r = max_r * math.sqrt(self.rng.random())  # uniform over the disc
             phi, yaw = self.rng.uniform(-math.pi, math.pi, size=2)
             self._move_to(r * math.cos(phi), r * math.sin(phi), float(yaw))
-            if not self._has_obstacles:
-                return self._result((0.0, 0.0))
-            self._place_body()
-            if not self.space.shape_query(self._reset_shape):
-                return self._result((0.0, 0.0))
+            if self._has_obstacles:
+                self._place_body()
+                if self.space.shape_query(self._reset_shape):
+                    continue
+            if not cfg.fidelity.is_ideal:
+                self._fidelity_episode()
+            self._teleported()
+            return self._result((0.0, 0.0))
         raise RuntimeError("no collision-free pose found in 1000 tries: obstacles fill the arena")
 
     # -- dynamics ----------------------------------------------------------------------------------------------
+    def _teleported(self) -> None:
+        if self._drivetrain is not None:
+            self._drivetrain.stop()
+        if self._board is not None:
+            self._history.restart(self.time, self._pose)
+
     def step(self, linear_x: float, angular_z: float) -> StepResult:
         """Advance one control period holding the Twist (linear.x, angular.z); return what the sensors see."""
         cfg = self.config
@@ -170,28 +203,53 @@ class World:
             linear_x, angular_z = 0.0, 0.0  # a NaN or infinite command stops the car
         speed = max(-cfg.max_speed, min(cfg.max_speed, float(linear_x)))
         steering = self.car.steering_from_twist(speed, float(angular_z))
-        yaw_rate = self.car.yaw_rate(speed, steering)
-        moved = (speed, yaw_rate)
-        if speed != 0.0:
-            if self._path_is_free(speed, yaw_rate):
-                self._move_to(*self._arc(speed, yaw_rate, cfg.control_period))
-            else:
-                n = max(cfg.substeps, math.ceil(abs(speed) * cfg.control_period / cfg.contact_skin))
-                for _ in range(n):
-                    if not self._try_move(speed, yaw_rate, cfg.control_period / n):
-                        moved = (0.0, 0.0)
-                        break
+        if self._drivetrain is not None:
+            moved = self._drive_train(speed, steering)
+        else:
+            yaw_rate = self.car.yaw_rate(speed, steering)
+            moved = (speed, yaw_rate) if self._drive(speed, yaw_rate, cfg.control_period, cfg.substeps) else (0.0, 0.0)
         self._steps += 1
         self.time = self._steps * cfg.control_period
+        if self._board is not None and self._drivetrain is None:
+            self._history.add(self.time, self._pose)
         return self._result(moved)
 
-    def _path_is_free(self, speed: float, yaw_rate: float) -> bool:
-        """True when the car cannot reach any wall within this period: one exact arc then replaces the substeps."""
+    def _drive_train(self, speed: float, steering: float) -> tuple[float, float]:
+        """One control period through the servo, linkage and motor (fidelity.Drivetrain); returns the mean twist."""
+        cfg, train = self.config, self._drivetrain
+        n = train.a.substeps
+        dt = cfg.control_period / n
+        target = train.steady_speed(speed)
+        noise = float(self.rng.standard_normal()) * train.a.yaw_rate_noise_std if train.a.yaw_rate_noise_std else 0.0
+        distance = turned = 0.0
+        for i in range(n):
+            v, w = train.substep(steering, target, dt, noise)
+            if v != 0.0 and not self._drive(v, w, dt, 1):
+                train.stop()
+            else:
+                distance += v * dt
+                turned += w * dt
+            if self._board is not None:
+                self._history.add(self._steps * cfg.control_period + (i + 1) * dt, self._pose)
+        return distance / cfg.control_period, turned / cfg.control_period
+
+    def _drive(self, speed: float, yaw_rate: float, dt: float, min_substeps: int) -> bool:
+        """Move `dt` at (speed, yaw rate): one exact arc far from walls, else contact substeps; False if blocked."""
+        if speed == 0.0:
+            return True
+        if self._path_is_free(speed, yaw_rate, dt):
+            self._move_to(*self._arc(speed, yaw_rate, dt))
+            return True
+        n = max(min_substeps, math.ceil(abs(speed) * dt / self.config.contact_skin))
+        return all(self._try_move(speed, yaw_rate, dt / n) for _ in range(n))
+
+    def _path_is_free(self, speed: float, yaw_rate: float, dt: float) -> bool:
+        """True when the car cannot reach any wall within `dt`: one exact arc then replaces the substeps."""
         if self._has_obstacles or self._depth > 0.0:
             return False
         x, y, _ = self._pose
         # The centre moves at most this far: the rear axle's path plus the swing of the centre about it.
-        reach = math.hypot(speed, self.config.rear_axle_x * yaw_rate) * self.config.control_period
+        reach = math.hypot(speed, self.config.rear_axle_x * yaw_rate) * dt
         return math.hypot(x, y) + reach < self._free_radius
 
     def _arc(self, speed: float, yaw_rate: float, dt: float) -> tuple[float, float, float]:
@@ -250,7 +308,34 @@ class World:
 
     def _result(self, moved: tuple[float, float]) -> StepResult:
         cfg = self.config
+        if self._board is not None:
+            return self._board_result(moved)
         d = self.sonars.distances(*self._pose, cfg.arena_radius, cfg.circle_obstacles, cfg.segment_obstacles)
         r = measure(d, self.rng, cfg.sonar_noise_std, cfg.sonar_dropout, cfg.sonar_min_range, cfg.sonar_max_range)
         readings = dict(zip(self.sonars.names, r, strict=True))
-        return StepResult(self.time, readings, self._depth > 0.0, self._pose, moved)
+        return StepResult(self.time, readings, self._depth > 0.0, self._pose, moved,
+                          dict.fromkeys(self.sonars.names, self.time))
+
+    def _board_result(self, moved: tuple[float, float]) -> StepResult:
+        """The Octasonic's held readings now: each sonar's latest finished ping, seen from the pose at its time."""
+        cfg, board = self.config, self._board
+        slots = board.slots(self.time)
+        times = [board.capture_time(k, self.time) for k in slots]
+        poses = [self._history.at(t) for t in times]
+        xs, ys, yaws = zip(*poses, strict=True)
+        d = self.sonars.echo_distances(np.array(xs), np.array(ys), np.array(yaws), cfg.arena_radius,
+                                       cfg.circle_obstacles, cfg.segment_obstacles, self._min_cos).tolist()
+        n = len(slots)
+        normals = self.rng.standard_normal(n).tolist()
+        uniforms = self.rng.random(3 * n).tolist()  # the same draws every step: a seed reproduces the run
+        # Two independent dropout causes: the World's and the board's.
+        dropout = 1.0 - (1.0 - cfg.sonar_dropout) * (1.0 - board.s.dropout)
+        for i, slot in enumerate(slots):
+            if slot != board.slot_of[i]:  # a new ping; otherwise the board still holds the old reading
+                board.slot_of[i] = slot
+                board.held[i] = measure_ping(d[i], normals[i], uniforms[i], uniforms[n + i], uniforms[2 * n + i],
+                                             board.s, dropout, cfg.sonar_noise_std, cfg.sonar_min_range,
+                                             cfg.sonar_max_range)
+        names = self.sonars.names
+        return StepResult(self.time, dict(zip(names, board.held, strict=True)), self._depth > 0.0, self._pose, moved,
+                          dict(zip(names, times, strict=True)))

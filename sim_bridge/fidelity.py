@@ -1,0 +1,276 @@
+"""How faithful the simulated car is to the real one: sensing and actuation effects, profiles, randomisation (no ROS).
+
+    WorldConfig(fidelity=PROFILES["car"])     # or fidelity_profile("car"); the default is "ideal"
+
+A profile is a SensingFidelity plus an ActuationFidelity. Every numeric parameter is either a value or a
+(low, high) range sampled uniformly once per episode (World construction and every World.reset()) from the
+World's seeded generator, so one seed reproduces a randomised run exactly. The `ideal` profile switches every
+effect off and the World then runs its original code path untouched (bit-identical to the pre-fidelity World:
+test/test_fidelity.py). Reasons for the `car` defaults: msg_notes/sim.md, "Fidelity profiles".
+
+Sensing (the Octasonic board, andygrove/octasonic-firmware): the board pings its channels in turn, one slot of
+`ping_period` each (echo wait plus its 50 ms pause), and keeps the latest reading of each; the driver reads them
+whenever it likes. So each reading has its own capture time, the start of its channel's latest finished slot,
+and is the range seen from the car's pose at that time. A surface hit at an incidence beyond `grazing_angle`
+sends no echo back (the ray reports the next surface or nothing), a ping may catch another sonar's echo (a
+spurious short reading) or get no echo line at all (the firmware's 0: NaN), and the firmware truncates the echo
+time to integer centimetres (count / 58).
+
+Actuation: the steering servo turns at most `servo_slew_rate`; the wheels turn `max_wheel_angle` at the servo's
+full lock (the linkage); the motor speed follows the PWM duty the driver would send (hardware/drive.py) through
+a dead band and a per-episode battery factor, with a first-order lag; the yaw rate is scaled (slip) and gets
+white noise per control period.
+"""
+import math
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+Param = float | tuple[float, float]  # a value, or (low, high): sampled uniformly once per episode
+
+
+def sample(value: Param, rng: np.random.Generator) -> float:
+    """A parameter's value for one episode; a constant draws nothing from rng."""
+    if isinstance(value, tuple):
+        low, high = value
+        return float(rng.uniform(low, high))
+    return value
+
+
+def _check(name: str, value: Param, ok) -> list[str]:
+    values = value if isinstance(value, tuple) else (value,)
+    if isinstance(value, tuple) and (len(value) != 2 or value[0] > value[1]):
+        return [f"{name} range must be (low, high) with low <= high"]
+    return [] if all(ok(float(v)) for v in values) else [name]
+
+
+@dataclass(frozen=True)
+class SensingFidelity:
+    ping_period: Param = 0.0  # s per board slot (one channel's ping); 0: every sonar reads at the step's instant
+    board_channels: int = 8  # slots per board cycle: the board pings sensor_count channels, 8 on the car
+    grazing_angle: Param = math.pi / 2  # rad; a surface hit at a larger incidence (from its normal) gives no echo
+    crosstalk_probability: Param = 0.0  # per ping: a spurious short echo instead of the true range
+    crosstalk_max_range: Param = 0.30  # m; a spurious echo reads uniformly in [sonar_min_range, this]
+    dropout: Param = 0.0  # per ping: no echo line (firmware 0, NaN); on top of WorldConfig.sonar_dropout
+    integer_cm: bool = False  # truncate to whole centimetres like the firmware (False: round, the ideal World's)
+
+    def problems(self) -> list[str]:
+        return (_check("ping_period", self.ping_period, lambda v: 0.0 <= v <= 1.0)
+                + ([] if 1 <= self.board_channels <= 8 else ["board_channels"])
+                + _check("grazing_angle", self.grazing_angle, lambda v: 0.0 < v <= math.pi / 2)
+                + _check("crosstalk_probability", self.crosstalk_probability, lambda v: 0.0 <= v <= 1.0)
+                + _check("crosstalk_max_range", self.crosstalk_max_range, lambda v: v > 0.0)
+                + _check("dropout", self.dropout, lambda v: 0.0 <= v <= 1.0))
+
+    @property
+    def is_ideal(self) -> bool:
+        return self == SensingFidelity()
+
+
+@dataclass(frozen=True)
+class ActuationFidelity:
+    servo_slew_rate: Param = math.inf  # rad/s the steering servo turns at most
+    max_wheel_angle: Param | None = None  # rad the wheels turn at the servo's full lock; None: the servo's angle
+    motor_time_constant: Param = 0.0  # s, first-order lag of the speed; 0: instant
+    forward_duty: float = 0.65  # PWM duty of CarModel.forward_speed (the driver's speed_scale, the report's 65 %)
+    deadband_duty: Param = 0.0  # PWM duty below which the motor does not turn
+    battery: Param = 1.0  # speed at forward_duty / CarModel.forward_speed (charge, motor spread)
+    yaw_rate_scale: Param = 1.0  # actual / kinematic yaw rate (slip; < 1 understeer)
+    yaw_rate_noise_std: Param = 0.0  # rad/s, Gaussian, drawn once per control period
+    substeps: int = 1  # integration steps per control period for the slew and the lag
+
+    def problems(self) -> list[str]:
+        wheel = [] if self.max_wheel_angle is None else _check(
+            "max_wheel_angle", self.max_wheel_angle, lambda v: 0.0 < v < math.pi / 2)
+        return (_check("servo_slew_rate", self.servo_slew_rate, lambda v: v > 0.0) + wheel
+                + _check("motor_time_constant", self.motor_time_constant, lambda v: 0.0 <= v <= 10.0)
+                + ([] if 0.0 < self.forward_duty <= 1.0 else ["forward_duty"])
+                + _check("deadband_duty", self.deadband_duty, lambda v: 0.0 <= v < self.forward_duty)
+                + _check("battery", self.battery, lambda v: v > 0.0)
+                + _check("yaw_rate_scale", self.yaw_rate_scale, lambda v: v > 0.0)
+                + _check("yaw_rate_noise_std", self.yaw_rate_noise_std, lambda v: v >= 0.0)
+                + ([] if self.substeps >= 1 else ["substeps"]))
+
+    @property
+    def is_ideal(self) -> bool:
+        return self == ActuationFidelity()
+
+
+@dataclass(frozen=True)
+class FidelityProfile:
+    sensing: SensingFidelity = field(default_factory=SensingFidelity)
+    actuation: ActuationFidelity = field(default_factory=ActuationFidelity)
+
+    def __post_init__(self):
+        bad = self.sensing.problems() + self.actuation.problems()
+        if bad:
+            raise ValueError(f"invalid FidelityProfile: {', '.join(bad)}")
+
+    @property
+    def is_ideal(self) -> bool:
+        return self.sensing.is_ideal and self.actuation.is_ideal
+
+    def sampled(self, rng: np.random.Generator) -> "FidelityProfile":
+        """This profile with every range replaced by one draw (in field order: a seed reproduces it)."""
+        def draw(part):
+            return replace(part, **{f.name: sample(getattr(part, f.name), rng) for f in fields(part)
+                                    if isinstance(getattr(part, f.name), tuple)})
+        return FidelityProfile(draw(self.sensing), draw(self.actuation))
+
+
+# The real car as far as the report, its code, the firmware and the kit tell (msg_notes/sim.md gives the reasons);
+# the calibration (sim_bridge/calibration.py) against crash_log_dqn_relu.txt chose the tuned values.
+CAR = FidelityProfile(
+    SensingFidelity(
+        ping_period=(0.055, 0.065),
+        board_channels=8,
+        grazing_angle=(math.radians(35.0), math.radians(45.0)),
+        crosstalk_probability=0.005,
+        crosstalk_max_range=0.30,
+        dropout=0.02,
+        integer_cm=True,
+    ),
+    ActuationFidelity(
+        servo_slew_rate=math.radians(60.0) / 0.2,
+        max_wheel_angle=math.radians(30.0),
+        motor_time_constant=0.15,
+        deadband_duty=0.2,
+        battery=(0.85, 1.05),
+        yaw_rate_scale=(0.85, 1.0),
+        yaw_rate_noise_std=0.15,
+        substeps=2,
+    ),
+)
+PROFILES = {"ideal": FidelityProfile(), "car": CAR}
+
+
+def fidelity_profile(name: str) -> FidelityProfile:
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise ValueError(f"unknown fidelity profile {name!r}; known: {', '.join(PROFILES)}") from None
+
+
+# -- actuation -------------------------------------------------------------------------------------------------
+class Drivetrain:
+    """Servo, linkage and motor state of one car, advanced substep by substep (the World moves the body)."""
+
+    def __init__(self, actuation: ActuationFidelity, max_steering: float, forward_speed: float, wheelbase: float):
+        self.a = actuation  # sampled: plain numbers
+        self.max_steering = max_steering
+        self.forward_speed = forward_speed
+        self.wheelbase = wheelbase
+        wheel = actuation.max_wheel_angle
+        self.linkage = 1.0 if wheel is None else wheel / max_steering  # wheel angle per servo angle
+        self.servo = 0.0  # rad, servo angle from straight (positive = left)
+        self.speed = 0.0  # m/s, the car's speed now
+
+    def stop(self) -> None:
+        """Blocked by a wall or put somewhere by a reset: the wheels stand still."""
+        self.speed = 0.0
+
+    def steady_speed(self, linear_x: float) -> float:
+        """The speed the motor settles at for a commanded linear.x (m/s), through the driver's PWM duty."""
+        a = self.a
+        duty = min(1.0, abs(linear_x) / self.forward_speed * a.forward_duty)
+        if duty <= a.deadband_duty:
+            return 0.0
+        magnitude = self.forward_speed * a.battery * (duty - a.deadband_duty) / (a.forward_duty - a.deadband_duty)
+        return math.copysign(magnitude, linear_x)
+
+    def substep(self, servo_target: float, speed_target: float, dt: float, yaw_noise: float) -> tuple[float, float]:
+        """Advance the servo and the motor by dt; return the (speed, yaw rate) to move the car with over dt."""
+        a = self.a
+        step = a.servo_slew_rate * dt
+        self.servo += max(-step, min(step, servo_target - self.servo))
+        v0 = self.speed
+        if a.motor_time_constant > 0.0:
+            decay = math.exp(-dt / a.motor_time_constant)
+            self.speed = speed_target + (v0 - speed_target) * decay
+            # The mean speed over dt of the exponential approach: the exact distance travelled.
+            mean = speed_target + (v0 - speed_target) * a.motor_time_constant / dt * (1.0 - decay)
+        else:
+            self.speed = mean = speed_target
+        yaw_rate = mean * math.tan(self.servo * self.linkage) / self.wheelbase * a.yaw_rate_scale + yaw_noise
+        return mean, yaw_rate
+
+
+# -- sensing ---------------------------------------------------------------------------------------------------
+class PoseHistory:
+    """The car's poses over the last `span` seconds at substep boundaries, linearly interpolated."""
+
+    def __init__(self, span: float):
+        self.span = span
+        self.times: list[float] = []
+        self.poses: list[tuple[float, float, float]] = []
+
+    def restart(self, time: float, pose: tuple[float, float, float]) -> None:
+        self.times, self.poses = [time], [pose]
+
+    def add(self, time: float, pose: tuple[float, float, float]) -> None:
+        self.times.append(time)
+        self.poses.append(pose)
+        while len(self.times) > 2 and self.times[1] < time - self.span:
+            del self.times[0], self.poses[0]
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        times = self.times
+        if t <= times[0]:
+            return self.poses[0]
+        i = len(times) - 1
+        while times[i - 1] > t:
+            i -= 1
+        if t >= times[i]:
+            return self.poses[i]
+        t0, t1 = times[i - 1], times[i]
+        (x0, y0, w0), (x1, y1, w1) = self.poses[i - 1], self.poses[i]
+        f = (t - t0) / (t1 - t0)
+        dw = math.atan2(math.sin(w1 - w0), math.cos(w1 - w0))  # the short way round
+        return x0 + f * (x1 - x0), y0 + f * (y1 - y0), w0 + f * dw
+
+
+class Board:
+    """The Octasonic's round-robin pings: which reading each channel holds at a time, and when it was captured."""
+
+    def __init__(self, sensing: SensingFidelity, channels: tuple[int, ...], phase: float):
+        self.s = sensing  # sampled
+        self.channels = channels  # board channel of each sonar, in the World's sonar order
+        self.phase = phase  # s, start time of slot 0 (the board does not start with the World's clock)
+        self.slot_of = [-1 << 62] * len(channels)  # slot index of each sonar's held reading
+        self.held = [math.nan] * len(channels)
+
+    @property
+    def cycle(self) -> float:
+        return self.s.ping_period * self.s.board_channels
+
+    def slots(self, now: float) -> list[int]:
+        """For each sonar, the index of its channel's latest slot finished by `now`."""
+        period, n = self.s.ping_period, self.s.board_channels
+        if period <= 0.0:
+            return [0] * len(self.channels)
+        last = math.floor((now - self.phase) / period + 1e-9) - 1  # the latest finished slot
+        return [last - (last - c) % n for c in self.channels]
+
+    def capture_time(self, slot: int, now: float) -> float:
+        return now if self.s.ping_period <= 0.0 else self.phase + slot * self.s.ping_period
+
+
+def measure_ping(distance: float, normal: float, crosstalk: float, crosstalk_u: float, drop: float,
+                 sensing: SensingFidelity, dropout: float, noise_std: float, min_range: float,
+                 max_range: float) -> float:
+    """One ping's reading (m, REP 117) of a true distance, from pre-drawn randomness (normal, three uniforms)."""
+    if drop < dropout:
+        return math.nan
+    if crosstalk < sensing.crosstalk_probability:
+        d = min_range + crosstalk_u * (sensing.crosstalk_max_range - min_range)
+    elif math.isfinite(distance):
+        d = distance + normal * noise_std
+    else:
+        return distance
+    cm = math.floor(d * 100.0 + 1e-9) if sensing.integer_cm else round(d * 100.0)
+    r = cm / 100.0
+    if r < min_range:
+        return -math.inf
+    if r >= max_range if sensing.integer_cm else r > max_range:  # the firmware's max_distance means no echo
+        return math.inf
+    return r
