@@ -238,6 +238,7 @@ class Board:
         self.phase = phase  # s, start time of slot 0 (the board does not start with the World's clock)
         self.slot_of = [-1 << 62] * len(channels)  # slot index of each sonar's held reading
         self.held = [math.nan] * len(channels)
+        self._reads = 0  # with ping_period 0 every read is a new ping of every channel
 
     @property
     def cycle(self) -> float:
@@ -247,7 +248,8 @@ class Board:
         """For each sonar, the index of its channel's latest slot finished by `now`."""
         period, n = self.s.ping_period, self.s.board_channels
         if period <= 0.0:
-            return [0] * len(self.channels)
+            self._reads += 1
+            return [self._reads] * len(self.channels)
         last = math.floor((now - self.phase) / period + 1e-9) - 1  # the latest finished slot
         return [last - (last - c) % n for c in self.channels]
 
