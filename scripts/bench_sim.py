@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Benchmark the simulator: headless World steps/s, and lockstep closed-loop ticks/s through ROS.
 
-    .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0]
+    .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0] [--headless-only]
+
+Headless: the World on every fidelity profile (sim_bridge/fidelity.py: ideal and car) side by side, in
+interleaved one-second rounds so that the machine's load hits every profile alike.
 
 Closed loop: the sim node in lockstep mode and a trivial responder node that
 answers each complete six-sonar set with one Twist (random left/forward/right),
@@ -25,12 +28,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from qpicar_ros.ros_env import isolated_env  # noqa: E402
 
 
-def bench_headless(seconds: float) -> float:
+def bench_headless(seconds: float, profile: str = "ideal") -> float:
     import numpy as np
 
-    from sim_bridge.world import World
+    from sim_bridge.fidelity import fidelity_profile
+    from sim_bridge.world import World, WorldConfig
 
-    world = World(seed=0)
+    world = World(WorldConfig(fidelity=fidelity_profile(profile)), seed=0)
     rng = np.random.default_rng(0)
     twists = [world.car.action_twist(a) for a in range(3)]
     world.reset()
@@ -41,6 +45,18 @@ def bench_headless(seconds: float) -> float:
                 world.reset()
         steps += 1000
     return steps / (time.perf_counter() - start)
+
+
+def bench_headless_profiles(seconds: float) -> dict[str, float]:
+    """Steps/s of every fidelity profile, `seconds` each, measured in interleaved rounds of about 1 s."""
+    from sim_bridge.fidelity import PROFILES
+
+    rounds = max(1, round(seconds))
+    rates = {name: [] for name in PROFILES}
+    for _ in range(rounds):
+        for name in PROFILES:
+            rates[name].append(bench_headless(seconds / rounds, name))
+    return {name: sum(r) / len(r) for name, r in rates.items()}
 
 
 def make_responder(context=None):
@@ -168,12 +184,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="wall seconds per measurement")
     parser.add_argument("--cpu", type=int, default=0, help="pin to this CPU (-1: no pinning)")
+    parser.add_argument("--headless-only", action="store_true", help="only the headless World, no ROS")
     args = parser.parse_args()
     os.environ.update(isolated_env())  # localhost only, a free ROS domain; inherited by the child process
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     print(f"cpu={args.cpu} ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} seconds={args.seconds}")
-    print(f"headless World steps/s (six 5-ray cones, random actions): {bench_headless(args.seconds):,.0f}", flush=True)
+    rates = bench_headless_profiles(args.seconds)
+    for name, rate in rates.items():
+        print(f"headless World steps/s, {name} profile (six 5-ray cones, random actions): {rate:,.0f} "
+              f"({rate / rates['ideal']:.2f} x ideal)", flush=True)
+    if args.headless_only:
+        return
     for kind in EXECUTORS:
         one = bench_one_process(args.seconds, kind)
         print(f"lockstep closed loop, {kind} executor, one process (sim + responder): {one:,.0f} ticks/s", flush=True)

@@ -1,66 +1,253 @@
-"""Calibration check of the simulator's defaults: a uniformly random policy's mean crash-free duration (no ROS).
+"""Calibration of the simulator against the real car (no ROS): the report's crash rule and recovery, fixed policies.
 
-The report's first epochs on the real car last about 2 to 7 s; with the
-default speed and control period a random policy, the report's crash rule and
-its three-step random reverse recovery (qpicar_ros.recovery) should land there.
+Random policy (the report's first epochs on the real car last about 2 to 7 s):
 
-    python -m sim_bridge.calibration [--minutes 60] [--seed 0] [--speed 0.25] [--period 0.1]
+    python -m sim_bridge.calibration [--minutes 60] [--seed 0] [--speed 0.25] [--period 0.1] [--profile car]
+
+The original DQN's behaviour against its real crash log (msg_notes/sim.md, "Calibration against the real car"):
+its get_best_action took the argmax of a scalar, so its greedy action was always action 0 (full left); the run of
+crash_log_dqn_relu.txt was a constant full-lock car plus the report's epsilon-random actions. This replays exactly
+that: action 0, with probability epsilon (0.7 - 0.005 per episode, floor 0.005) a uniformly random action, the
+report's crash rule and three-step random reverse (qpicar_ros.recovery), 75 simulated minutes, several seeds:
+
+    python -m sim_bridge.calibration dqn [--profile car] [--seeds 5] [--minutes 75] [--log crash_log_dqn_relu.txt]
+
+and the acceptance checks of issue 11 (constant full left without epsilon: crashes per minute; random policy:
+mean crash-free time; 10 seeds each):
+
+    python -m sim_bridge.calibration checks [--profile car] [--seeds 10] [--minutes 10]
 """
 import argparse
 import dataclasses
+import math
 import statistics
+import sys
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
+from qpicar_ros.crash_stats import load_log
+from qpicar_ros.discretise import valid_range
+from qpicar_ros.layout import ACTION_LEFT, SONAR_NAMES
+from qpicar_ros.learning.schedule import EpsilonSchedule
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from sim_bridge.fidelity import PROFILES, fidelity_profile
 from sim_bridge.world import World, WorldConfig
 
+BLOCK = 20  # episodes per row of the calibration table
+FLOOR_EPISODE = 140  # the first episode at the report's epsilon floor: 0.7 - 0.005 * 139 = 0.005
 
-def random_policy_durations(config: WorldConfig, sim_seconds: float, seed: int = 0) -> dict:
-    """Drive a uniformly random policy for `sim_seconds`; return crash-free durations and contact statistics."""
+# A policy: (episodes finished so far, its own generator) -> action.
+Policy = Callable[[int, np.random.Generator], int]
+
+
+def random_policy(_episodes: int, rng: np.random.Generator) -> int:
+    return int(rng.integers(0, 3))
+
+
+def full_left_policy(_episodes: int, _rng: np.random.Generator) -> int:
+    return ACTION_LEFT
+
+
+def original_dqn_policy(schedule: EpsilonSchedule | None = None) -> Policy:
+    """The report's DQN as it really ran: full left, or with probability epsilon a uniformly random action."""
+    schedule = schedule or EpsilonSchedule()  # the report's 0.7, -0.005 per episode, floor 0.005
+    def act(episodes: int, rng: np.random.Generator) -> int:
+        # Both draws every tick, as the original drew its epsilon test and random action: a seed fixes the run.
+        explore, action = rng.random(), int(rng.integers(0, 3))
+        return action if explore < schedule.value(episodes) else ACTION_LEFT
+    return act
+
+
+def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0,
+          min_episodes_from: tuple[int, int] | None = None) -> dict:
+    """Drive `policy` with the report's crash rule and recovery for `sim_seconds` of simulated time.
+
+    The crash rule and the recovery see each sonar's latest valid reading (REP 117; a NaN keeps the previous one),
+    as the discretiser's and the recovery node's inputs hold them. With min_episodes_from = (n, first) the run
+    goes on past sim_seconds until n episodes numbered >= first have ended (for the epsilon-floor mean).
+    """
     world = World(config, seed=seed)
     recovery = RecoveryController(RecoveryConfig(car=config.car), seed=seed + 1)
-    policy = np.random.default_rng(seed + 2)
+    rng = np.random.default_rng(seed + 2)
     result = world.reset()
-    durations, contacts_driving, ticks = [], 0, 0
-    while result.time < sim_seconds:
-        step = recovery.tick(result.time, result.readings)
+    latest = dict.fromkeys(SONAR_NAMES, math.inf)
+    durations, contacts_driving, ticks, in_time = [], 0, 0, None
+
+    def more():
+        if result.time < sim_seconds:
+            return True
+        if min_episodes_from is None:
+            return False
+        n, first = min_episodes_from
+        return len(durations) - (first - 1) < n
+
+    while more():
+        for name, value in result.readings.items():
+            distance = valid_range(value, config.sonar_min_range, config.sonar_max_range)
+            if distance is not None:
+                latest[name] = distance
+        step = recovery.tick(result.time, latest)
         if step.crash is not None:
             durations.append(step.crash.duration)
         if step.command is None:
-            command = config.car.action_twist(int(policy.integers(0, 3)))
+            command = config.car.action_twist(policy(len(durations), rng))
             contacts_driving += result.contact
             ticks += 1
         else:
             command = step.command
         result = world.step(*command)
+        if in_time is None and result.time >= sim_seconds:
+            in_time = len(durations)
+    in_time = len(durations) if in_time is None else in_time
     return {
-        "episodes": len(durations),
-        "mean_duration": statistics.fmean(durations) if durations else float("nan"),
-        "median_duration": statistics.median(durations) if durations else float("nan"),
+        "durations": durations[:in_time],  # the episodes that ended within sim_seconds
+        "all_durations": durations,
+        "episodes": in_time,
+        "mean_duration": statistics.fmean(durations[:in_time]) if in_time else math.nan,
+        "median_duration": statistics.median(durations[:in_time]) if in_time else math.nan,
         "driving_ticks_in_contact": contacts_driving / max(ticks, 1),
+        "sim_seconds": sim_seconds,
     }
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--minutes", type=float, default=60.0, help="simulated minutes (default 60)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--speed", type=float, help="forward speed m/s (default: CarModel's)")
-    parser.add_argument("--reverse-speed", type=float, help="recovery reverse speed m/s (default: CarModel's)")
-    parser.add_argument("--period", type=float, help="control period s (default: WorldConfig's)")
-    args = parser.parse_args(argv)
-    config = WorldConfig()
-    if args.speed is not None:
-        config = dataclasses.replace(config, car=dataclasses.replace(config.car, forward_speed=args.speed))
-    if args.reverse_speed is not None:
-        config = dataclasses.replace(config, car=dataclasses.replace(config.car, reverse_speed=args.reverse_speed))
-    if args.period is not None:
+def random_policy_durations(config: WorldConfig, sim_seconds: float, seed: int = 0) -> dict:
+    """Drive a uniformly random policy for `sim_seconds`; return crash-free durations and contact statistics."""
+    return drive(config, random_policy, sim_seconds, seed)
+
+
+def block_means(durations: list[float], block: int = BLOCK) -> list[float]:
+    return [statistics.fmean(durations[i:i + block]) for i in range(0, len(durations), block)]
+
+
+def floor_mean(durations: list[float], first: int = FLOOR_EPISODE) -> float:
+    tail = durations[first - 1:]
+    return statistics.fmean(tail) if tail else math.nan
+
+
+def dqn_calibration(config: WorldConfig, real_durations: list[float], seeds: int = 5, minutes: float = 75.0) -> dict:
+    """The original DQN's behaviour on `config`, `seeds` runs, against the real episode durations."""
+    from scipy.stats import ks_2samp  # only this tool needs scipy
+
+    n_floor = max(len(real_durations) - (FLOOR_EPISODE - 1), 1)
+    runs = [drive(config, original_dqn_policy(), minutes * 60.0, seed, (n_floor, FLOOR_EPISODE))
+            for seed in range(seeds)]
+    pooled = [d for run in runs for d in run["durations"]]
+    floor = [d for run in runs for d in run["all_durations"][FLOOR_EPISODE - 1:FLOOR_EPISODE - 1 + n_floor]]
+    ks = ks_2samp(pooled, real_durations)
+    return {
+        "runs": runs,
+        "real_episodes": len(real_durations),
+        "real_blocks": block_means(real_durations),
+        "sim_blocks": [block_means(run["durations"]) for run in runs],
+        "real_floor_mean": floor_mean(real_durations),
+        "sim_floor_mean": statistics.fmean(floor) if floor else math.nan,
+        "sim_floor_means": [floor_mean(run["all_durations"][:FLOOR_EPISODE - 1 + n_floor]) for run in runs],
+        "ks_statistic": float(ks.statistic),
+        "ks_pvalue": float(ks.pvalue),
+        "ks_per_seed": [float(ks_2samp(run["durations"], real_durations).statistic) for run in runs],
+    }
+
+
+def print_dqn_table(report: dict, real_name: str, out=sys.stdout) -> None:
+    runs, real = report["runs"], report["real_blocks"]
+    rows = max([len(real)] + [len(b) for b in report["sim_blocks"]])
+    print(f"crash-free time per block of {BLOCK} episodes (s): real {real_name} | simulated seeds "
+          f"0..{len(runs) - 1} | their mean", file=out)
+    header = ["episodes", "real"] + [f"seed {i}" for i in range(len(runs))] + ["sim mean"]
+    print(" | ".join(f"{h:>9}" for h in header), file=out)
+
+    def cell(values, i):
+        return f"{values[i]:9.1f}" if i < len(values) else f"{'-':>9}"
+    for i in range(rows):
+        sim = [b[i] for b in report["sim_blocks"] if i < len(b)]
+        cells = [f"{i * BLOCK + 1:>4}-{(i + 1) * BLOCK:<4}", cell(real, i)]
+        cells += [cell(b, i) for b in report["sim_blocks"]]
+        cells.append(f"{statistics.fmean(sim):9.1f}" if sim else f"{'-':>9}")
+        print(" | ".join(cells), file=out)
+    counts = [run["episodes"] for run in runs]
+    print(f"episodes within the run: real {report['real_episodes']}, simulated {counts} "
+          f"(mean {statistics.fmean(counts):.1f})", file=out)
+    print(f"mean crash-free time from episode {FLOOR_EPISODE} (epsilon at its floor): real "
+          f"{report['real_floor_mean']:.1f} s, simulated {report['sim_floor_mean']:.1f} s (per seed "
+          f"{', '.join(f'{m:.1f}' for m in report['sim_floor_means'])}); ratio "
+          f"{report['sim_floor_mean'] / report['real_floor_mean']:.2f}", file=out)
+    print(f"two-sample Kolmogorov-Smirnov of the episode durations (all seeds pooled vs real): "
+          f"D = {report['ks_statistic']:.3f} (p = {report['ks_pvalue']:.3g}); per seed "
+          f"{', '.join(f'{d:.3f}' for d in report['ks_per_seed'])}", file=out)
+
+
+def acceptance_checks(config: WorldConfig, seeds: int = 10, minutes: float = 10.0) -> dict:
+    """Issue 11's acceptance numbers: the constant full-left car's crashes per minute, a random policy's mean."""
+    left = [drive(config, full_left_policy, minutes * 60.0, seed) for seed in range(seeds)]
+    rand = [drive(config, random_policy, minutes * 60.0, seed) for seed in range(seeds)]
+    return {
+        "full_left_crashes_per_minute": statistics.fmean(r["episodes"] / minutes for r in left),
+        "full_left_per_seed": [r["episodes"] for r in left],
+        "random_mean_duration": statistics.fmean(d for r in rand for d in r["durations"]),
+        "random_per_seed": [r["mean_duration"] for r in rand],
+    }
+
+
+def real_log_durations(path: Path) -> list[float]:
+    return [d for session in load_log(path) for d in session.durations]
+
+
+def _config(args) -> WorldConfig:
+    config = WorldConfig(fidelity=fidelity_profile(args.profile))
+    car = config.car
+    if getattr(args, "speed", None) is not None:
+        car = dataclasses.replace(car, forward_speed=args.speed)
+    if getattr(args, "reverse_speed", None) is not None:
+        car = dataclasses.replace(car, reverse_speed=args.reverse_speed)
+    config = dataclasses.replace(config, car=car)
+    if getattr(args, "period", None) is not None:
         config = dataclasses.replace(config, control_period=args.period)
+    return config
+
+
+def main(argv=None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv.pop(0) if argv and argv[0] in ("random", "dqn", "checks") else "random"
+    parser = argparse.ArgumentParser(prog=f"python -m sim_bridge.calibration {command}",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--profile", default="ideal", choices=sorted(PROFILES), help="fidelity profile")
+    if command == "random":
+        parser.add_argument("--minutes", type=float, default=60.0, help="simulated minutes (default 60)")
+        parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--speed", type=float, help="forward speed m/s (default: CarModel's)")
+        parser.add_argument("--reverse-speed", type=float, help="recovery reverse speed m/s (default: CarModel's)")
+        parser.add_argument("--period", type=float, help="control period s (default: WorldConfig's)")
+    elif command == "dqn":
+        parser.add_argument("--minutes", type=float, default=75.0, help="simulated minutes per seed (default 75)")
+        parser.add_argument("--seeds", type=int, default=5)
+        parser.add_argument("--log", type=Path, required=True,
+                            help="the real DQN crash log: crash_log_dqn_relu.txt (OzgeBegde/Deep-Q-Learning)")
+    else:
+        parser.add_argument("--minutes", type=float, default=10.0, help="simulated minutes per seed (default 10)")
+        parser.add_argument("--seeds", type=int, default=10)
+    args = parser.parse_args(argv)
+    config = _config(args)
+    if command == "dqn":
+        log = args.log
+        report = dqn_calibration(config, real_log_durations(log), args.seeds, args.minutes)
+        print(f"profile {args.profile}: the original DQN's behaviour (full left + epsilon-random, "
+              f"{args.minutes:g} simulated min, seeds 0..{args.seeds - 1}) vs {log.name}")
+        print_dqn_table(report, log.name)
+        return
+    if command == "checks":
+        c = acceptance_checks(config, args.seeds, args.minutes)
+        print(f"profile {args.profile}, {args.seeds} seeds x {args.minutes:g} simulated min:")
+        print(f"constant full left: {c['full_left_crashes_per_minute']:.2f} crashes per simulated minute "
+              f"(crashes per seed {c['full_left_per_seed']})")
+        print(f"random policy: mean crash-free time {c['random_mean_duration']:.2f} s (per seed "
+              f"{', '.join(f'{m:.2f}' for m in c['random_per_seed'])})")
+        return
     stats = random_policy_durations(config, args.minutes * 60.0, args.seed)
     print(
-        f"forward_speed={config.car.forward_speed} m/s reverse_speed={config.car.reverse_speed} m/s "
-        f"control_period={config.control_period} s "
+        f"profile={args.profile} forward_speed={config.car.forward_speed} m/s "
+        f"reverse_speed={config.car.reverse_speed} m/s control_period={config.control_period} s "
         f"simulated={args.minutes} min seed={args.seed}: episodes={stats['episodes']} "
         f"mean crash-free duration={stats['mean_duration']:.2f} s median={stats['median_duration']:.2f} s "
         f"driving ticks in wall contact={100 * stats['driving_ticks_in_contact']:.2f} %"

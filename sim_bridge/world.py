@@ -224,7 +224,7 @@ class World:
         distance = turned = 0.0
         for i in range(n):
             v, w = train.substep(steering, target, dt, noise)
-            if v != 0.0 and not self._drive(v, w, dt, 1):
+            if v != 0.0 and not self._drive(v, w, dt, 1) and not self._slide(v, w, dt):
                 train.stop()
             else:
                 distance += v * dt
@@ -242,6 +242,25 @@ class World:
             return True
         n = max(min_substeps, math.ceil(abs(speed) * dt / self.config.contact_skin))
         return all(self._try_move(speed, yaw_rate, dt / n) for _ in range(n))
+
+    def _slide(self, speed: float, yaw_rate: float, dt: float) -> bool:
+        """Fidelity path: a move into a wall is pushed back out along the contact normal, so the car slides along
+        the wall (wheels and a real wall do that) instead of sticking flush to it forever; False if that fails."""
+        before, skin = self._pose, self.config.contact_skin
+        self._move_to(*self._arc(speed, yaw_rate, dt))
+        for _ in range(4):
+            if self._depth <= skin:
+                return True
+            self._place_body()
+            hits = self.space.shape_query(self._touch_shape)
+            if not hits:
+                return True
+            points = hits[0].contact_point_set  # its normal points from the car into the wall
+            push = max(abs(p.distance) for p in points.points) - 0.5 * skin
+            x, y, yaw = self._pose
+            self._move_to(x - points.normal.x * push, y - points.normal.y * push, yaw)
+        self._move_to(*before)
+        return False
 
     def _path_is_free(self, speed: float, yaw_rate: float, dt: float) -> bool:
         """True when the car cannot reach any wall within `dt`: one exact arc then replaces the substeps."""
