@@ -32,10 +32,11 @@ from qpicar_ros.discretise import valid_range
 from qpicar_ros.layout import ACTION_LEFT, SONAR_NAMES
 from qpicar_ros.learning.schedule import EpsilonSchedule
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from sim_bridge.fidelity import PROFILES, fidelity_profile
+from sim_bridge.fidelity import PROFILES, FidelityProfile, fidelity_profile
 from sim_bridge.world import World, WorldConfig
 
 BLOCK = 20  # episodes per row of the calibration table
+EXTENSION_LIMIT = 10  # the floor-mean extension of a run stops at this many times its length
 FLOOR_EPISODE = 140  # the first episode at the report's epsilon floor: 0.7 - 0.005 * 139 = 0.005
 
 # A policy: (episodes finished so far, its own generator) -> action.
@@ -66,7 +67,8 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
 
     The crash rule and the recovery see each sonar's latest valid reading (REP 117; a NaN keeps the previous one),
     as the discretiser's and the recovery node's inputs hold them. With min_episodes_from = (n, first) the run
-    goes on past sim_seconds until n episodes numbered >= first have ended (for the epsilon-floor mean).
+    goes on past sim_seconds until n episodes numbered >= first have ended (for the epsilon-floor mean), at most
+    to EXTENSION_LIMIT x sim_seconds (a car that never crashes must not run forever).
     """
     world = World(config, seed=seed)
     recovery = RecoveryController(RecoveryConfig(car=config.car), seed=seed + 1)
@@ -78,7 +80,7 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
     def more():
         if result.time < sim_seconds:
             return True
-        if min_episodes_from is None:
+        if min_episodes_from is None or result.time >= EXTENSION_LIMIT * sim_seconds:
             return False
         n, first = min_episodes_from
         return len(durations) - (first - 1) < n
@@ -194,8 +196,25 @@ def real_log_durations(path: Path) -> list[float]:
     return [d for session in load_log(path) for d in session.durations]
 
 
+def with_settings(profile: FidelityProfile, settings: list[str]) -> FidelityProfile:
+    """`profile` with 'sensing.NAME=VALUE' / 'actuation.NAME=LOW:HIGH' settings (angles in degrees if NAME ends in
+    _deg: 'actuation.max_wheel_angle_deg=30')."""
+    parts = {"sensing": profile.sensing, "actuation": profile.actuation}
+    for setting in settings:
+        key, _, text = setting.partition("=")
+        part, _, name = key.partition(".")
+        scale = 1.0
+        if name.endswith("_deg"):
+            name, scale = name[:-4], math.pi / 180.0
+        if part not in parts or not hasattr(parts[part], name) or not text:
+            raise ValueError(f"bad setting {setting!r}: expected sensing.NAME=VALUE or actuation.NAME=LOW:HIGH")
+        values = tuple(float(v) * scale for v in text.split(":"))
+        parts[part] = dataclasses.replace(parts[part], **{name: values if len(values) > 1 else values[0]})
+    return FidelityProfile(**parts)
+
+
 def _config(args) -> WorldConfig:
-    config = WorldConfig(fidelity=fidelity_profile(args.profile))
+    config = WorldConfig(fidelity=with_settings(fidelity_profile(args.profile), args.set))
     car = config.car
     if getattr(args, "speed", None) is not None:
         car = dataclasses.replace(car, forward_speed=args.speed)
@@ -213,6 +232,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog=f"python -m sim_bridge.calibration {command}",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="ideal", choices=sorted(PROFILES), help="fidelity profile")
+    parser.add_argument("--set", action="append", default=[], metavar="PART.NAME=VALUE",
+                        help="change one profile parameter, e.g. actuation.max_wheel_angle_deg=25 or "
+                             "sensing.ping_period=0.05:0.07 (repeatable)")
     if command == "random":
         parser.add_argument("--minutes", type=float, default=60.0, help="simulated minutes (default 60)")
         parser.add_argument("--seed", type=int, default=0)
@@ -232,13 +254,13 @@ def main(argv=None) -> None:
     if command == "dqn":
         log = args.log
         report = dqn_calibration(config, real_log_durations(log), args.seeds, args.minutes)
-        print(f"profile {args.profile}: the original DQN's behaviour (full left + epsilon-random, "
+        print(f"profile {args.profile} {' '.join(args.set)}: the original DQN's behaviour (full left + epsilon-random, "
               f"{args.minutes:g} simulated min, seeds 0..{args.seeds - 1}) vs {log.name}")
         print_dqn_table(report, log.name)
         return
     if command == "checks":
         c = acceptance_checks(config, args.seeds, args.minutes)
-        print(f"profile {args.profile}, {args.seeds} seeds x {args.minutes:g} simulated min:")
+        print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min:")
         print(f"constant full left: {c['full_left_crashes_per_minute']:.2f} crashes per simulated minute "
               f"(crashes per seed {c['full_left_per_seed']})")
         print(f"random policy: mean crash-free time {c['random_mean_duration']:.2f} s (per seed "

@@ -225,3 +225,19 @@ def test_invalid_profiles_are_refused():
     with pytest.raises(ValueError, match="battery range"):
         FidelityProfile(actuation=ActuationFidelity(battery=(1.1, 0.9)))
     Board(SensingFidelity(), (0, 1), 0.0)  # a board of an ideal sensing is harmless
+
+
+def test_a_car_flush_against_the_wall_slides_along_it_instead_of_sticking():
+    # Right side on the wall, heading along it: the ideal World refuses every move that would press a corner into
+    # the concave wall, so straight ahead it stops within a centimetre; the car profile's drivetrain slides on.
+    hw = WorldConfig().car_width / 2
+    x0 = math.sqrt((R - 0.002) ** 2 - HL ** 2) - hw  # the front-right corner 2 mm inside the skin
+    ideal = World(WorldConfig(sonar_rays=1), seed=0)
+    ideal.set_pose(x0, 0.0, math.pi / 2)
+    sliding = world(actuation=ActuationFidelity(substeps=2))
+    sliding.set_pose(x0, 0.0, math.pi / 2)
+    for _ in range(4):
+        stuck, slid = ideal.step(SPEED, 0.0), sliding.step(SPEED, 0.0)
+    assert stuck.pose[1] < 0.02 and stuck.twist == (0.0, 0.0)
+    assert slid.pose[1] > 0.05  # of 0.25 m commanded: pushed out and slowed by the wall, but not stuck
+    assert math.hypot(*slid.pose[:2]) < R  # still inside the arena
