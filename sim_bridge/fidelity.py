@@ -22,19 +22,19 @@ a dead band and a per-episode battery factor, with a first-order lag; the yaw ra
 white noise per control period.
 """
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
+from functools import cached_property
 
 import numpy as np
 
 Param = float | tuple[float, float]  # a value, or (low, high): sampled uniformly once per episode
 
 
-def sample(value: Param, rng: np.random.Generator) -> float:
-    """A parameter's value for one episode; a constant draws nothing from rng."""
-    if isinstance(value, tuple):
-        low, high = value
-        return float(rng.uniform(low, high))
-    return value
+def _copy(obj):
+    """A shallow copy of a frozen dataclass without running its __init__ (fast: World.reset() samples often)."""
+    new = object.__new__(type(obj))
+    new.__dict__.update(obj.__dict__)
+    return new
 
 
 def _check(name: str, value: Param, ok) -> list[str]:
@@ -62,7 +62,7 @@ class SensingFidelity:
                 + _check("crosstalk_max_range", self.crosstalk_max_range, lambda v: v > 0.0)
                 + _check("dropout", self.dropout, lambda v: 0.0 <= v <= 1.0))
 
-    @property
+    @cached_property
     def is_ideal(self) -> bool:
         return self == SensingFidelity()
 
@@ -91,7 +91,7 @@ class ActuationFidelity:
                 + _check("yaw_rate_noise_std", self.yaw_rate_noise_std, lambda v: v >= 0.0)
                 + ([] if self.substeps >= 1 else ["substeps"]))
 
-    @property
+    @cached_property
     def is_ideal(self) -> bool:
         return self == ActuationFidelity()
 
@@ -106,16 +106,30 @@ class FidelityProfile:
         if bad:
             raise ValueError(f"invalid FidelityProfile: {', '.join(bad)}")
 
-    @property
+    @cached_property
     def is_ideal(self) -> bool:
         return self.sensing.is_ideal and self.actuation.is_ideal
 
+    @cached_property
+    def _ranges(self) -> tuple[tuple[str, str, float, float], ...]:
+        """(part, field, low, high) of every range, in field order."""
+        return tuple((part, f.name, *getattr(getattr(self, part), f.name)) for part in ("sensing", "actuation")
+                     for f in fields(getattr(self, part)) if isinstance(getattr(getattr(self, part), f.name), tuple))
+
     def sampled(self, rng: np.random.Generator) -> "FidelityProfile":
-        """This profile with every range replaced by one draw (in field order: a seed reproduces it)."""
-        def draw(part):
-            return replace(part, **{f.name: sample(getattr(part, f.name), rng) for f in fields(part)
-                                    if isinstance(getattr(part, f.name), tuple)})
-        return FidelityProfile(draw(self.sensing), draw(self.actuation))
+        """This profile with every range replaced by one uniform draw (one call, in field order: a seed reproduces
+        it); a profile without ranges draws nothing. Copies, not constructors: World.reset() calls this often."""
+        if not self._ranges:
+            return self
+        draws = rng.random(len(self._ranges)).tolist()
+        parts = {"sensing": _copy(self.sensing), "actuation": _copy(self.actuation)}
+        for (part, name, low, high), u in zip(self._ranges, draws, strict=True):
+            object.__setattr__(parts[part], name, low + u * (high - low))  # the copy is ours: frozen for others
+        profile = _copy(self)
+        profile.__dict__.pop("_ranges", None)  # is_ideal stays: a profile with ranges is never ideal
+        object.__setattr__(profile, "sensing", parts["sensing"])
+        object.__setattr__(profile, "actuation", parts["actuation"])
+        return profile
 
 
 # The real car as far as the report, its code, the firmware and the kit tell (msg_notes/sim.md gives the reasons);
@@ -138,7 +152,7 @@ CAR = FidelityProfile(
         battery=(0.85, 1.05),
         yaw_rate_scale=(0.85, 1.0),
         yaw_rate_noise_std=0.15,
-        substeps=2,
+        substeps=1,  # the servo's and the motor's means over the period are exact; the poses in between linear
     ),
 )
 PROFILES = {"ideal": FidelityProfile(), "car": CAR}
@@ -181,8 +195,14 @@ class Drivetrain:
     def substep(self, servo_target: float, speed_target: float, dt: float, yaw_noise: float) -> tuple[float, float]:
         """Advance the servo and the motor by dt; return the (speed, yaw rate) to move the car with over dt."""
         a = self.a
-        step = a.servo_slew_rate * dt
-        self.servo += max(-step, min(step, servo_target - self.servo))
+        s0, gap = self.servo, servo_target - self.servo
+        ramp = abs(gap) / a.servo_slew_rate  # s the servo needs to get there
+        if ramp >= dt:
+            self.servo = s0 + math.copysign(a.servo_slew_rate * dt, gap)
+            servo_mean = 0.5 * (s0 + self.servo)
+        else:  # the ramp, then holding the target: the servo angle's mean over dt
+            self.servo = servo_target
+            servo_mean = (0.5 * (s0 + servo_target) * ramp + servo_target * (dt - ramp)) / dt
         v0 = self.speed
         if a.motor_time_constant > 0.0:
             decay = math.exp(-dt / a.motor_time_constant)
@@ -191,7 +211,7 @@ class Drivetrain:
             mean = speed_target + (v0 - speed_target) * a.motor_time_constant / dt * (1.0 - decay)
         else:
             self.speed = mean = speed_target
-        yaw_rate = mean * math.tan(self.servo * self.linkage) / self.wheelbase * a.yaw_rate_scale + yaw_noise
+        yaw_rate = mean * math.tan(servo_mean * self.linkage) / self.wheelbase * a.yaw_rate_scale + yaw_noise
         return mean, yaw_rate
 
 

@@ -41,6 +41,15 @@ class SonarArray:
         self._ux, self._uy = np.cos(angles), np.sin(angles)  # ray directions, car frame
         origins = np.repeat(np.array([mounts[s.name] for s in SONARS]), self.rays_per_sonar, axis=0)
         self._mx, self._my = origins[:, 0].copy(), origins[:, 1].copy()  # ray origins, car frame
+        # For echo_distances: ray directions as angles, and each sonar's mount in polar form (car frame).
+        self._ray_angles = angles
+        mount = np.array([mounts[s.name] for s in SONARS])
+        self._mount_r, self._mount_a = np.hypot(mount[:, 0], mount[:, 1]), np.arctan2(mount[:, 1], mount[:, 0])
+        self._sonar_geometry = [  # plain floats per sonar for wall_echo: (mount radius, mount angle, ray angles)
+            (float(self._mount_r[i]), float(self._mount_a[i]),
+             tuple(float(a) for a in angles[i * self.rays_per_sonar:(i + 1) * self.rays_per_sonar]))
+            for i in range(len(self.names))
+        ]
 
     def distances(self, x: float, y: float, yaw: float, wall_radius: float, circles, segments) -> np.ndarray:
         """True distance (m) to the nearest echo of each sonar, in SONARS order."""
@@ -57,28 +66,51 @@ class SonarArray:
     def echo_distances(self, x, y, yaw, wall_radius: float, circles, segments, min_cos_incidence: float) -> np.ndarray:
         """Like distances(), but each sonar from its own pose (arrays x, y, yaw in SONARS order), and a surface
         hit at an incidence whose cosine is below `min_cos_incidence` sends no echo: the ray sees past it."""
-        c, s = np.repeat(np.cos(yaw), self.rays_per_sonar), np.repeat(np.sin(yaw), self.rays_per_sonar)
-        x, y = np.repeat(x, self.rays_per_sonar), np.repeat(y, self.rays_per_sonar)
-        ox, oy = x + c * self._mx - s * self._my, y + s * self._mx + c * self._my
-        dx, dy = c * self._ux - s * self._uy, s * self._ux + c * self._uy
+        n = self.rays_per_sonar
+        ox = np.repeat(x + self._mount_r * np.cos(yaw + self._mount_a), n)
+        oy = np.repeat(y + self._mount_r * np.sin(yaw + self._mount_a), n)
+        heading = np.repeat(yaw, n) + self._ray_angles
+        dx, dy = np.cos(heading), np.sin(heading)
+        # The arena wall from inside: t = sqrt(b^2 - c) - b, and the hit point's normal gives cos = sqrt(b^2 - c) / R.
+        b = ox * dx + oy * dy
+        c = ox * ox + oy * oy - wall_radius * wall_radius
+        root = np.sqrt(np.maximum(b * b - c, 0.0))
+        t = np.where(c >= 0.0, 0.0, np.where(root < min_cos_incidence * wall_radius, np.inf, root - b))
+        if circles or segments:
+            t = np.minimum(t, self._obstacle_echoes(ox, oy, dx, dy, circles, segments, min_cos_incidence))
+        return t.reshape(len(self.names), n).min(axis=1)
 
+    def wall_echo(self, i: int, x: float, y: float, yaw: float, wall_radius: float, min_cos_incidence: float) -> float:
+        """echo_distances() of sonar i alone in an arena without obstacles, in plain Python: cheaper than numpy for
+        the few sonars the board pings in one step."""
+        mount_r, mount_a, ray_angles = self._sonar_geometry[i]
+        ox, oy = x + mount_r * math.cos(yaw + mount_a), y + mount_r * math.sin(yaw + mount_a)
+        c = ox * ox + oy * oy - wall_radius * wall_radius
+        if c >= 0.0:
+            return 0.0  # the sonar is in or beyond the wall
+        nearest, min_root = math.inf, min_cos_incidence * wall_radius
+        for a in ray_angles:
+            b = ox * math.cos(yaw + a) + oy * math.sin(yaw + a)
+            root = math.sqrt(b * b - c)  # b^2 - c > 0 inside the circle
+            if root >= min_root and root - b < nearest:
+                nearest = root - b
+        return nearest
+
+    @staticmethod
+    def _obstacle_echoes(ox, oy, dx, dy, circles, segments, min_cos_incidence: float) -> np.ndarray:
         def echo(t, cos_incidence):
             return np.where((t > 0.0) & (cos_incidence < min_cos_incidence), np.inf, t)
 
-        # The hit point's normal is (origin + t * direction - centre) / radius, so cos = |b + t| / radius.
-        b = ox * dx + oy * dy
-        t = _ray_inside_circle(ox, oy, dx, dy, wall_radius)
-        t = echo(t, np.abs(b + t) / wall_radius)
-        for cx, cy, r in circles:
+        t = np.full(ox.shape, np.inf)
+        for cx, cy, r in circles:  # the normal at the hit point: cos = |b + t| / r
             tc = _ray_outside_circle(ox - cx, oy - cy, dx, dy, r)
-            bc = (ox - cx) * dx + (oy - cy) * dy
             with np.errstate(invalid="ignore"):
-                t = np.minimum(t, echo(tc, np.abs(bc + tc) / r))
-        for x1, y1, x2, y2 in segments:
+                t = np.minimum(t, echo(tc, np.abs((ox - cx) * dx + (oy - cy) * dy + tc) / r))
+        for x1, y1, x2, y2 in segments:  # cos = |d x e| / |e|
             ex, ey = x2 - x1, y2 - y1
             ts = _ray_segment(ox, oy, dx, dy, x1, y1, x2, y2)
             t = np.minimum(t, echo(ts, np.abs(dx * ey - dy * ex) / math.hypot(ex, ey)))
-        return t.reshape(len(self.names), self.rays_per_sonar).min(axis=1)
+        return t
 
 
 def _ray_inside_circle(ox, oy, dx, dy, radius: float) -> np.ndarray:

@@ -133,10 +133,10 @@ class World:
         cfg = self.config
         self.fidelity = profile = cfg.fidelity.sampled(self.rng)  # plain numbers; no draw for constants
         self._drivetrain = self._board = None
-        if not profile.actuation.is_ideal:
+        if not cfg.fidelity.actuation.is_ideal:
             self._drivetrain = Drivetrain(profile.actuation, self.car.max_steering, self.car.forward_speed,
                                           self.car.wheelbase)
-        if not profile.sensing.is_ideal:
+        if not cfg.fidelity.sensing.is_ideal:
             channels = tuple(SONAR_BY_NAME[name].channel for name in self.sonars.names)
             board = Board(profile.sensing, channels, 0.0)
             board.phase = float(self.rng.uniform(0.0, board.cycle)) if board.cycle > 0.0 else 0.0
@@ -248,14 +248,10 @@ class World:
         the wall (wheels and a real wall do that) instead of sticking flush to it forever; False if that fails."""
         before, skin = self._pose, self.config.contact_skin
         self._move_to(*self._arc(speed, yaw_rate, dt))
-        for _ in range(4):
+        for _ in range(3):
             if self._depth <= skin:
                 return True
-            self._place_body()
-            hits = self.space.shape_query(self._touch_shape)
-            if not hits:
-                return True
-            points = hits[0].contact_point_set  # its normal points from the car into the wall
+            points = self._hits[0].contact_point_set  # of _penetration's query; the normal points into the wall
             push = max(abs(p.distance) for p in points.points) - 0.5 * skin
             x, y, yaw = self._pose
             self._move_to(x - points.normal.x * push, y - points.normal.y * push, yaw)
@@ -312,7 +308,7 @@ class World:
         if not self._has_obstacles and x * x + y * y < self._free_radius * self._free_radius:
             return 0.0
         self._place_body()
-        hits = self.space.shape_query(self._touch_shape)
+        self._hits = hits = self.space.shape_query(self._touch_shape)  # kept for _slide
         if not hits:
             return 0.0
         # Any overlap counts: a grazing touch can report a zero depth.
@@ -337,24 +333,29 @@ class World:
 
     def _board_result(self, moved: tuple[float, float]) -> StepResult:
         """The Octasonic's held readings now: each sonar's latest finished ping, seen from the pose at its time."""
-        cfg, board = self.config, self._board
-        slots = board.slots(self.time)
-        times = [board.capture_time(k, self.time) for k in slots]
-        poses = [self._history.at(t) for t in times]
-        xs, ys, yaws = zip(*poses, strict=True)
-        d = self.sonars.echo_distances(np.array(xs), np.array(ys), np.array(yaws), cfg.arena_radius,
-                                       cfg.circle_obstacles, cfg.segment_obstacles, self._min_cos).tolist()
-        n = len(slots)
-        normals = self.rng.standard_normal(n).tolist()
-        uniforms = self.rng.random(3 * n).tolist()  # the same draws every step: a seed reproduces the run
-        # Two independent dropout causes: the World's and the board's.
-        dropout = 1.0 - (1.0 - cfg.sonar_dropout) * (1.0 - board.s.dropout)
-        for i, slot in enumerate(slots):
-            if slot != board.slot_of[i]:  # a new ping; otherwise the board still holds the old reading
-                board.slot_of[i] = slot
-                board.held[i] = measure_ping(d[i], normals[i], uniforms[i], uniforms[n + i], uniforms[2 * n + i],
-                                             board.s, dropout, cfg.sonar_noise_std, cfg.sonar_min_range,
-                                             cfg.sonar_max_range)
+        cfg, board, now = self.config, self._board, self.time
+        slots = board.slots(now)
+        times = [board.capture_time(k, now) for k in slots]
+        new = [i for i, k in enumerate(slots) if k != board.slot_of[i]]  # pinged since the last step
+        if new:
+            poses = [self._history.at(times[i]) for i in new]
+            if self._has_obstacles:
+                p = np.array([self._history.at(t) for t in times])
+                all_d = self.sonars.echo_distances(p[:, 0], p[:, 1], p[:, 2], cfg.arena_radius, cfg.circle_obstacles,
+                                                   cfg.segment_obstacles, self._min_cos).tolist()
+                d = [all_d[i] for i in new]
+            else:
+                d = [self.sonars.wall_echo(i, *pose, cfg.arena_radius, self._min_cos)
+                     for i, pose in zip(new, poses, strict=True)]
+            m = len(new)
+            normals = self.rng.standard_normal(m).tolist()
+            u = self.rng.random(3 * m).tolist()
+            # Two independent dropout causes: the World's and the board's.
+            dropout = 1.0 - (1.0 - cfg.sonar_dropout) * (1.0 - board.s.dropout)
+            for j, i in enumerate(new):
+                board.slot_of[i] = slots[i]
+                board.held[i] = measure_ping(d[j], normals[j], u[j], u[m + j], u[2 * m + j], board.s, dropout,
+                                             cfg.sonar_noise_std, cfg.sonar_min_range, cfg.sonar_max_range)
         names = self.sonars.names
-        return StepResult(self.time, dict(zip(names, board.held, strict=True)), self._depth > 0.0, self._pose, moved,
+        return StepResult(now, dict(zip(names, board.held, strict=True)), self._depth > 0.0, self._pose, moved,
                           dict(zip(names, times, strict=True)))

@@ -142,7 +142,12 @@ def test_servo_slew_limits_the_steering_change_per_period():
     train = Drivetrain(ActuationFidelity(servo_slew_rate=1.0), math.radians(45), SPEED, 0.14)
     v, w = train.substep(math.radians(45), SPEED, 0.25, 0.0)
     assert train.servo == pytest.approx(0.25)  # 1 rad/s for 0.25 s
-    assert w == pytest.approx(SPEED * math.tan(0.25) / 0.14)
+    assert w == pytest.approx(SPEED * math.tan(0.125) / 0.14)  # the ramp's mean angle over the period
+    train.servo = 0.0
+    train.substep(0.1, SPEED, 0.25, 0.0)  # 0.1 s ramp to 0.1 rad, then 0.15 s holding it
+    _, w = Drivetrain(ActuationFidelity(servo_slew_rate=1.0), math.radians(45), SPEED, 0.14).substep(
+        0.1, SPEED, 0.25, 0.0)
+    assert w == pytest.approx(SPEED * math.tan((0.05 * 0.1 + 0.1 * 0.15) / 0.25) / 0.14)
     train.substep(math.radians(45), SPEED, 1.0, 0.0)
     assert train.servo == pytest.approx(math.radians(45))  # reached, not overshot
 
