@@ -36,7 +36,7 @@ from sim_bridge.fidelity import PROFILES, FidelityProfile, fidelity_profile
 from sim_bridge.world import World, WorldConfig
 
 BLOCK = 20  # episodes per row of the calibration table
-EXTENSION_LIMIT = 10  # the floor-mean extension of a run stops at this many times its length
+EXTENSION_LIMIT = 4  # the floor-mean extension of a run stops at this many times its length
 FLOOR_EPISODE = 140  # the first episode at the report's epsilon floor: 0.7 - 0.005 * 139 = 0.005
 
 # A policy: (episodes finished so far, its own generator) -> action.

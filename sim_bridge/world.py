@@ -248,13 +248,22 @@ class World:
         the wall (wheels and a real wall do that) instead of sticking flush to it forever; False if that fails."""
         before, skin = self._pose, self.config.contact_skin
         self._move_to(*self._arc(speed, yaw_rate, dt))
-        for _ in range(3):
+        for _ in range(4):
             if self._depth <= skin:
                 return True
-            points = self._hits[0].contact_point_set  # of _penetration's query; the normal points into the wall
-            push = max(abs(p.distance) for p in points.points) - 0.5 * skin
+            # Every wall shape touched (a side flush on the polygon wall touches several): push out along their
+            # normals (from _penetration's query, pointing into the walls) weighted by depth, by the deepest depth.
+            nx = ny = 0.0
+            for hit in self._hits:
+                depth = max(abs(p.distance) for p in hit.contact_point_set.points)
+                nx += hit.contact_point_set.normal.x * depth
+                ny += hit.contact_point_set.normal.y * depth
+            norm = math.hypot(nx, ny)
+            if norm == 0.0:
+                break
+            push = (self._depth - 0.5 * skin) / norm
             x, y, yaw = self._pose
-            self._move_to(x - points.normal.x * push, y - points.normal.y * push, yaw)
+            self._move_to(x - nx * push, y - ny * push, yaw)
         self._move_to(*before)
         return False
 
