@@ -44,3 +44,29 @@ def test_epsilon_schedule_decays_linearly_per_episode_to_floor():
 def test_epsilon_schedule_refuses_nonsense(kwargs):
     with pytest.raises(ValueError):
         EpsilonSchedule(**kwargs)
+
+
+# Levels of the three behaviours the issue names (STATE_SENSORS order: left_diag, front, right_diag, left, right).
+SPINNING_AT_CENTRE = (2, 2, 2, 2, 2)  # every sonar far (the learned policies' circling too)
+LAP_ALONG_WALL = (2, 2, 1, 2, 1)  # wall on the right at 20-32 cm, its diagonal too, driving forward
+
+
+def test_original_reward_makes_spinning_in_place_optimal():
+    from qpicar_ros.learning.reward import REWARDS
+    original = REWARDS["original"]
+    assert original(0, SPINNING_AT_CENTRE) == 125.0  # 5 x 25: the most any step can earn
+    assert original(1, LAP_ALONG_WALL) == 25 + 25 + 15 + 25 + 15 == 105.0  # less than spinning
+
+
+def test_report_text_reward_prefers_forward_to_turning_and_a_lap_to_spinning():
+    from qpicar_ros.learning.reward import FORWARD_REWARD, TURN_REWARD, report_text_reward
+    assert report_text_reward(0, SPINNING_AT_CENTRE) == report_text_reward(2, SPINNING_AT_CENTRE) == TURN_REWARD == 0
+    assert report_text_reward(1, SPINNING_AT_CENTRE) == FORWARD_REWARD == 10  # forward earns the most
+    forward, turn = report_text_reward(1, LAP_ALONG_WALL), report_text_reward(2, LAP_ALONG_WALL)
+    assert (forward, turn) == (10 - 1 - 1, 0 - 1 - 1)
+    assert (forward + turn) / 2 == 3 > 0  # a lap of half forward, half right turns beats spinning (0 per step)
+    # Nearer the crash distance the penalty grows: level 0 on the right, then a crash level on the front.
+    assert report_text_reward(1, (2, 2, 0, 2, 0)) == 10 - 5 - 5
+    assert report_text_reward(1, (2, -1, 0, 2, 0)) == 10 - 100 - 10
+    with pytest.raises(ValueError):
+        report_text_reward(1, (2, 2))

@@ -1,21 +1,44 @@
-"""The report's reward (original code, both algorithms): a sum over the five state sensors of the next state.
+"""Rewards of the report (no ROS): the original code's, and the one the report's text describes.
 
+`original` (the original code, both algorithms; `reward()`): a sum over the five state sensors of the next state.
 Front sensors (left diagonal, front, right diagonal): level -1, 0, 1, 2 give -100, 5, 15, 25.
 Side sensors (left, right): level 2 gives 25, level 1 gives 15, anything else -20.
+It ignores the action, so spinning in place where every sonar reads far (125 per step) is optimal.
+
+`report_text` (qpicar-thesis.txt section 3.2.1: "the reward of moving forward is the greatest one, while turning
+right and left have the same reward. When the distance between the car and the boundaries of the circle gets
+closer to crash distance, the agent takes penalty"): an action term, forward above the two equal turns, plus a
+penalty per state sensor that grows as it nears the crash distance. Spinning in place earns TURN_REWARD (0) per
+step; driving forward earns FORWARD_REWARD (10), so a lap with forward steps that keeps every sonar at least at
+level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
+
+Every reward has the signature reward(action, next_levels) in REWARDS; wiring a choice into AgentCore and the
+gym env is the caller's (both call `reward(next_levels)` today, the original).
 """
 from collections.abc import Sequence
 
-from qpicar_ros.layout import FRONT_SENSORS, STATE_SENSORS
+from qpicar_ros.layout import ACTION_FORWARD, FRONT_SENSORS, STATE_SENSORS
 
 FRONT_REWARD = {-1: -100.0, 0: 5.0, 1: 15.0, 2: 25.0}
 SIDE_REWARD = {2: 25.0, 1: 15.0}
 SIDE_OTHERWISE = -20.0
 
+# report_text: forward earns the most, both turns the same; the penalty grows toward the crash distance.
+# Turning earns nothing, so spinning in place earns 0 per step while any lap with forward steps and no sensor
+# near the wall earns more; a lap close to the wall (level 0) costs more than its forward steps earn.
+FORWARD_REWARD = 10.0
+TURN_REWARD = 0.0
+PROXIMITY_PENALTY = {-1: -100.0, 0: -5.0, 1: -1.0, 2: 0.0}  # per state sensor, by level
 
-def reward(next_levels: Sequence[int]) -> float:
-    """Reward of arriving in the state with these five levels (STATE_SENSORS order)."""
+
+def _check(next_levels: Sequence[int]) -> None:
     if len(next_levels) != len(STATE_SENSORS):
         raise ValueError(f"expected {len(STATE_SENSORS)} levels, got {len(next_levels)}")
+
+
+def reward(next_levels: Sequence[int]) -> float:
+    """The original code's reward of arriving in the state with these five levels (STATE_SENSORS order)."""
+    _check(next_levels)
     total = 0.0
     for name, lv in zip(STATE_SENSORS, next_levels, strict=True):
         if name in FRONT_SENSORS:
@@ -23,3 +46,17 @@ def reward(next_levels: Sequence[int]) -> float:
         else:
             total += SIDE_REWARD.get(lv, SIDE_OTHERWISE)
     return total
+
+
+def original_reward(_action: int, next_levels: Sequence[int]) -> float:
+    return reward(next_levels)
+
+
+def report_text_reward(action: int, next_levels: Sequence[int]) -> float:
+    """The report text's reward of taking `action` and arriving in the state with these five levels."""
+    _check(next_levels)
+    action_term = FORWARD_REWARD if action == ACTION_FORWARD else TURN_REWARD
+    return action_term + sum(PROXIMITY_PENALTY[lv] for lv in next_levels)
+
+
+REWARDS = {"original": original_reward, "report_text": report_text_reward}
