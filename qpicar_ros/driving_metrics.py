@@ -1,0 +1,50 @@
+"""How a policy drives, from its trajectory (no ROS): forward share, laps, coverage, wall distance.
+
+    metrics = driving_metrics(poses, actions, arena_radius=0.725)
+
+`poses` are (x, y, yaw) of the car's centre in the arena frame (origin = arena centre), one per control tick;
+`actions` the learning actions taken on the driving ticks (recovery ticks excluded by the caller).
+"""
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from qpicar_ros.layout import ACTION_FORWARD
+
+COVERAGE_CELL = 0.05  # m, side of the square cells counted for coverage
+
+
+@dataclass(frozen=True)
+class DrivingMetrics:
+    forward_share: float  # share of actions that were "forward" (NaN: no action)
+    laps: float  # net turns of the car's position around the arena centre (signed: positive = counter-clockwise)
+    coverage: float  # share of the arena's cells (COVERAGE_CELL squares with their centre inside it) visited
+    mean_wall_distance: float  # m, mean distance of the car's centre from the circular wall
+
+
+def driving_metrics(poses: Sequence[tuple[float, float, float]], actions: Sequence[int],
+                    arena_radius: float) -> DrivingMetrics:
+    forward_share = sum(a == ACTION_FORWARD for a in actions) / len(actions) if actions else math.nan
+    turned, previous = 0.0, None
+    cells = set()
+    wall = 0.0
+    for x, y, _ in poses:
+        angle = math.atan2(y, x)
+        if previous is not None:
+            turned += math.atan2(math.sin(angle - previous), math.cos(angle - previous))  # the short way round
+        previous = angle
+        cells.add((math.floor(x / COVERAGE_CELL), math.floor(y / COVERAGE_CELL)))
+        wall += arena_radius - math.hypot(x, y)
+    return DrivingMetrics(
+        forward_share=forward_share,
+        laps=turned / (2.0 * math.pi),
+        coverage=len(cells) / arena_cells(arena_radius) if poses else 0.0,
+        mean_wall_distance=wall / len(poses) if poses else math.nan,
+    )
+
+
+def arena_cells(arena_radius: float) -> int:
+    """Cells whose centre lies inside the arena: coverage's denominator."""
+    n = math.ceil(arena_radius / COVERAGE_CELL)
+    return sum(1 for i in range(-n, n) for j in range(-n, n)
+               if math.hypot((i + 0.5) * COVERAGE_CELL, (j + 0.5) * COVERAGE_CELL) < arena_radius)
