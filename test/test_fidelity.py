@@ -246,3 +246,19 @@ def test_a_car_flush_against_the_wall_slides_along_it_instead_of_sticking():
     assert stuck.pose[1] < 0.02 and stuck.twist == (0.0, 0.0)
     assert slid.pose[1] > 0.05  # of 0.25 m commanded: pushed out and slowed by the wall, but not stuck
     assert math.hypot(*slid.pose[:2]) < R  # still inside the arena
+
+
+def test_plain_python_wall_echo_equals_the_vectorised_cast():
+    # The car profile casts the few sonars pinged in a step in plain Python (wall only) and every sonar with numpy
+    # (with obstacles): both must see the same echoes.
+    w = World(WorldConfig(fidelity=CAR), seed=0)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        r, phi = 0.55 * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+        x, y = r * math.cos(phi), r * math.sin(phi)
+        yaws = rng.uniform(-math.pi, math.pi, size=6)
+        min_cos = math.cos(rng.uniform(0.3, 1.5))
+        xs, ys = np.full(6, x) + rng.normal(0, 0.01, 6), np.full(6, y) + rng.normal(0, 0.01, 6)
+        vectorised = w.sonars.echo_distances(xs, ys, yaws, R, (), (), min_cos)
+        plain = [w.sonars.wall_echo(i, xs[i], ys[i], yaws[i], R, min_cos) for i in range(6)]
+        assert plain == pytest.approx(vectorised.tolist(), abs=1e-12)
