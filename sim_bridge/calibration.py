@@ -22,14 +22,17 @@ import dataclasses
 import math
 import statistics
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from qpicar_ros.crash_stats import load_log
-from qpicar_ros.discretise import valid_range
+from qpicar_ros.discretise import Thresholds, levels, valid_range
+from qpicar_ros.driving_metrics import driving_metrics
 from qpicar_ros.layout import ACTION_LEFT, SONAR_NAMES
+from qpicar_ros.learning.baselines import BASELINES
+from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
 from sim_bridge.fidelity import PROFILES, FidelityProfile, fidelity_profile
@@ -39,22 +42,22 @@ BLOCK = 20  # episodes per row of the calibration table
 EXTENSION_LIMIT = 4  # the floor-mean extension of a run stops at this many times its length
 FLOOR_EPISODE = 140  # the first episode at the report's epsilon floor: 0.7 - 0.005 * 139 = 0.005
 
-# A policy: (episodes finished so far, its own generator) -> action.
-Policy = Callable[[int, np.random.Generator], int]
+# A policy: (episodes finished so far, the five state levels) -> action; it owns its random generator.
+Policy = Callable[[int, Sequence[int]], int]
 
 
-def random_policy(_episodes: int, rng: np.random.Generator) -> int:
-    return int(rng.integers(0, 3))
+def baseline_policy(name: str, seed: int) -> Policy:
+    """A baseline of qpicar_ros.learning.baselines (random, full_left, reactive) as a calibration policy."""
+    act = BASELINES[name](seed)
+    return lambda _episodes, levels: act(levels)
 
 
-def full_left_policy(_episodes: int, _rng: np.random.Generator) -> int:
-    return ACTION_LEFT
-
-
-def original_dqn_policy(schedule: EpsilonSchedule | None = None) -> Policy:
+def original_dqn_policy(seed: int, schedule: EpsilonSchedule | None = None) -> Policy:
     """The report's DQN as it really ran: full left, or with probability epsilon a uniformly random action."""
     schedule = schedule or EpsilonSchedule()  # the report's 0.7, -0.005 per episode, floor 0.005
-    def act(episodes: int, rng: np.random.Generator) -> int:
+    rng = np.random.default_rng(seed)
+
+    def act(episodes: int, _levels: Sequence[int]) -> int:
         # Both draws every tick, as the original drew its epsilon test and random action: a seed fixes the run.
         explore, action = rng.random(), int(rng.integers(0, 3))
         return action if explore < schedule.value(episodes) else ACTION_LEFT
@@ -65,17 +68,21 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
           min_episodes_from: tuple[int, int] | None = None) -> dict:
     """Drive `policy` with the report's crash rule and recovery for `sim_seconds` of simulated time.
 
-    The crash rule and the recovery see each sonar's latest valid reading (REP 117; a NaN keeps the previous one),
-    as the discretiser's and the recovery node's inputs hold them. With min_episodes_from = (n, first) the run
-    goes on past sim_seconds until n episodes numbered >= first have ended (for the epsilon-floor mean), at most
-    to EXTENSION_LIMIT x sim_seconds (a car that never crashes must not run forever).
+    The crash rule, the recovery and the policy's levels see each sonar's latest valid reading (REP 117; a NaN keeps
+    the previous one), as the discretiser's and the recovery node's inputs hold them. Besides the episodes it
+    returns the driving metrics (qpicar_ros.driving_metrics) and the mean per-step reward of every reward of
+    qpicar_ros.learning.reward over the driving ticks (each action scored with the levels it led to).
+    With min_episodes_from = (n, first) the run goes on past sim_seconds until n episodes numbered >= first have
+    ended (for the epsilon-floor mean), at most to EXTENSION_LIMIT x sim_seconds (a car that never crashes must
+    not run forever).
     """
     world = World(config, seed=seed)
     recovery = RecoveryController(RecoveryConfig(car=config.car), seed=seed + 1)
-    rng = np.random.default_rng(seed + 2)
     result = world.reset()
     latest = dict.fromkeys(SONAR_NAMES, math.inf)
     durations, contacts_driving, ticks, in_time = [], 0, 0, None
+    thresholds = Thresholds()
+    poses, actions, reward_sums, pending = [], [], dict.fromkeys(REWARDS, 0.0), None
 
     def more():
         if result.time < sim_seconds:
@@ -90,13 +97,22 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
             distance = valid_range(value, config.sonar_min_range, config.sonar_max_range)
             if distance is not None:
                 latest[name] = distance
+        state = levels(latest, thresholds)
+        if pending is not None:  # the previous driving tick's action, scored with the state it led to
+            for name, reward in REWARDS.items():
+                reward_sums[name] += reward(pending, state)
+            pending = None
         step = recovery.tick(result.time, latest)
         if step.crash is not None:
             durations.append(step.crash.duration)
         if step.command is None:
-            command = config.car.action_twist(policy(len(durations), rng))
+            pending = policy(len(durations), state)
+            command = config.car.action_twist(pending)
             contacts_driving += result.contact
             ticks += 1
+            if in_time is None:
+                poses.append(result.pose)
+                actions.append(pending)
         else:
             command = step.command
         result = world.step(*command)
@@ -111,12 +127,14 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
         "median_duration": statistics.median(durations[:in_time]) if in_time else math.nan,
         "driving_ticks_in_contact": contacts_driving / max(ticks, 1),
         "sim_seconds": sim_seconds,
+        "metrics": driving_metrics(poses, actions, config.arena_radius),
+        "mean_reward": {name: total / max(ticks, 1) for name, total in reward_sums.items()},
     }
 
 
 def random_policy_durations(config: WorldConfig, sim_seconds: float, seed: int = 0) -> dict:
     """Drive a uniformly random policy for `sim_seconds`; return crash-free durations and contact statistics."""
-    return drive(config, random_policy, sim_seconds, seed)
+    return drive(config, baseline_policy("random", seed + 2), sim_seconds, seed)
 
 
 def block_means(durations: list[float], block: int = BLOCK) -> list[float]:
@@ -133,7 +151,7 @@ def dqn_calibration(config: WorldConfig, real_durations: list[float], seeds: int
     from scipy.stats import ks_2samp  # only this tool needs scipy
 
     n_floor = max(len(real_durations) - (FLOOR_EPISODE - 1), 1)
-    runs = [drive(config, original_dqn_policy(), minutes * 60.0, seed, (n_floor, FLOOR_EPISODE))
+    runs = [drive(config, original_dqn_policy(seed + 2), minutes * 60.0, seed, (n_floor, FLOOR_EPISODE))
             for seed in range(seeds)]
     pooled = [d for run in runs for d in run["durations"]]
     floor = [d for run in runs for d in run["all_durations"][FLOOR_EPISODE - 1:FLOOR_EPISODE - 1 + n_floor]]
@@ -182,14 +200,31 @@ def print_dqn_table(report: dict, real_name: str, out=sys.stdout) -> None:
 
 def acceptance_checks(config: WorldConfig, seeds: int = 10, minutes: float = 10.0) -> dict:
     """Issue 11's acceptance numbers: the constant full-left car's crashes per minute, a random policy's mean."""
-    left = [drive(config, full_left_policy, minutes * 60.0, seed) for seed in range(seeds)]
-    rand = [drive(config, random_policy, minutes * 60.0, seed) for seed in range(seeds)]
+    left = [drive(config, baseline_policy("full_left", seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
+    rand = [drive(config, baseline_policy("random", seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
     return {
         "full_left_crashes_per_minute": statistics.fmean(r["episodes"] / minutes for r in left),
         "full_left_per_seed": [r["episodes"] for r in left],
         "random_mean_duration": statistics.fmean(d for r in rand for d in r["durations"]),
         "random_per_seed": [r["mean_duration"] for r in rand],
     }
+
+
+def baseline_table(config: WorldConfig, seeds: int = 3, minutes: float = 10.0) -> dict[str, dict]:
+    """Every baseline of qpicar_ros.learning.baselines driven `seeds` x `minutes`: the episodes, the driving
+    metrics and the per-step rewards, each averaged over the seeds."""
+    table = {}
+    for name in BASELINES:
+        runs = [drive(config, baseline_policy(name, seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
+        durations = [d for r in runs for d in r["durations"]]
+        table[name] = {
+            "crashes_per_minute": statistics.fmean(r["episodes"] for r in runs) / minutes,
+            "mean_duration": statistics.fmean(durations) if durations else math.nan,
+            **{f: statistics.fmean(getattr(r["metrics"], f) for r in runs)
+               for f in ("forward_share", "laps", "coverage", "mean_wall_distance")},
+            **{f"reward_{k}": statistics.fmean(r["mean_reward"][k] for r in runs) for k in REWARDS},
+        }
+    return table
 
 
 def real_log_durations(path: Path) -> list[float]:
@@ -228,7 +263,7 @@ def _config(args) -> WorldConfig:
 
 def main(argv=None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
-    command = argv.pop(0) if argv and argv[0] in ("random", "dqn", "checks") else "random"
+    command = argv.pop(0) if argv and argv[0] in ("random", "dqn", "checks", "baselines") else "random"
     parser = argparse.ArgumentParser(prog=f"python -m sim_bridge.calibration {command}",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="ideal", choices=sorted(PROFILES), help="fidelity profile")
@@ -248,7 +283,7 @@ def main(argv=None) -> None:
                             help="the real DQN crash log: crash_log_dqn_relu.txt (OzgeBegde/Deep-Q-Learning)")
     else:
         parser.add_argument("--minutes", type=float, default=10.0, help="simulated minutes per seed (default 10)")
-        parser.add_argument("--seeds", type=int, default=10)
+        parser.add_argument("--seeds", type=int, default=10 if command == "checks" else 3)
     args = parser.parse_args(argv)
     config = _config(args)
     if command == "dqn":
@@ -257,6 +292,15 @@ def main(argv=None) -> None:
         print(f"profile {args.profile} {' '.join(args.set)}: the original DQN's behaviour (full left + epsilon-random, "
               f"{args.minutes:g} simulated min, seeds 0..{args.seeds - 1}) vs {log.name}")
         print_dqn_table(report, log.name)
+        return
+    if command == "baselines":
+        table = baseline_table(config, args.seeds, args.minutes)
+        columns = next(iter(table.values())).keys()
+        print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min "
+              "(laps: net turns around the centre; rewards: mean per driving step)")
+        print(" | ".join(f"{c:>18}" for c in ("baseline", *columns)))
+        for name, row in table.items():
+            print(" | ".join([f"{name:>18}"] + [f"{v:18.3f}" for v in row.values()]))
         return
     if command == "checks":
         c = acceptance_checks(config, args.seeds, args.minutes)

@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 
 from sim_bridge.calibration import (
+    baseline_policy,
+    baseline_table,
     block_means,
     drive,
     floor_mean,
-    full_left_policy,
     main,
     original_dqn_policy,
     with_settings,
@@ -19,8 +20,8 @@ from sim_bridge.world import WorldConfig
 
 @pytest.mark.parametrize("episodes, epsilon", [(0, 0.7), (60, 0.4), (139, 0.005), (500, 0.005)])
 def test_original_dqn_is_full_left_except_for_epsilon_random_actions(episodes, epsilon):
-    act, rng = original_dqn_policy(), np.random.default_rng(0)
-    actions = np.array([act(episodes, rng) for _ in range(30000)])
+    act = original_dqn_policy(seed=0)
+    actions = np.array([act(episodes, (2, 2, 2, 2, 2)) for _ in range(30000)])
     # A random action is uniform over three, so it differs from full left (0) with probability 2/3.
     assert (actions != 0).mean() == pytest.approx(epsilon * 2 / 3, abs=0.01)
 
@@ -43,9 +44,19 @@ def test_settings_change_one_profile_parameter_values_ranges_and_degrees():
 
 def test_a_seed_reproduces_a_calibration_run_and_the_car_full_left_crashes():
     config = WorldConfig(fidelity=CAR)
-    a = drive(config, full_left_policy, 120.0, seed=3)
-    assert a["durations"] == drive(config, full_left_policy, 120.0, seed=3)["durations"]
+    a = drive(config, baseline_policy("full_left", 5), 120.0, seed=3)
+    assert a["durations"] == drive(config, baseline_policy("full_left", 5), 120.0, seed=3)["durations"]
     assert a["episodes"] >= 1  # the car profile's full-lock circle reaches the wall
+    assert a["metrics"].forward_share == 0.0
+    assert a["mean_reward"]["report_text"] <= 0.0  # turning earns nothing, nearing the wall costs
+
+
+def test_baseline_table_has_every_baseline_with_metrics_and_rewards():
+    table = baseline_table(WorldConfig(fidelity=CAR), seeds=1, minutes=0.5)
+    assert set(table) == {"random", "full_left", "reactive"}
+    assert table["full_left"]["forward_share"] == 0.0
+    assert 0.2 < table["random"]["forward_share"] < 0.45  # a third of uniformly random actions
+    assert {"laps", "coverage", "mean_wall_distance", "reward_original", "reward_report_text"} <= set(table["reactive"])
 
 
 def test_checks_command_prints_the_acceptance_numbers(capsys):
