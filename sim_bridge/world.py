@@ -19,7 +19,8 @@ import numpy as np
 import pymunk
 
 from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from sim_bridge.fidelity import Board, Drivetrain, FidelityProfile, PoseHistory, measure_ping
 from sim_bridge.sonar import SonarArray, measure
 
 
@@ -46,6 +47,7 @@ class WorldConfig:
     wall_segments: int = 128  # the circular wall as a closed polygon of this many segments
     circle_obstacles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius) m
     segment_obstacles: tuple[tuple[float, float, float, float], ...] = ()  # (x1, y1, x2, y2) m
+    fidelity: FidelityProfile = field(default_factory=FidelityProfile)  # sim_bridge/fidelity.py; default ideal
 
     def __post_init__(self):
         checks = {
@@ -105,6 +107,8 @@ class StepResult:
     contact: bool  # the car touches a wall or obstacle (ground truth)
     pose: tuple[float, float, float]  # x, y (m, arena centre = origin), yaw (rad)
     twist: tuple[float, float]  # linear.x (m/s), angular.z (rad/s) the car actually moved with (0, 0 when blocked)
+    # sonar name -> simulated time (s) the reading was captured (the ping of its board slot); `time` when ideal
+    capture_times: dict[str, float] = field(default_factory=dict)
 
 
 class World:
@@ -129,6 +133,25 @@ class World:
         self._pose = (0.0, 0.0, 0.0)
         self._depth = 0.0  # overlap of the car plus skin with the walls at _pose
         self._move_to(0.0, 0.0, 0.0)
+        self._fidelity_episode()
+
+    # -- fidelity hooks (sim_bridge/fidelity.py); the ideal profile keeps the original paths -------------------
+    def _fidelity_episode(self) -> None:
+        """Sample this episode's fidelity parameters and restart the drivetrain, board and pose history."""
+        cfg = self.config
+        self.fidelity = profile = cfg.fidelity.sampled(self.rng)  # plain numbers; no draw for constants
+        self._drivetrain = self._board = None
+        if not cfg.fidelity.actuation.is_ideal:
+            self._drivetrain = Drivetrain(profile.actuation, self.car.max_steering, self.car.forward_speed,
+                                          self.car.wheelbase)
+        if not cfg.fidelity.sensing.is_ideal:
+            channels = tuple(SONAR_BY_NAME[name].channel for name in self.sonars.names)
+            board = Board(profile.sensing, channels, 0.0)
+            board.phase = float(self.rng.uniform(0.0, board.cycle)) if board.cycle > 0.0 else 0.0
+            self._board = board
+            self._history = PoseHistory(board.cycle + board.s.ping_period + cfg.control_period)
+            self._history.restart(self.time, self._pose)
+            self._min_cos = math.cos(profile.sensing.grazing_angle)
 
     def _add_walls(self) -> None:
         cfg = self.config
@@ -151,6 +174,7 @@ class World:
     def set_pose(self, x: float, y: float, yaw: float) -> StepResult:
         """Put the car at (x, y, yaw) (even into a wall: tests do) and sense there."""
         self._move_to(x, y, yaw)
+        self._teleported()
         return self._result((0.0, 0.0))
 
     def reset(self, seed: int | None = None) -> StepResult:
@@ -163,14 +187,23 @@ class World:
             r = max_r * math.sqrt(self.rng.random())  # uniform over the disc
             phi, yaw = self.rng.uniform(-math.pi, math.pi, size=2)
             self._move_to(r * math.cos(phi), r * math.sin(phi), float(yaw))
-            if not self._has_obstacles:
-                return self._result((0.0, 0.0))
-            self._place_body()
-            if not self.space.shape_query(self._reset_shape):
-                return self._result((0.0, 0.0))
+            if self._has_obstacles:
+                self._place_body()
+                if self.space.shape_query(self._reset_shape):
+                    continue
+            if not cfg.fidelity.is_ideal:
+                self._fidelity_episode()
+            self._teleported()
+            return self._result((0.0, 0.0))
         raise RuntimeError("no collision-free pose found in 1000 tries: obstacles fill the arena")
 
     # -- dynamics ----------------------------------------------------------------------------------------------
+    def _teleported(self) -> None:
+        if self._drivetrain is not None:
+            self._drivetrain.stop()
+        if self._board is not None:
+            self._history.restart(self.time, self._pose)
+
     def step(self, linear_x: float, angular_z: float) -> StepResult:
         """Advance one control period holding the Twist (linear.x, angular.z); return what the sensors see."""
         cfg = self.config
@@ -178,28 +211,77 @@ class World:
             linear_x, angular_z = 0.0, 0.0  # a NaN or infinite command stops the car
         speed = max(-cfg.max_speed, min(cfg.max_speed, float(linear_x)))
         steering = self.car.steering_from_twist(speed, float(angular_z))
-        yaw_rate = self.car.yaw_rate(speed, steering)
-        moved = (speed, yaw_rate)
-        if speed != 0.0:
-            if self._path_is_free(speed, yaw_rate):
-                self._move_to(*self._arc(speed, yaw_rate, cfg.control_period))
-            else:
-                n = max(cfg.substeps, math.ceil(abs(speed) * cfg.control_period / cfg.contact_skin))
-                for _ in range(n):
-                    if not self._try_move(speed, yaw_rate, cfg.control_period / n):
-                        moved = (0.0, 0.0)
-                        break
+        if self._drivetrain is not None:
+            moved = self._drive_train(speed, steering)
+        else:
+            yaw_rate = self.car.yaw_rate(speed, steering)
+            moved = (speed, yaw_rate) if self._drive(speed, yaw_rate, cfg.control_period, cfg.substeps) else (0.0, 0.0)
         self._steps += 1
         self.time = self._steps * cfg.control_period
+        if self._board is not None and self._drivetrain is None:
+            self._history.add(self.time, self._pose)
         return self._result(moved)
 
-    def _path_is_free(self, speed: float, yaw_rate: float) -> bool:
-        """True when the car cannot reach any wall within this period: one exact arc then replaces the substeps."""
+    def _drive_train(self, speed: float, steering: float) -> tuple[float, float]:
+        """One control period through the servo, linkage and motor (fidelity.Drivetrain); returns the mean twist."""
+        cfg, train = self.config, self._drivetrain
+        n = train.a.substeps
+        dt = cfg.control_period / n
+        target = train.steady_speed(speed)
+        noise = float(self.rng.standard_normal()) * train.a.yaw_rate_noise_std if train.a.yaw_rate_noise_std else 0.0
+        distance = turned = 0.0
+        for i in range(n):
+            v, w = train.substep(steering, target, dt, noise)
+            if v != 0.0 and not self._drive(v, w, dt, 1) and not self._slide(v, w, dt):
+                train.stop()
+            else:
+                distance += v * dt
+                turned += w * dt
+            if self._board is not None:
+                self._history.add(self._steps * cfg.control_period + (i + 1) * dt, self._pose)
+        return distance / cfg.control_period, turned / cfg.control_period
+
+    def _drive(self, speed: float, yaw_rate: float, dt: float, min_substeps: int) -> bool:
+        """Move `dt` at (speed, yaw rate): one exact arc far from walls, else contact substeps; False if blocked."""
+        if speed == 0.0:
+            return True
+        if self._path_is_free(speed, yaw_rate, dt):
+            self._move_to(*self._arc(speed, yaw_rate, dt))
+            return True
+        n = max(min_substeps, math.ceil(abs(speed) * dt / self.config.contact_skin))
+        return all(self._try_move(speed, yaw_rate, dt / n) for _ in range(n))
+
+    def _slide(self, speed: float, yaw_rate: float, dt: float) -> bool:
+        """Fidelity path: a move into a wall is pushed back out along the contact normal, so the car slides along
+        the wall (wheels and a real wall do that) instead of sticking flush to it forever; False if that fails."""
+        before, skin = self._pose, self.config.contact_skin
+        self._move_to(*self._arc(speed, yaw_rate, dt))
+        for _ in range(4):
+            if self._depth <= skin:
+                return True
+            # Every wall shape touched (a side flush on the polygon wall touches several): push out along their
+            # normals (from _penetration's query, pointing into the walls) weighted by depth, by the deepest depth.
+            nx = ny = 0.0
+            for hit in self._hits:
+                depth = max(abs(p.distance) for p in hit.contact_point_set.points)
+                nx += hit.contact_point_set.normal.x * depth
+                ny += hit.contact_point_set.normal.y * depth
+            norm = math.hypot(nx, ny)
+            if norm == 0.0:
+                break
+            push = (self._depth - 0.5 * skin) / norm
+            x, y, yaw = self._pose
+            self._move_to(x - nx * push, y - ny * push, yaw)
+        self._move_to(*before)
+        return False
+
+    def _path_is_free(self, speed: float, yaw_rate: float, dt: float) -> bool:
+        """True when the car cannot reach any wall within `dt`: one exact arc then replaces the substeps."""
         if self._has_obstacles or self._depth > 0.0:
             return False
         x, y, _ = self._pose
         # The centre moves at most this far: the rear axle's path plus the swing of the centre about it.
-        reach = math.hypot(speed, self.config.rear_axle_x * yaw_rate) * self.config.control_period
+        reach = math.hypot(speed, self.config.rear_axle_x * yaw_rate) * dt
         return math.hypot(x, y) + reach < self._free_radius
 
     def _arc(self, speed: float, yaw_rate: float, dt: float) -> tuple[float, float, float]:
@@ -243,7 +325,7 @@ class World:
         if not self._has_obstacles and x * x + y * y < self._free_radius * self._free_radius:
             return 0.0
         self._place_body()
-        hits = self.space.shape_query(self._touch_shape)
+        self._hits = hits = self.space.shape_query(self._touch_shape)  # kept for _slide
         if not hits:
             return 0.0
         # Any overlap counts: a grazing touch can report a zero depth.
@@ -258,7 +340,39 @@ class World:
 
     def _result(self, moved: tuple[float, float]) -> StepResult:
         cfg = self.config
+        if self._board is not None:
+            return self._board_result(moved)
         d = self.sonars.distances(*self._pose, cfg.arena_radius, cfg.circle_obstacles, cfg.segment_obstacles)
         r = measure(d, self.rng, cfg.sonar_noise_std, cfg.sonar_dropout, cfg.sonar_min_range, cfg.sonar_max_range)
         readings = dict(zip(self.sonars.names, r, strict=True))
-        return StepResult(self.time, readings, self._depth > 0.0, self._pose, moved)
+        return StepResult(self.time, readings, self._depth > 0.0, self._pose, moved,
+                          dict.fromkeys(self.sonars.names, self.time))
+
+    def _board_result(self, moved: tuple[float, float]) -> StepResult:
+        """The Octasonic's held readings now: each sonar's latest finished ping, seen from the pose at its time."""
+        cfg, board, now = self.config, self._board, self.time
+        slots = board.slots(now)
+        times = [board.capture_time(k, now) for k in slots]
+        new = [i for i, k in enumerate(slots) if k != board.slot_of[i]]  # pinged since the last step
+        if new:
+            poses = [self._history.at(times[i]) for i in new]
+            if self._has_obstacles:
+                p = np.array([self._history.at(t) for t in times])
+                all_d = self.sonars.echo_distances(p[:, 0], p[:, 1], p[:, 2], cfg.arena_radius, cfg.circle_obstacles,
+                                                   cfg.segment_obstacles, self._min_cos).tolist()
+                d = [all_d[i] for i in new]
+            else:
+                d = [self.sonars.wall_echo(i, *pose, cfg.arena_radius, self._min_cos)
+                     for i, pose in zip(new, poses, strict=True)]
+            m = len(new)
+            normals = self.rng.standard_normal(m).tolist()
+            u = self.rng.random(3 * m).tolist()
+            # Two independent dropout causes: the World's and the board's.
+            dropout = 1.0 - (1.0 - cfg.sonar_dropout) * (1.0 - board.s.dropout)
+            for j, i in enumerate(new):
+                board.slot_of[i] = slots[i]
+                board.held[i] = measure_ping(d[j], normals[j], u[j], u[m + j], u[2 * m + j], board.s, dropout,
+                                             cfg.sonar_noise_std, cfg.sonar_min_range, cfg.sonar_max_range)
+        names = self.sonars.names
+        return StepResult(now, dict(zip(names, board.held, strict=True)), self._depth > 0.0, self._pose, moved,
+                          dict(zip(names, times, strict=True)))
