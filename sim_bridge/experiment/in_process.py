@@ -39,9 +39,11 @@ def node_class(executable: str):
 
     from rclpy.node import Node
 
+    from qpicar_ros.entry_points import node_module
+
     (entry,) = [ep for ep in metadata.entry_points(group="console_scripts", name=executable)
                 if ep.value.startswith(("qpicar_ros.", "sim_bridge."))]
-    module = importlib.import_module(entry.value.partition(":")[0])
+    module = importlib.import_module(node_module(entry.value))
     (cls,) = [c for c in vars(module).values()
               if isinstance(c, type) and issubclass(c, Node) and c is not Node and c.__module__ == module.__name__]
     return cls
