@@ -11,16 +11,12 @@ from collections import deque
 from dataclasses import fields
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
-from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
-from qpicar_ros.command import CommandPublisher
-from qpicar_ros.discretise import valid_range
-from qpicar_ros.discretiser_node import LOG_THROTTLE_SEC, sonar_subscriptions
+from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.layout import (
     CRASH_TOPIC,
     PROGRESS_TOPIC,
@@ -48,9 +44,19 @@ from qpicar_ros.messages import (
     stamp_ns,
 )
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
+from qpicar_ros.paths import user_data_dir
 from qpicar_ros.recovery_gate import RecoveryGate
-from qpicar_ros.recovery_node import LATCHED
+from qpicar_ros.ros_wiring import (
+    LATCHED,
+    LOG_THROTTLE_SEC,
+    OK,
+    WARN,
+    Diagnostics,
+    declare,
+    diagnostic_status,
+    sonar_subscriptions,
+)
+from qpicar_ros.sonar_input import valid_range
 
 # AgentConfig field -> (description, declare() keywords). Read at start-up (read-only).
 CONFIG_PARAMS = {
@@ -136,7 +142,7 @@ class AgentNode(Node):
 
         self.commands = CommandPublisher(self)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diagnostics = Diagnostics(self)
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
@@ -287,24 +293,19 @@ class AgentNode(Node):
         s = self.core.stats()
         median, p99 = self.latency_ms()
         ok = self.save_failures == 0 and self.bad_messages == 0
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: learning",
-            message="recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"),
-            values=[KeyValue(key=k, value=str(v)) for k, v in (
-                ("algorithm", self.config.algorithm), ("episode", s.episode), ("epsilon", round(s.epsilon, 4)),
-                ("steps", s.steps), ("last_duration_s", s.duration), ("mean_duration_s", s.mean_duration),
-                ("loss", s.loss), ("latency_median_ms", round(median, 3)), ("latency_p99_ms", round(p99, 3)),
-                ("bad_messages", self.bad_messages), ("dropped_states", self.core.dropped_states),
-                ("misaligned_states", self.misaligned_states),
-                ("states_answered_by_recovery", self.gate.states_answered_by_recovery),
-                ("recovery_fallbacks", self.gate.fallbacks),
-                ("truncated_episodes", self.core.truncated_episodes), ("crash_events", self.crash_events),
-                ("checkpoint", self.checkpoint), ("saves", self.saves), ("save_failures", self.save_failures),
-            )],
-        ))
-        self.diag_pub.publish(array)
+        self.diagnostics.publish([diagnostic_status(
+            f"{self.get_name()}: learning", OK if ok else WARN,
+            "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"), {
+                "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),
+                "steps": s.steps, "last_duration_s": s.duration, "mean_duration_s": s.mean_duration,
+                "loss": s.loss, "latency_median_ms": round(median, 3), "latency_p99_ms": round(p99, 3),
+                "bad_messages": self.bad_messages, "dropped_states": self.core.dropped_states,
+                "misaligned_states": self.misaligned_states,
+                "states_answered_by_recovery": self.gate.states_answered_by_recovery,
+                "recovery_fallbacks": self.gate.fallbacks,
+                "truncated_episodes": self.core.truncated_episodes, "crash_events": self.crash_events,
+                "checkpoint": self.checkpoint, "saves": self.saves, "save_failures": self.save_failures,
+            })])
 
     def destroy_node(self):
         # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.

@@ -50,11 +50,3 @@ def _fsync_dir(directory: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-def user_data_dir() -> Path:
-    """Where nodes keep crash logs and checkpoints by default: never the install space."""
-    base = os.environ.get("QPICAR_DATA_DIR") or os.path.join(
-        os.environ.get("XDG_DATA_HOME") or os.path.expanduser("~/.local/share"), "qpicar_ros"
-    )
-    return Path(base)

@@ -3,7 +3,7 @@
 A row is a RunSpec: an algorithm's agent parameters, a training length in
 simulated minutes and a seed. `train` runs it either through the ROS graph
 (every node its own process, a ROS domain of its own, the sim in lockstep)
-or headless (qpicar_ros.headless: the same core classes in one loop); both
+or headless (sim_bridge.headless: the same core classes in one loop); both
 write the same crash-log CSV and checkpoint into the row's folder.
 """
 import json
@@ -190,7 +190,7 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: bool = True
 
 
 def _train_headless(spec: RunSpec, overrides: dict, bar: ProgressBar | None):
-    from qpicar_ros.headless import HeadlessRun
+    from sim_bridge.headless import HeadlessRun
 
     run = HeadlessRun(overrides)
     started = time.monotonic()

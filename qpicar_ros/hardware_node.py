@@ -9,7 +9,7 @@ import math
 import time
 from dataclasses import fields
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -20,7 +20,7 @@ from std_srvs.srv import SetBool
 from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONARS
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
+from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare, diagnostic_status
 
 QOS = QoSProfile(depth=10)  # reliable, volatile (msg_notes/topics.md)
 DRIVE_RETRY_PERIOD = 2.0  # s between attempts to bring up a missing PCA9685
@@ -49,7 +49,7 @@ class HardwareNode(Node):
         self._bring_up_drive()
 
         self.range_pubs = {s.name: self.create_publisher(Range, s.topic, QOS) for s in SONARS}
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS)
+        self.diag = Diagnostics(self, QOS)
         self.create_subscription(Twist, CMD_VEL_TOPIC, self._on_cmd_vel, QOS)
         self.create_service(SetBool, "hardware/emergency_stop", self._on_emergency_stop)
         # Safety timers on the steady clock: they must run even when ROS (sim) time stands still.
@@ -144,33 +144,29 @@ class HardwareNode(Node):
 
     # --- diagnostics and shutdown -------------------------------------------------------------------------
     def diagnostics(self) -> DiagnosticArray:
-        p, d = self.poller, self.driver
-        sonar = DiagnosticStatus(name="hardware: sonars", hardware_id=f"octasonic spi{self.config.spi_bus}."
-                                 f"{self.config.spi_device}")
-        sonar.level = DiagnosticStatus.OK if p.healthy else DiagnosticStatus.ERROR
-        sonar.message = "ok" if p.healthy else f"failing: {p.last_error}"
-        sonar.values = _key_values(polls=p.polls, spi_errors=p.spi_errors, impossible_readings=p.impossible_readings,
-                                   failed_reads=p.failed_reads, opens=p.opens, backoff=p.backoff,
-                                   **{f"raw_cm.{k}": v for k, v in p.last_raw.items()})
-        drive = DiagnosticStatus(name="hardware: drive",
-                                 hardware_id=f"pca9685 i2c{self.config.i2c_bus}@{self.config.pca9685_address:#04x}")
+        p, d, c = self.poller, self.driver, self.config
+        sonar = diagnostic_status(
+            "hardware: sonars", OK if p.healthy else ERROR, "ok" if p.healthy else f"failing: {p.last_error}", {
+                "polls": p.polls, "spi_errors": p.spi_errors, "impossible_readings": p.impossible_readings,
+                "failed_reads": p.failed_reads, "opens": p.opens, "backoff": p.backoff,
+                **{f"raw_cm.{k}": v for k, v in p.last_raw.items()}},
+            hardware_id=f"octasonic spi{c.spi_bus}.{c.spi_device}")
         if d is None:
-            drive.level, drive.message = DiagnosticStatus.ERROR, f"not up: {self.drive_error}"
+            level, message = ERROR, f"not up: {self.drive_error}"
         elif d.estopped:
-            drive.level, drive.message = DiagnosticStatus.WARN, "emergency stop latched"
+            level, message = WARN, "emergency stop latched"
         else:
-            drive.level = DiagnosticStatus.WARN if self.drive_error else DiagnosticStatus.OK
-            drive.message = self.drive_error or "ok"
-        drive.values = _key_values(commands=self.commands, bad_commands=self.bad_commands,
-                                   drive_errors=self.drive_errors, timeouts=d.timeouts if d else 0,
-                                   estopped=self.estop, duty=d.motors.duty if d else 0.0,
-                                   servo_angle_deg=d.steering.angle if d else None)
-        array = DiagnosticArray(status=[sonar, drive])
-        array.header.stamp = self.get_clock().now().to_msg()
-        return array
+            level, message = WARN if self.drive_error else OK, self.drive_error or "ok"
+        drive = diagnostic_status(
+            "hardware: drive", level, message, {
+                "commands": self.commands, "bad_commands": self.bad_commands, "drive_errors": self.drive_errors,
+                "timeouts": d.timeouts if d else 0, "estopped": self.estop, "duty": d.motors.duty if d else 0.0,
+                "servo_angle_deg": d.steering.angle if d else None},
+            hardware_id=f"pca9685 i2c{c.i2c_bus}@{c.pca9685_address:#04x}")
+        return self.diag.array([sonar, drive])
 
     def _publish_diagnostics(self):
-        self.diag_pub.publish(self.diagnostics())
+        self.diag.pub.publish(self.diagnostics())
 
     def destroy_node(self):
         """Motors off and wheels straight before anything else goes away."""
@@ -185,10 +181,6 @@ class HardwareNode(Node):
         self.driver, self._resources = None, []
         self.poller.close()
         return super().destroy_node()
-
-
-def _key_values(**values) -> list[KeyValue]:
-    return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
 
 
 def main(args=None):

@@ -38,6 +38,8 @@ STATE_SENSORS = ("left_diag", "front", "right_diag", "left", "right")
 FRONT_SENSORS = ("left_diag", "front", "right_diag")
 SIDE_SENSORS = ("left", "right")
 DIAGONAL_SENSORS = ("left_diag", "right_diag")
+# The sonars the crash recovery ticks on: the crash rule's front and diagonals, the rear guarding the reverse.
+RECOVERY_SENSORS = ("front", *DIAGONAL_SENSORS, "rear")
 
 # Octasonic limits: integer centimetres, 2..255 cm.
 SONAR_MIN_RANGE = 0.02

@@ -1,38 +1,25 @@
-"""Encoding of the project's own topics in standard messages (see msg_notes/topics.md).
+"""Encoding of the project's records (qpicar_ros/records.py) in standard messages (see msg_notes/topics.md).
 
 Without a custom interface package (it cannot be built on the pip route), the
 state, crash and progress records travel as std_msgs multi-arrays whose one
 dimension's label names the fields in order. Decoding checks that label, so
 a publisher of another layout is refused instead of misread.
 """
-from dataclasses import astuple, dataclass, fields
+from dataclasses import astuple, fields
 
 from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
+# The records themselves live in qpicar_ros.records (no ROS); re-exported for callers of messages.
 from qpicar_ros.layout import STATE_SENSORS
+from qpicar_ros.records import CrashEvent, Progress, RecoveryEnd, StateRecord
+
+__all__ = ["CrashEvent", "Progress", "RecoveryEnd", "StateRecord", "decode_record", "decode_state", "encode_record",
+           "encode_state", "stamp_ns"]
 
 
 def stamp_ns(msg) -> int:
     """The header stamp of a stamped message in integer nanoseconds."""
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-@dataclass(frozen=True)
-class StateRecord:
-    """One learning state: the five levels, the crash flag and the stamp of the newest reading."""
-
-    levels: tuple[int, ...]
-    crash: bool
-    stamp_sec: int
-    stamp_nanosec: int
-
-    @property
-    def stamp(self) -> float:
-        return self.stamp_sec + self.stamp_nanosec * 1e-9
-
-    @property
-    def stamp_ns(self) -> int:
-        return self.stamp_sec * 1_000_000_000 + self.stamp_nanosec
 
 
 STATE_LABEL = ",".join((*STATE_SENSORS, "crash", "stamp_sec", "stamp_nanosec"))
@@ -53,39 +40,6 @@ def decode_state(msg: Int32MultiArray) -> StateRecord:
     if any(lv not in (-1, 0, 1, 2) for lv in d[:n]):
         raise ValueError(f"state levels must be -1..2, got {d[:n]}")
     return StateRecord(tuple(d[:n]), bool(d[n]), d[n + 1], d[n + 2])
-
-
-@dataclass(frozen=True)
-class CrashEvent:
-    episode: int
-    crash_time: float  # ROS time of the crash, s
-    duration: float  # crash-free duration of the episode that ended, s
-
-
-@dataclass(frozen=True)
-class RecoveryEnd:
-    """Recovery commanded every tick up to the sonar set stamped `stamp_*`; the next episode is `episode`.
-
-    The agent answers only states stamped later: recovery/active=false alone
-    (a Bool, no stamp) cannot tell it which tick recovery answered last.
-    """
-
-    episode: int
-    stamp_sec: int
-    stamp_nanosec: int
-
-    @property
-    def stamp_ns(self) -> int:
-        return self.stamp_sec * 1_000_000_000 + self.stamp_nanosec
-
-
-@dataclass(frozen=True)
-class Progress:
-    episode: int
-    epsilon: float
-    duration: float  # crash-free duration of the last episode, s
-    mean_duration: float  # mean over the last episodes, s
-    loss: float  # mean training loss of the last episode (NaN for none)
 
 
 def _label(cls) -> str:

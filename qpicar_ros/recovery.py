@@ -12,7 +12,7 @@ returns the crash event and a stop; then, one command per tick:
 
 An episode runs from the end of one recovery (or the first tick) to the next
 crash; its crash-free duration is crash time minus start time. The recovery
-node (recovery_node.py) and the headless runner drive this same class.
+node (recovery_node.py) and the headless runner (sim_bridge/headless.py) drive this same class.
 """
 import math
 from collections.abc import Mapping
@@ -23,7 +23,7 @@ import numpy as np
 
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds, is_crash
-from qpicar_ros.messages import CrashEvent
+from qpicar_ros.records import CrashEvent
 
 STOP = (0.0, 0.0)
 # Tick times are sums of floats (0.1 + 0.1 + ...): a phase that should end at

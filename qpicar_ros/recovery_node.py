@@ -6,28 +6,27 @@ simulated seconds with use_sim_time). Every crash is appended to the crash
 log before the event is published.
 """
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 
-from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
-from qpicar_ros.command import CommandPublisher
+from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.discretise import SonarInput
-from qpicar_ros.discretiser_node import (
+from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS
+from qpicar_ros.messages import RecoveryEnd, encode_record, stamp_ns
+from qpicar_ros.node_runner import spin
+from qpicar_ros.paths import user_data_dir
+from qpicar_ros.recovery import RecoveryConfig, RecoveryController, RecoveryStep
+from qpicar_ros.ros_wiring import (
+    LATCHED,
     LOG_THROTTLE_SEC,
+    declare,
     declare_fields,
     declare_thresholds,
     sonar_subscriptions,
 )
-from qpicar_ros.layout import CRASH_TOPIC, DIAGONAL_SENSORS, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC
-from qpicar_ros.messages import RecoveryEnd, encode_record, stamp_ns
-from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController, RecoveryStep
+from qpicar_ros.sonar_input import SonarInput
 
-RECOVERY_SENSORS = ("front", *DIAGONAL_SENSORS, "rear")
 # (parameter, field, description, low, high): the car model's names, as in the sim and the agent.
 CAR_PARAMS = (
     ("wheelbase", "wheelbase", "wheelbase of the car, m", 0.01, 1.0),
@@ -42,8 +41,6 @@ RECOVERY_PARAMS = (
     ("pause_after", "pause_after", "stop after the last reverse step, s", 0.0, 10.0),
     ("rear_clearance", "rear_clearance", "reverse only while the rear sonar reads at least this, m", 0.0, 2.55),
 )
-# Latched, so a late joiner (an agent started after a crash) knows recovery is on.
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def default_crash_log() -> str:

@@ -18,11 +18,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from qpicar_ros.discretise import Thresholds, levels, valid_range
+from qpicar_ros.discretise import Thresholds, levels
 from qpicar_ros.layout import SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.observation import INPUTS, level_vector, range_vector
 from qpicar_ros.learning.reward import reward
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.sonar_input import valid_range
 from sim_bridge.world import World, WorldConfig
 
 ENV_ID = "QPiCar-v0"

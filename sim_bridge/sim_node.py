@@ -6,12 +6,11 @@ control period; drives the car from cmd_vel. Modes:
   lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
             without a command for lockstep_timeout wall seconds the world advances holding the last one.
             With use_stamped_cmd_vel, only the first TwistStamped stamped with the current tick's time
-            advances it (qpicar_ros/command.py): a late or second command for a tick is dropped and counted.
+            advances it (qpicar_ros/cmd_vel.py): a late or second command for a tick is dropped and counted.
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
 """
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
@@ -25,11 +24,11 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from qpicar_ros.car_model import CarModel
-from qpicar_ros.command import declare_stamped
+from qpicar_ros.cmd_vel import declare_stamped
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
+from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare, diagnostic_status
 from sim_bridge.world import StepResult, World, WorldConfig, grouped_obstacles
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -84,7 +83,7 @@ class SimNode(Node):
         else:
             period = self.world.config.control_period / self.real_time_factor
             self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.publish(self.world.reset())  # tick 0: the first sonar set, at the start pose
         self.get_logger().info(
@@ -170,16 +169,11 @@ class SimNode(Node):
         # Commands that came late or twice (stale_commands) and ticks nobody commanded in time (timeout_ticks)
         # are what slows a lockstep graph down or would break it: visible here, not only in a debug log.
         ok = self.bad_commands == 0
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: world",
-            message=f"{self.mode}, t={self.world.time:.2f} s", values=[KeyValue(key=k, value=str(v)) for k, v in (
-                ("sim_time_s", round(self.world.time, 3)), ("ticks", self.ticks), ("timeout_ticks", self.timeout_ticks),
-                ("stale_commands", self.stale_commands), ("bad_commands", self.bad_commands),
-                ("contact", self.last_result.contact))],
-        ))
-        self.diag_pub.publish(array)
+        self.diagnostics.publish([diagnostic_status(
+            f"{self.get_name()}: world", OK if ok else WARN, f"{self.mode}, t={self.world.time:.2f} s", {
+                "sim_time_s": round(self.world.time, 3), "ticks": self.ticks, "timeout_ticks": self.timeout_ticks,
+                "stale_commands": self.stale_commands, "bad_commands": self.bad_commands,
+                "contact": self.last_result.contact})])
 
     def _on_realtime_tick(self) -> None:
         if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:

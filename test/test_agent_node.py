@@ -17,7 +17,7 @@ from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.checkpoint import CheckpointError
 from qpicar_ros.messages import Progress, RecoveryEnd, StateRecord, decode_record, encode_record, encode_state
-from qpicar_ros.recovery_node import LATCHED
+from qpicar_ros.ros_wiring import LATCHED
 
 OPEN = (2, 2, 2, 2, 2)
 CRASH = (2, -1, 2, 2, 2)

@@ -162,7 +162,7 @@ def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, 
         executor.add_node(probe)
         states, commands = [], []
         probe.create_subscription(Int32MultiArray, "state", states.append, 10)
-        # The sim graph stamps its commands with the tick they answer (qpicar_ros/command.py); the car's are Twist.
+        # The sim graph stamps its commands with the tick they answer (qpicar_ros/cmd_vel.py); the car's are Twist.
         command_type = TwistStamped if graph == "sim" else Twist
         probe.create_subscription(command_type, "cmd_vel", commands.append, 10)
         # The graph works: the discretiser turns the sonars into states, the agent answers them.

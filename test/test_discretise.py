@@ -5,18 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.discretise import (
-    N_STATES,
-    SonarInput,
-    SonarSet,
-    Thresholds,
-    is_crash,
-    level,
-    levels,
-    state_index,
-    valid_range,
-)
+from qpicar_ros.discretise import N_STATES, Thresholds, is_crash, level, levels, state_index
 from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_NAMES, STATE_SENSORS
+from qpicar_ros.sonar_input import SonarInput, SonarSet, valid_range
 
 TH = Thresholds()
 EPS = 0.001  # 1 mm: the first distance past a boundary

@@ -13,7 +13,8 @@ from qpicar_ros.crashlog import read_crash_log
 from qpicar_ros.discretiser_node import DiscretiserNode
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.messages import CrashEvent, Progress, decode_record
-from qpicar_ros.recovery_node import LATCHED, RecoveryNode
+from qpicar_ros.recovery_node import RecoveryNode
+from qpicar_ros.ros_wiring import LATCHED
 from sim_bridge.sim_node import SimNode
 
 

@@ -2,7 +2,7 @@
 import pytest
 
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.headless import HeadlessRun, graph_parameters, recovery_config, thresholds, world_config
+from sim_bridge.headless import HeadlessRun, graph_parameters, recovery_config, thresholds, world_config
 
 
 def overrides(tmp_path, algorithm="qlearning", seed=0, learn=True, checkpoint=None):
@@ -23,12 +23,6 @@ def test_parameters_come_from_the_nodes_config_files(tmp_path):
     assert thresholds(params["discretiser"]).crash == pytest.approx(0.12)
     assert recovery_config({**params["recovery"], "pause_before": 0.3}).pause_before == pytest.approx(0.3)
     assert world_config({"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
-
-
-def test_the_runner_listens_to_the_sonars_the_nodes_listen_to():
-    from qpicar_ros import headless, recovery_node
-
-    assert headless.RECOVERY_SENSORS == recovery_node.RECOVERY_SENSORS
 
 
 def test_a_run_writes_one_crash_log_row_per_crash_and_stops_at_the_clock(tmp_path):

@@ -5,9 +5,9 @@ from sonar_rig import CLEAR, SIM_TIME, SonarRig
 
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_SENSORS
 from qpicar_ros.messages import CrashEvent, RecoveryEnd, decode_record
-from qpicar_ros.recovery_node import RECOVERY_SENSORS, RecoveryNode
+from qpicar_ros.recovery_node import RecoveryNode
 
 PERIOD = 0.1
 CRASHED = {**CLEAR, "front": 0.10}

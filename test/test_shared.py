@@ -18,7 +18,7 @@ from qpicar_ros.messages import (
     encode_record,
     encode_state,
 )
-from qpicar_ros.params import declare
+from qpicar_ros.ros_wiring import declare
 
 
 def test_state_record_round_trip_and_foreign_layout_refused():

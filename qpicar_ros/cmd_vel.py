@@ -9,7 +9,7 @@ the sensor data it answers, and the sim takes exactly one command per tick
 from geometry_msgs.msg import Twist, TwistStamped
 
 from qpicar_ros.layout import CMD_VEL_TOPIC
-from qpicar_ros.params import declare
+from qpicar_ros.ros_wiring import declare
 
 STAMPED_PARAM = "use_stamped_cmd_vel"
 STAMPED_DESCRIPTION = "cmd_vel is geometry_msgs/TwistStamped, stamped with the sensor time it answers"

@@ -19,18 +19,17 @@ from dataclasses import fields
 from pathlib import Path
 
 from qpicar_ros import graphs
-from qpicar_ros.atomic_io import user_data_dir
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.discretise import SonarInput, Thresholds, is_crash, levels
-from qpicar_ros.layout import DIAGONAL_SENSORS, SONAR_NAMES, STATE_SENSORS
+from qpicar_ros.discretise import Thresholds, is_crash, levels
+from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
+from qpicar_ros.paths import user_data_dir
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.sonar_input import SonarInput
 from sim_bridge.world import World, WorldConfig, grouped_obstacles
 
 GRAPH = "sim"
-# The sonars the recovery node ticks on (recovery_node.RECOVERY_SENSORS; that module imports rclpy).
-RECOVERY_SENSORS = ("front", *DIAGONAL_SENSORS, "rear")
 
 
 def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str = GRAPH) -> dict[str, dict]:

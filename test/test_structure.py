@@ -1,0 +1,75 @@
+"""The layout rules of the code base: a ROS-free core, one-way dependencies, nodes that never import each other."""
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# The core: everything the headless runner, the Gymnasium env and the unit tests use without ROS.
+CORE_MODULES = (
+    "sim_bridge.world", "sim_bridge.sonar", "sim_bridge.headless", "sim_bridge.gym_env", "sim_bridge.calibration",
+    "qpicar_ros.records", "qpicar_ros.layout", "qpicar_ros.car_model", "qpicar_ros.discretise",
+    "qpicar_ros.sonar_input", "qpicar_ros.recovery", "qpicar_ros.recovery_gate", "qpicar_ros.crashlog",
+    "qpicar_ros.crash_stats", "qpicar_ros.paths", "qpicar_ros.atomic_io", "qpicar_ros.graphs",
+    "qpicar_ros.learning.agent", "qpicar_ros.learning.dqn", "qpicar_ros.learning.qlearning",
+    "qpicar_ros.learning.reward", "qpicar_ros.learning.observation", "qpicar_ros.learning.checkpoint",
+)
+# Modules under qpicar_ros/ that still import sim_bridge, until they move there (issue 10: the experiment split).
+TEMPORARY_SIM_BRIDGE_IMPORTERS = ("qpicar_ros/experiment.py", "qpicar_ros/commands/experiment.py")
+
+BLOCK_ROS = """
+import importlib.abc, sys
+
+class BlockRos(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        top = name.partition(".")[0]
+        if top in ("rclpy", "rcl_interfaces", "launch", "launch_ros", "ament_index_python") or top.endswith("_msgs"):
+            raise ImportError(f"ROS module {name} imported by the core")
+        return None
+
+sys.meta_path.insert(0, BlockRos())
+"""
+
+
+def test_the_core_imports_without_rclpy_or_any_message_package():
+    imports = "".join(f"import {m}\n" for m in CORE_MODULES)
+    check = "assert not [m for m in sys.modules if m.partition('.')[0] == 'rclpy' or m.endswith('_msgs')]\n"
+    result = subprocess.run([sys.executable, "-c", BLOCK_ROS + imports + check], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_blocker_does_block_ros():
+    result = subprocess.run([sys.executable, "-c", BLOCK_ROS + "import qpicar_ros.messages\n"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode != 0 and "ROS module std_msgs" in result.stderr
+
+
+def imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+def python_files(package: str):
+    return sorted(p for p in (ROOT / package).rglob("*.py"))
+
+
+def test_qpicar_ros_never_imports_sim_bridge():
+    """sim_bridge (the simulated car) builds on qpicar_ros (the car's software), never the other way."""
+    offenders = [str(p.relative_to(ROOT)) for p in python_files("qpicar_ros")
+                 if any(m.partition(".")[0] == "sim_bridge" for m in imported_modules(p))]
+    assert set(offenders) <= set(TEMPORARY_SIM_BRIDGE_IMPORTERS), offenders
+
+
+def test_no_node_module_imports_another_node_module():
+    nodes = [p for package in ("qpicar_ros", "sim_bridge") for p in python_files(package) if p.stem.endswith("_node")]
+    assert len(nodes) == 5
+    for path in nodes:
+        others = [m for m in imported_modules(path) if m.rpartition(".")[2].endswith("_node")]
+        assert not others, f"{path.name} imports {others}: shared wiring belongs in qpicar_ros/ros_wiring.py"
