@@ -1,4 +1,7 @@
 # The agent node (msg_notes/agent.md). Defaults are the report's (FACTS.md); times in seconds of ROS time.
+# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# the command line (name:=value).
 agent:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
@@ -26,8 +29,11 @@ agent:
     batch_size: 32              # modern only
     learning_starts: 200        # modern only
     max_grad_norm: 10.0         # modern only
-    forward_speed: 0.25         # m/s, same name and default as the sim's car model
+    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m
-    max_steering: 0.7853981633974483  # rad (45 deg)
+    max_steering: 0.7853981633974483  # rad (45 deg) either side of straight
+    forward_speed: 0.25         # m/s, every learning action
+    reverse_speed: 0.25         # m/s (magnitude), the recovery reverse
     ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
     diagnostics_period: 1.0

@@ -1,4 +1,7 @@
 # The discretiser node (msg_notes/discretiser.md). Distances in metres, times in seconds of ROS time.
+# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# the command line (name:=value).
 discretiser:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)

@@ -1,7 +1,8 @@
 # The hardware driver on the real car (msg_notes/hardware.md). Defaults; ros2 run qpicar_ros hardware
 #   --ros-args --params-file config/hardware.yaml   (also read by `qpicar hardware-check --params-file`).
-# wheelbase, max_steering and forward_speed default to qpicar_ros/car_model.py (shared with sim and agent);
-# set them here only if your car differs.
+# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# the command line (name:=value).
 hardware:
   ros__parameters:
     # Sonars: Octasonic breakout on SPI
@@ -32,6 +33,12 @@ hardware:
     servo_min_pulse: 0.0006       # s at servo angle 0 deg (the kit's Servo.py)
     servo_max_pulse: 0.0024       # s at servo angle 180 deg
     servo_left_decreases_angle: true
+    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
+    wheelbase: 0.14             # m
+    max_steering: 0.7853981633974483  # rad (45 deg) either side of straight
+    forward_speed: 0.25         # m/s, every learning action
+    reverse_speed: 0.25         # m/s (magnitude), the recovery reverse
     speed_scale: 0.65             # PWM duty at forward_speed (the report's speed 65)
     motor_pwm_channels: [4, 5]
     motor_direction_pins: [17, 27]

@@ -1,4 +1,7 @@
 # The crash-recovery node (msg_notes/recovery.md). Distances in metres, speeds m/s, angles rad, times s (ROS time).
+# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# the command line (name:=value).
 recovery:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
@@ -6,8 +9,12 @@ recovery:
     corner_margin: 0.05       # ... or a diagonal at or below crash_distance - corner_margin
     near_distance: 0.20       # only validated here (ascending thresholds), used by the discretiser
     far_distance: 0.32
-    # reverse_speed (m/s), wheelbase (m), max_steering (rad): unset here, so they default to
-    # qpicar_ros.car_model.CarModel, the one car model the sim and the agent use too.
+    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
+    wheelbase: 0.14             # m
+    max_steering: 0.7853981633974483  # rad (45 deg) either side of straight
+    forward_speed: 0.25         # m/s, every learning action
+    reverse_speed: 0.25         # m/s (magnitude), the recovery reverse
     reverse_steps: 3          # the report's three random backward steps
     step_duration: 0.5        # s per reverse step (0.10 m at 0.20 m/s)
     pause_before: 1.0         # stop after the crash (the original code's 1 s)

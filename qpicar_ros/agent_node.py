@@ -8,14 +8,12 @@ published before the transition is learned, so learning never delays it.
 import math
 import time
 from collections import deque
-from dataclasses import fields
 
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
-from qpicar_ros.car_model import CarModel
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.layout import (
     CRASH_TOPIC,
@@ -26,14 +24,12 @@ from qpicar_ros.layout import (
     STATE_TOPIC,
 )
 from qpicar_ros.learning.agent import (
-    ALGORITHMS,
     AgentConfig,
     default_checkpoint_name,
     load_or_create,
 )
 from qpicar_ros.learning.checkpoint import CheckpointError
-from qpicar_ros.learning.dqn import ACTIVATIONS, MODES
-from qpicar_ros.learning.observation import INPUTS, RangeLineup
+from qpicar_ros.learning.observation import RangeLineup
 from qpicar_ros.messages import (
     CrashEvent,
     Progress,
@@ -43,8 +39,9 @@ from qpicar_ros.messages import (
     encode_record,
     stamp_ns,
 )
+from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.paths import user_data_dir
+from qpicar_ros.paths import in_data_dir
 from qpicar_ros.recovery_gate import RecoveryGate
 from qpicar_ros.ros_wiring import (
     LATCHED,
@@ -52,79 +49,27 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
-    declare,
+    declare_params,
     diagnostic_status,
     sonar_subscriptions,
 )
 from qpicar_ros.sonar_input import valid_range
 
-# AgentConfig field -> (description, declare() keywords). Read at start-up (read-only).
-CONFIG_PARAMS = {
-    "algorithm": ("qlearning (the report's 243 x 3 Q-table) or dqn", {"choices": ALGORITHMS}),
-    "learn": ("true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, no updates", {}),
-    "seed": ("seed of exploration, tie-breaking, network initialisation and replay sampling",
-             {"low": 0, "high": 2**31 - 1}),
-    "epsilon_start": ("epsilon of the first episode", {"low": 0.0, "high": 1.0}),
-    "epsilon_decay": ("subtracted from epsilon after every episode", {"low": 0.0, "high": 1.0}),
-    "epsilon_min": ("floor of epsilon", {"low": 0.0, "high": 1.0}),
-    "stats_window": ("episodes in the progress mean", {"low": 1, "high": 100_000}),
-    "q_learning_rate": ("Q-learning alpha", {"low": 0.0, "high": 1.0}),
-    "q_gamma": ("Q-learning discount", {"low": 0.0, "high": 1.0}),
-    "dqn_mode": ("thesis (online SGD, no replay, as the report) or modern (replay, Double DQN, Huber, Adam)",
-                 {"choices": MODES}),
-    "activation": ("hidden-layer activation of the DQN", {"choices": tuple(ACTIVATIONS)}),
-    "input": ("DQN input: levels (the five levels, as the report) or ranges (five ranges / 2.55 m)",
-              {"choices": INPUTS}),
-    "hidden": ("widths of the DQN's hidden layers", {}),
-    "dqn_learning_rate": ("DQN optimiser learning rate", {"low": 0.0, "high": 1.0}),
-    "dqn_gamma": ("DQN discount", {"low": 0.0, "high": 1.0}),
-    "target_sync_steps": ("copy the policy network to the target network every this many learning steps",
-                          {"low": 1, "high": 10_000_000}),
-    "reward_scale": ("rewards are multiplied by this before the DQN learns them", {"low": 1e-6, "high": 1e3}),
-    "buffer_size": ("modern: replay buffer capacity (transitions)", {"low": 1, "high": 10_000_000}),
-    "batch_size": ("modern: mini-batch size", {"low": 1, "high": 65_536}),
-    "learning_starts": ("modern: transitions collected before the first mini-batch", {"low": 0, "high": 10_000_000}),
-    "max_grad_norm": ("modern: gradient-norm clipping", {"low": 1e-6, "high": 1e6}),
-}
 LATENCY_SAMPLES = 1000
 
 
-def declare_agent_config(node: Node) -> AgentConfig:
-    defaults = AgentConfig()
-    values = {}
-    for f in fields(AgentConfig):
-        description, limits = CONFIG_PARAMS[f.name]
-        default = getattr(defaults, f.name)
-        default = list(default) if isinstance(default, tuple) else default
-        values[f.name] = declare(node, f.name, default, description, read_only=True, **limits)
-    return AgentConfig.from_mapping(values)
-
-
 class AgentNode(Node):
+    PARAMETERS = (AgentConfig, AgentNodeParams)
+
     def __init__(self, **kwargs):
         super().__init__("agent", **kwargs)
-        config = declare_agent_config(self)
-        car = CarModel()
-        self.car = CarModel(
-            forward_speed=declare(self, "forward_speed", car.forward_speed, "speed of every action, m/s",
-                                  low=0.01, high=2.0, read_only=True),
-            wheelbase=declare(self, "wheelbase", car.wheelbase, "wheelbase of the car, m",
-                              low=0.01, high=1.0, read_only=True),
-            max_steering=declare(self, "max_steering", car.max_steering, "steering of a turn action, rad",
-                                 low=0.01, high=1.5, read_only=True),
-        )
-        path = declare(self, "checkpoint", "", "checkpoint file, loaded if present; empty: "
-                       "<user data dir>/agent_<algorithm>.npz|.pt", read_only=True)
-        self.autosave_every = declare(self, "autosave_every", 10, "save every this many episodes (0: only at exit)",
-                                      low=0, high=1_000_000)
-        overwrite = declare(self, "overwrite", False, "start a new run and replace an existing checkpoint file",
-                            read_only=True)
-        ranges_window = declare(self, "ranges_window", 0.05, "input=ranges: a range belongs to a state when at "
-                                "most this much older than the state's stamp, s", low=0.0, high=1.0, read_only=True)
-        diagnostics_period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics (s, ROS time)",
-                                     low=0.1, high=60.0)
+        config = declare_params(self, AgentConfig)
+        node = declare_params(self, AgentNodeParams)
+        self.car = node.car
+        path, self.autosave_every, overwrite = node.checkpoint, node.autosave_every, node.overwrite
+        ranges_window, diagnostics_period = node.ranges_window, node.diagnostics_period
 
-        self.checkpoint = path or str(user_data_dir() / default_checkpoint_name(config.algorithm))
+        self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
         self.overwrite = overwrite
         self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
         self.config = config
@@ -140,7 +85,7 @@ class AgentNode(Node):
         self._early = None  # (record, received) of the newest state seen while recovering
         self._destroyed = False
 
-        self.commands = CommandPublisher(self)
+        self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
         self.diagnostics = Diagnostics(self)
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)

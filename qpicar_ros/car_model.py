@@ -5,19 +5,28 @@ angular.z the yaw rate (rad/s, positive = counter-clockwise = left). A
 front-steered car with wheelbase L turns at yaw rate v * tan(delta) / L, so a
 Twist maps to a steering angle delta = atan(L * omega / v), clipped to the
 servo's limit.
+
+The car model is one parameter group (qpicar_ros/params.py): the sim, the
+agent, the recovery and the hardware driver all declare these four parameters
+with the same names, descriptions and ranges, so `wheelbase:=` or
+`max_steering:=` set graph-wide reaches every one of them (test/test_params.py).
 """
 import math
 from dataclasses import dataclass
 
+from qpicar_ros import params
 from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
 
 
 @dataclass(frozen=True)
 class CarModel:
-    wheelbase: float = 0.14  # m
-    max_steering: float = math.radians(45.0)  # rad, either side of straight
-    forward_speed: float = 0.25  # m/s, the speed of every learning action
-    reverse_speed: float = 0.25  # m/s (magnitude), the recovery reverse: the same 65 % PWM as forward
+    wheelbase: float = params.field(0.14, "wheelbase of the car's bicycle model, m", low=0.01, high=1.0)
+    # 1.2 rad (69 deg) is beyond the servo's mechanical travel either side of the report's 86.86 deg straight.
+    max_steering: float = params.field(math.radians(45.0), "steering limit either side of straight, rad: a turn "
+                                       "action and a turned recovery step steer this far", low=0.01, high=1.2)
+    forward_speed: float = params.field(0.25, "speed of every learning action, m/s", low=0.01, high=2.0)
+    # The recovery reverse runs at the same 65 % PWM as forward.
+    reverse_speed: float = params.field(0.25, "speed of the recovery reverse (magnitude), m/s", low=0.01, high=2.0)
 
     def steering_from_twist(self, linear_x: float, angular_z: float) -> float:
         """Steering angle (rad, positive = left) that gives `angular_z` at `linear_x`."""

@@ -9,21 +9,13 @@ the sensor data it answers, and the sim takes exactly one command per tick
 from geometry_msgs.msg import Twist, TwistStamped
 
 from qpicar_ros.layout import CMD_VEL_TOPIC
-from qpicar_ros.ros_wiring import declare
-
-STAMPED_PARAM = "use_stamped_cmd_vel"
-STAMPED_DESCRIPTION = "cmd_vel is geometry_msgs/TwistStamped, stamped with the sensor time it answers"
-
-
-def declare_stamped(node) -> bool:
-    return declare(node, STAMPED_PARAM, False, STAMPED_DESCRIPTION, read_only=True)
 
 
 class CommandPublisher:
-    """cmd_vel of a node; `use_stamped_cmd_vel` (declared here) picks the message type."""
+    """cmd_vel of a node; `stamped` (the node's use_stamped_cmd_vel, node_params.CmdVelParams) picks the type."""
 
-    def __init__(self, node, qos=10):
-        self.stamped = declare_stamped(node)
+    def __init__(self, node, stamped: bool, qos=10):
+        self.stamped = stamped
         self._pub = node.create_publisher(TwistStamped if self.stamped else Twist, CMD_VEL_TOPIC, qos)
 
     def publish(self, linear_x: float, angular_z: float, answers_ns: int) -> None:

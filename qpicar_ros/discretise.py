@@ -13,6 +13,7 @@ float64; a reading of exactly a threshold must land on the report's side.
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from qpicar_ros import params
 from qpicar_ros.layout import DIAGONAL_SENSORS, STATE_SENSORS
 
 LEVEL_CRASH, LEVEL_NEAR, LEVEL_MID, LEVEL_FAR = -1, 0, 1, 2
@@ -23,10 +24,13 @@ BOUNDARY_TOLERANCE = 1e-6  # m: far below the sonars' 1 cm resolution, far above
 
 @dataclass(frozen=True)
 class Thresholds:
-    crash: float = 0.12  # m
-    near: float = 0.20  # m
-    far: float = 0.32  # m
-    corner_margin: float = 0.05  # m; a diagonal crashes at crash - corner_margin
+    crash: float = params.field(0.12, "level -1 (crash) at or below this distance, m", low=0.01, high=2.55,
+                                name="crash_distance")
+    near: float = params.field(0.20, "level 0 at or below this distance, m", low=0.01, high=2.55,
+                               name="near_distance")
+    far: float = params.field(0.32, "level 1 at or below this distance, level 2 above, m", low=0.01, high=2.55,
+                              name="far_distance")
+    corner_margin: float = params.field(0.05, "a diagonal crashes at crash_distance minus this, m", low=0.0, high=1.0)
 
     def __post_init__(self):
         if not 0.0 < self.crash < self.near < self.far:

@@ -10,10 +10,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
 
+from qpicar_ros import params
 from qpicar_ros.cmd_vel import CommandPublisher
-from qpicar_ros.discretise import is_crash, levels
+from qpicar_ros.discretise import Thresholds, is_crash, levels
 from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_SENSORS, STATE_TOPIC
 from qpicar_ros.messages import StateRecord, encode_state, stamp_ns
+from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
     ERROR,
@@ -21,27 +23,24 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
-    declare,
-    declare_thresholds,
+    declare_params,
     diagnostic_status,
     sonar_subscriptions,
-    thresholds_with,
 )
 from qpicar_ros.sonar_input import SonarInput
 
+# Thresholds change at run time (the crash rule of a running car); every other parameter is read-only.
+THRESHOLD_PARAMETERS = tuple(spec.name for spec in params.specs(Thresholds))
+
 
 class DiscretiserNode(Node):
+    PARAMETERS = (DiscretiserParams,)
+
     def __init__(self, **kwargs):
         super().__init__("discretiser", **kwargs)
-        self.thresholds = declare_thresholds(self)
-        stale_timeout = declare(self, "stale_timeout", 0.5,
-                                "a sonar without a valid reading for longer than this (s, ROS time) is stale",
-                                low=0.01, high=60.0, read_only=True)
-        check_period = declare(self, "stale_check_period", 0.1,
-                               "period of the stale check and of the zero Twist while stale (s, ROS time)",
-                               low=0.01, high=10.0, read_only=True)
-        diagnostics_period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics (s, ROS time)",
-                                     low=0.1, high=60.0, read_only=True)
+        config = declare_params(self, DiscretiserParams, writable=THRESHOLD_PARAMETERS)
+        self.thresholds = config.thresholds
+        stale_timeout = config.stale_timeout
         self.add_on_set_parameters_callback(self._check_thresholds)
         self.add_post_set_parameters_callback(self._apply_thresholds)
 
@@ -49,11 +48,11 @@ class DiscretiserNode(Node):
         self.states_published = 0
         self.stale_stops = 0
         self.state_pub = self.create_publisher(Int32MultiArray, STATE_TOPIC, 10)
-        self.commands = CommandPublisher(self)
+        self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self.diagnostics = Diagnostics(self)
         self._subs = sonar_subscriptions(self, SONAR_NAMES, self._on_range)
-        self.create_timer(check_period, self._check_stale)
-        self.create_timer(diagnostics_period, self._publish_diagnostics)
+        self.create_timer(config.stale_check_period, self._check_stale)
+        self.create_timer(config.diagnostics_period, self._publish_diagnostics)
         th = self.thresholds
         self.get_logger().info(f"levels at {th.crash}/{th.near}/{th.far} m, corner margin {th.corner_margin} m, "
                                f"stale after {stale_timeout} s")
@@ -107,15 +106,21 @@ class DiscretiserNode(Node):
             {"states_published": self.states_published, "stale_stops": self.stale_stops}))
         self.diagnostics.publish(statuses)
 
-    def _check_thresholds(self, params) -> SetParametersResult:
+    def _check_thresholds(self, changes) -> SetParametersResult:
         try:
-            thresholds_with(self.thresholds, params)
+            self._thresholds_with(changes)
         except ValueError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
-    def _apply_thresholds(self, params) -> None:
-        self.thresholds = thresholds_with(self.thresholds, params)
+    def _apply_thresholds(self, changes) -> None:
+        self.thresholds = self._thresholds_with(changes)
+
+    def _thresholds_with(self, changes) -> Thresholds:
+        """The thresholds with the changed parameters applied; ValueError when they are invalid."""
+        values = params.values(self.thresholds)
+        values.update({p.name: p.value for p in changes if p.name in THRESHOLD_PARAMETERS})
+        return params.build(Thresholds, values)
 
 
 def main(args=None):

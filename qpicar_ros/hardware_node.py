@@ -7,7 +7,6 @@ fails, and on shutdown (Ctrl-C, SIGTERM), which also centres the steering.
 """
 import math
 import time
-from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
@@ -20,24 +19,19 @@ from std_srvs.srv import SetBool
 from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONARS
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare, diagnostic_status
+from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status
 
 QOS = QoSProfile(depth=10)  # reliable, volatile (msg_notes/topics.md)
 DRIVE_RETRY_PERIOD = 2.0  # s between attempts to bring up a missing PCA9685
 
 
 class HardwareNode(Node):
+    PARAMETERS = (HardwareConfig,)
+
     def __init__(self, devices=None, **kwargs):
         super().__init__("hardware", **kwargs)
-        values = {}
-        for f in fields(HardwareConfig):
-            meta = f.metadata
-            default = f.default_factory() if callable(f.default_factory) else f.default
-            values[f.name] = declare(self, f.name, default, meta["description"], low=meta["low"],
-                                     high=meta["high"], choices=meta["choices"], read_only=True)
-        # Array parameters come back as array.array; the config holds plain lists.
-        self.config = HardwareConfig.from_mapping({k: v if isinstance(v, str | bool | int | float) else list(v)
-                                                   for k, v in values.items()})
+        self.config = declare_params(self, HardwareConfig)
+        self.car = self.config.car()
         self.devices = devices if devices is not None else devices_for(self.config)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.poller = make_poller(self.config, self.devices)

@@ -16,11 +16,12 @@ node (recovery_node.py) and the headless runner (sim_bridge/headless.py) drive t
 """
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
+from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds, is_crash
 from qpicar_ros.records import CrashEvent
@@ -40,13 +41,15 @@ class Phase(Enum):
 
 @dataclass(frozen=True)
 class RecoveryConfig:
-    thresholds: Thresholds = field(default_factory=Thresholds)
-    car: CarModel = field(default_factory=CarModel)  # reverse_speed, max_steering, wheelbase
-    reverse_steps: int = 3
-    step_duration: float = 0.5  # s per reverse step
-    pause_before: float = 1.0  # s stopped after the crash (the original code's 1 s)
-    pause_after: float = 1.0  # s stopped after the last step (the original code's 1 s)
-    rear_clearance: float = 0.20  # m; reverse only while the rear sonar reads at least this
+    thresholds: Thresholds = params.group(Thresholds)
+    car: CarModel = params.group(CarModel)  # reverse_speed, max_steering, wheelbase
+    reverse_steps: int = params.field(3, "random reverse steps after a crash", low=0, high=20)
+    step_duration: float = params.field(0.5, "duration of one reverse step, s", low=0.0, high=10.0)
+    # The original code's 1 s, both pauses.
+    pause_before: float = params.field(1.0, "stop after the crash before reversing, s", low=0.0, high=10.0)
+    pause_after: float = params.field(1.0, "stop after the last reverse step, s", low=0.0, high=10.0)
+    rear_clearance: float = params.field(0.20, "reverse only while the rear sonar reads at least this, m",
+                                         low=0.0, high=2.55)
 
     def __post_init__(self):
         if self.reverse_steps < 0:

@@ -9,65 +9,39 @@ from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 
-from qpicar_ros.car_model import CarModel
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS
 from qpicar_ros.messages import RecoveryEnd, encode_record, stamp_ns
+from qpicar_ros.node_params import RecoveryParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.paths import user_data_dir
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController, RecoveryStep
+from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
+from qpicar_ros.recovery import RecoveryController, RecoveryStep
 from qpicar_ros.ros_wiring import (
     LATCHED,
     LOG_THROTTLE_SEC,
-    declare,
-    declare_fields,
-    declare_thresholds,
+    declare_params,
     sonar_subscriptions,
 )
 from qpicar_ros.sonar_input import SonarInput
 
-# (parameter, field, description, low, high): the car model's names, as in the sim and the agent.
-CAR_PARAMS = (
-    ("wheelbase", "wheelbase", "wheelbase of the car, m", 0.01, 1.0),
-    ("max_steering", "max_steering", "steering limit either side of straight (the reverse's left/right), rad",
-     0.01, 1.5),
-    ("reverse_speed", "reverse_speed", "speed of the recovery reverse (magnitude), m/s", 0.01, 2.0),
-)
-RECOVERY_PARAMS = (
-    ("reverse_steps", "reverse_steps", "random reverse steps after a crash", 0, 20),
-    ("step_duration", "step_duration", "duration of one reverse step, s", 0.0, 10.0),
-    ("pause_before", "pause_before", "stop after the crash before reversing, s", 0.0, 10.0),
-    ("pause_after", "pause_after", "stop after the last reverse step, s", 0.0, 10.0),
-    ("rear_clearance", "rear_clearance", "reverse only while the rear sonar reads at least this, m", 0.0, 2.55),
-)
-
-
-def default_crash_log() -> str:
-    return str(user_data_dir() / "crash_log.csv")
-
 
 class RecoveryNode(Node):
+    PARAMETERS = (RecoveryParams,)
+
     def __init__(self, **kwargs):
         super().__init__("recovery", **kwargs)
-        car = CarModel(**declare_fields(self, CarModel(), CAR_PARAMS, read_only=True))
-        config = RecoveryConfig(thresholds=declare_thresholds(self, read_only=True), car=car,
-                                **declare_fields(self, RecoveryConfig(), RECOVERY_PARAMS, read_only=True))
-        seed = declare(self, "seed", 0, "seed of the random reverse steerings", low=0, high=2**31 - 1, read_only=True)
-        stale_timeout = declare(self, "stale_timeout", 0.5,
-                                "no tick while a needed sonar has no valid reading for longer than this, s",
-                                low=0.01, high=60.0, read_only=True)
-        crash_log = declare(self, "crash_log", "", "crash-log CSV path; empty: <user data dir>/crash_log.csv",
-                            read_only=True)
-
-        self.writer = CrashLogWriter(crash_log or default_crash_log())
-        self.controller = RecoveryController(config, seed=seed, first_episode=self.writer.last_episode + 1)
-        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout)
+        config = declare_params(self, RecoveryParams)
+        self.car = config.recovery.car
+        self.writer = CrashLogWriter(in_data_dir(config.crash_log, CRASH_LOG_NAME))
+        self.controller = RecoveryController(config.recovery, seed=config.seed,
+                                             first_episode=self.writer.last_episode + 1)
+        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, config.stale_timeout)
         self.log_failures = 0
         self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
-        self.commands = CommandPublisher(self)
+        self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
         self.active_pub.publish(Bool(data=False))
         self.announced_active = False

@@ -1,16 +1,17 @@
 """The ROS wiring every node shares: parameter declaration, sonar subscriptions, latched QoS, /diagnostics.
 
+    config = declare_params(node, RecoveryParams)    # every field of the dataclass, as a parameter
+
 Nodes import this module, never each other: what two nodes both need lives here
 (ROS) or in the ROS-free core.
 """
-import dataclasses
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
 
-from qpicar_ros.discretise import Thresholds
+from qpicar_ros import params
 from qpicar_ros.layout import SONAR_BY_NAME
 
 LOG_THROTTLE_SEC = 5.0  # s between repeats of a warning about the same kind of bad input
@@ -65,35 +66,27 @@ def validate_choices(node, params) -> SetParametersResult:
     return SetParametersResult(successful=True)
 
 
-# (parameter, Thresholds field, description, low, high); shared with the recovery node.
-THRESHOLD_PARAMS = (
-    ("crash_distance", "crash", "level -1 (crash) at or below this distance, m", 0.01, 2.55),
-    ("near_distance", "near", "level 0 at or below this distance, m", 0.01, 2.55),
-    ("far_distance", "far", "level 1 at or below this distance, level 2 above, m", 0.01, 2.55),
-    ("corner_margin", "corner_margin", "a diagonal crashes at crash_distance minus this, m", 0.0, 1.0),
-)
+def declare_params(node, cls, writable=()):
+    """Declare every parameter of dataclass `cls` (qpicar_ros/params.py) on `node`; return the dataclass.
 
-
-def declare_fields(node, defaults, specs, read_only: bool = False) -> dict:
-    """Declare one parameter per (parameter, field, description, low, high), defaulting to `defaults`' field.
-
-    Returns {field: value}, ready for the dataclass of `defaults`.
+    Parameters are read-only as their field says, except those named in `writable` (the node handles changes).
     """
-    return {field: declare(node, param, getattr(defaults, field), description, low=low, high=high,
-                           read_only=read_only)
-            for param, field, description, low, high in specs}
+    values = {spec.name: _declare_spec(node, spec, spec.read_only and spec.name not in writable)
+              for spec in params.specs(cls)}
+    return params.build(cls, values)
 
 
-def declare_thresholds(node, read_only: bool = False) -> Thresholds:
-    """Declare the crash/level distances on `node` and validate them (ValueError when not ascending)."""
-    return Thresholds(**declare_fields(node, Thresholds(), THRESHOLD_PARAMS, read_only))
+_ARRAY_TYPES = {float: Parameter.Type.DOUBLE_ARRAY, int: Parameter.Type.INTEGER_ARRAY, str: Parameter.Type.STRING_ARRAY}
 
 
-def thresholds_with(current: Thresholds, params) -> Thresholds:
-    """`current` with the threshold parameters among `params` applied; raises ValueError when invalid."""
-    field_of = {param: field for param, field, *_ in THRESHOLD_PARAMS}
-    changes = {field_of[p.name]: float(p.value) for p in params if p.name in field_of}
-    return dataclasses.replace(current, **changes)
+def _declare_spec(node, spec: params.Spec, read_only: bool):
+    if spec.default == []:
+        # An empty default would make rclpy type the parameter BYTE_ARRAY and refuse a YAML list: declare the type.
+        node.declare_parameter(spec.name, _ARRAY_TYPES[spec.array],
+                               ParameterDescriptor(description=spec.description, read_only=read_only))
+        return node.get_parameter_or(spec.name, Parameter(spec.name, value=[])).value
+    return declare(node, spec.name, spec.default, spec.description, low=spec.low, high=spec.high,
+                   choices=spec.choices, read_only=read_only)
 
 
 def sonar_subscriptions(node, names, callback) -> list:

@@ -15,19 +15,19 @@ under the caller's overrides (qpicar_ros.graphs.node_parameters).
 """
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import fields
-from pathlib import Path
 
 from qpicar_ros import graphs
-from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.discretise import Thresholds, is_crash, levels
+from qpicar_ros.discretise import is_crash, levels
 from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
-from qpicar_ros.paths import user_data_dir
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
+from qpicar_ros.params import build
+from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
+from qpicar_ros.recovery import RecoveryController
 from qpicar_ros.sonar_input import SonarInput
-from sim_bridge.world import World, WorldConfig, grouped_obstacles
+from sim_bridge.sim_params import SimParams
+from sim_bridge.world import World
 
 GRAPH = "sim"
 
@@ -38,59 +38,27 @@ def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str 
     return {spec.name: graphs.node_parameters(spec, overrides.get(spec.name)) for spec in graphs.graph(graph)}
 
 
-def _pick(cls, params: Mapping, **renamed):
-    """The fields of dataclass `cls` found in `params` (node parameter names equal field names unless renamed)."""
-    out = {}
-    for f in fields(cls):
-        key = renamed.get(f.name, f.name)
-        if key in params:
-            out[f.name] = params[key]
-    return out
-
-
-def car_model(params: Mapping) -> CarModel:
-    return CarModel(**_pick(CarModel, params))
-
-
-def thresholds(params: Mapping) -> Thresholds:
-    return Thresholds(**_pick(Thresholds, params, crash="crash_distance", near="near_distance", far="far_distance"))
-
-
-def world_config(params: Mapping) -> WorldConfig:
-    values = _pick(WorldConfig, params)
-    values.pop("car", None)
-    for name in ("circle_obstacles", "segment_obstacles"):
-        if name in values:  # a flat list of numbers in YAML, grouped as the sim node groups it
-            values[name] = grouped_obstacles(name, values[name])
-    return WorldConfig(car=car_model(params), **values)
-
-
-def recovery_config(params: Mapping) -> RecoveryConfig:
-    values = _pick(RecoveryConfig, params)
-    values.pop("thresholds", None)
-    values.pop("car", None)
-    return RecoveryConfig(thresholds=thresholds(params), car=car_model(params), **values)
-
-
 class HeadlessRun:
     """One training (or greedy evaluation) run of the sim graph's cores, tick by tick."""
 
     def __init__(self, overrides: Mapping[str, Mapping] | None = None):
         self.params = p = graph_parameters(overrides)
-        sim, disc, rec, agent = p["sim"], p["discretiser"], p["recovery"], p["agent"]
-        self.world = World(world_config(sim), seed=int(sim.get("seed", 0)))
-        self.thresholds = thresholds(disc)
-        self.writer = CrashLogWriter(rec["crash_log"])
-        self.recovery = RecoveryController(recovery_config(rec), seed=int(rec.get("seed", 0)),
-                                           first_episode=self.writer.last_episode + 1)
-        self.agent_config = AgentConfig.from_mapping(agent)
-        self.checkpoint = Path(agent["checkpoint"] or user_data_dir() / default_checkpoint_name(agent["algorithm"]))
-        self.overwrite = bool(agent.get("overwrite", False))
+        # The dataclasses the nodes declare, from the same parameters (qpicar_ros/params.py).
+        sim, disc, rec = build(SimParams, p["sim"]), build(DiscretiserParams, p["discretiser"]), \
+            build(RecoveryParams, p["recovery"])
+        agent = build(AgentNodeParams, p["agent"])
+        self.world = World(sim.world, seed=sim.seed)
+        self.thresholds = disc.thresholds
+        self.writer = CrashLogWriter(in_data_dir(rec.crash_log, CRASH_LOG_NAME))
+        self.recovery = RecoveryController(rec.recovery, seed=rec.seed, first_episode=self.writer.last_episode + 1)
+        self.agent_config = build(AgentConfig, p["agent"])
+        self.checkpoint = in_data_dir(agent.checkpoint, default_checkpoint_name(self.agent_config.algorithm))
+        self.overwrite = agent.overwrite
         self.agent, _ = load_or_create(self.checkpoint, self.agent_config, self.overwrite)
-        self.car = car_model(agent)
+        self.car = agent.car
         # The discretiser's and the recovery node's inputs: the same validation, sets and staleness.
-        self.state_input = SonarInput(STATE_SENSORS, SONAR_NAMES, float(disc.get("stale_timeout", 0.5)))
-        self.recovery_input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, float(rec.get("stale_timeout", 0.5)))
+        self.state_input = SonarInput(STATE_SENSORS, SONAR_NAMES, disc.stale_timeout)
+        self.recovery_input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, rec.stale_timeout)
         self.result = self.world.reset()
         self.crashes = 0
         self.durations_total = 0.0

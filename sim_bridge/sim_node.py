@@ -13,7 +13,6 @@ import math
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -23,13 +22,12 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.cmd_vel import declare_stamped
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare, diagnostic_status
-from sim_bridge.world import StepResult, World, WorldConfig, grouped_obstacles
+from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
+from sim_bridge.sim_params import SimParams
+from sim_bridge.world import StepResult, World, WorldConfig
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -37,26 +35,20 @@ ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 
 
 class SimNode(Node):
+    PARAMETERS = (SimParams,)
+
     def __init__(self, **kwargs):
         super().__init__("sim", **kwargs)
         if self.get_parameter("use_sim_time").value:
             # The sim is the clock source: waiting on its own /clock would stall it.
             self.get_logger().warning("use_sim_time is ignored by the sim node: it publishes /clock")
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.mode = declare(self, "mode", "realtime", "realtime: wall-clock timer; lockstep: one period per cmd_vel",
-                            choices=("realtime", "lockstep"), read_only=True)
-        self.real_time_factor = declare(self, "real_time_factor", 1.0, "realtime mode: simulated s per wall s",
-                                        low=0.01, high=1000.0, read_only=True)
-        self.lockstep_timeout = declare(self, "lockstep_timeout", 0.5,
-                                        "lockstep mode: wall s without cmd_vel before advancing with the last one",
-                                        low=0.001, high=60.0, read_only=True)
-        self.cmd_timeout = declare(self, "cmd_timeout", 0.5,
-                                   "realtime mode: sim s without cmd_vel before the car stops (0: hold forever)",
-                                   low=0.0, high=3600.0, read_only=True)
-        stamped = declare_stamped(self)
-        seed = declare(self, "seed", 0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1,
-                       read_only=True)
-        self.world = World(self._world_config(), seed=seed)
+        config = declare_params(self, SimParams)
+        self.mode, self.real_time_factor = config.mode, config.real_time_factor
+        self.lockstep_timeout, self.cmd_timeout = config.lockstep_timeout, config.cmd_timeout
+        stamped, seed = config.cmd_vel.use_stamped_cmd_vel, config.seed
+        self.world = World(config.world, seed=seed)
+        self.car = self.world.car
 
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
@@ -90,45 +82,6 @@ class SimNode(Node):
             f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
             f"arena {self.world.config.arena_diameter} m"
         )
-
-    def _world_config(self) -> WorldConfig:
-        d = WorldConfig()
-        car = CarModel()
-
-        def p(name, default, description, low, high):
-            return declare(self, name, default, description, low=low, high=high, read_only=True)
-
-        return WorldConfig(
-            arena_diameter=p("arena_diameter", d.arena_diameter, "inner diameter of the circular wall (m)", 0.5, 20.0),
-            car_length=p("car_length", d.car_length, "car outline length (m)", 0.05, 2.0),
-            car_width=p("car_width", d.car_width, "car outline width (m)", 0.05, 2.0),
-            rear_axle_x=p("rear_axle_x", d.rear_axle_x, "rear axle position ahead of the car's centre (m)", -1.0, 1.0),
-            car=CarModel(
-                wheelbase=p("wheelbase", car.wheelbase, "wheelbase of the bicycle model (m)", 0.01, 2.0),
-                max_steering=p("max_steering", car.max_steering, "steering limit either side (rad)", 0.01, 1.4),
-            ),
-            max_speed=p("max_speed", d.max_speed, "|linear.x| is clipped to this (m/s)", 0.01, 10.0),
-            control_period=p("control_period", d.control_period, "simulated time of one step (s)", 0.001, 10.0),
-            substeps=p("substeps", d.substeps, "minimum integration substeps per control period", 1, 1000),
-            contact_skin=p("contact_skin", d.contact_skin, "the car touches a wall closer than this (m)", 1e-4, 0.05),
-            sonar_half_angle=p("sonar_half_angle", d.sonar_half_angle, "half the sonar beam cone (rad)", 0.0, 1.5),
-            sonar_rays=p("sonar_rays", d.sonar_rays, "rays sampled across each sonar cone", 1, 101),
-            sonar_noise_std=p("sonar_noise_std", d.sonar_noise_std, "Gaussian sonar noise (m)", 0.0, 1.0),
-            sonar_dropout=p("sonar_dropout", d.sonar_dropout, "probability of a NaN reading", 0.0, 1.0),
-            sonar_min_range=p("sonar_min_range", d.sonar_min_range, "Range.min_range (m)", 0.0, 1.0),
-            sonar_max_range=p("sonar_max_range", d.sonar_max_range, "Range.max_range (m)", 0.1, 20.0),
-            reset_clearance=p("reset_clearance", d.reset_clearance, "least wall distance after a reset (m)", 0.0, 5.0),
-            wall_segments=p("wall_segments", d.wall_segments, "segments of the circular wall polygon", 16, 4096),
-            circle_obstacles=self._obstacles("circle_obstacles", "extra pillars: flat list x, y, radius, ... (m)"),
-            segment_obstacles=self._obstacles("segment_obstacles", "extra walls: flat list x1, y1, x2, y2, ... (m)"),
-        )
-
-    def _obstacles(self, name: str, description: str) -> tuple:
-        # Declared with a type, not through params.declare: an empty default would make rclpy type it BYTE_ARRAY
-        # and refuse a YAML list of doubles.
-        self.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(description=description,
-                                                                                      read_only=True))
-        return grouped_obstacles(name, self.get_parameter_or(name, Parameter(name, value=[])).value)
 
     @staticmethod
     def _range_template(sonar, cfg: WorldConfig) -> Range:

@@ -13,11 +13,12 @@ there, touching: `contact` is the pymunk overlap of the car (plus the skin)
 with any wall shape, the ground truth for tests and statistics.
 """
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
 
+from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
 from sim_bridge.sonar import SonarArray, measure
@@ -25,27 +26,35 @@ from sim_bridge.sonar import SonarArray, measure
 
 @dataclass(frozen=True)
 class WorldConfig:
-    """Every physical parameter of the simulation (SI units, angles in rad)."""
+    """Every physical parameter of the simulation (SI units, angles in rad); each a sim node parameter."""
 
-    arena_diameter: float = 1.45  # m, inner diameter of the closed circular wall
-    car_length: float = 0.25  # m
-    car_width: float = 0.16  # m
-    rear_axle_x: float = -0.07  # m, rear axle behind the car's centre (base_link); wheelbase is car.wheelbase
-    car: CarModel = field(default_factory=CarModel)
-    max_speed: float = 1.0  # m/s, |linear.x| is clipped to this
-    control_period: float = 0.25  # s, simulated time of one step (one action of the real car: msg_notes/sim.md)
-    substeps: int = 4  # minimum integration substeps per control period
-    contact_skin: float = 0.005  # m, the car touches a wall closer than this
-    sonar_half_angle: float = math.radians(15.0)  # rad, half the beam cone
-    sonar_rays: int = 5  # rays sampled across each cone
-    sonar_noise_std: float = 0.005  # m, Gaussian noise before the 1 cm rounding
-    sonar_dropout: float = 0.0  # probability that a reading is NaN
-    sonar_min_range: float = SONAR_MIN_RANGE  # m
-    sonar_max_range: float = SONAR_MAX_RANGE  # m
-    reset_clearance: float = 0.15  # m, least distance of the car's outline from any wall after reset
-    wall_segments: int = 128  # the circular wall as a closed polygon of this many segments
-    circle_obstacles: tuple[tuple[float, float, float], ...] = ()  # (x, y, radius) m
-    segment_obstacles: tuple[tuple[float, float, float, float], ...] = ()  # (x1, y1, x2, y2) m
+    arena_diameter: float = params.field(1.45, "inner diameter of the circular wall (m)", low=0.5, high=20.0)
+    car_length: float = params.field(0.25, "car outline length (m)", low=0.05, high=2.0)
+    car_width: float = params.field(0.16, "car outline width (m)", low=0.05, high=2.0)
+    # Behind the car's centre (base_link); the wheelbase is car.wheelbase.
+    rear_axle_x: float = params.field(-0.07, "rear axle position ahead of the car's centre (m)", low=-1.0, high=1.0)
+    car: CarModel = params.group(CarModel)
+    max_speed: float = params.field(1.0, "|linear.x| is clipped to this (m/s)", low=0.01, high=10.0)
+    # One action of the real car: msg_notes/sim.md.
+    control_period: float = params.field(0.25, "simulated time of one step (s)", low=0.001, high=10.0)
+    substeps: int = params.field(4, "minimum integration substeps per control period", low=1, high=1000)
+    contact_skin: float = params.field(0.005, "the car touches a wall closer than this (m)", low=1e-4, high=0.05)
+    sonar_half_angle: float = params.field(math.radians(15.0), "half the sonar beam cone (rad)", low=0.0, high=1.5)
+    sonar_rays: int = params.field(5, "rays sampled across each sonar cone", low=1, high=101)
+    # Before the 1 cm rounding.
+    sonar_noise_std: float = params.field(0.005, "Gaussian sonar noise (m)", low=0.0, high=1.0)
+    sonar_dropout: float = params.field(0.0, "probability of a NaN reading", low=0.0, high=1.0)
+    sonar_min_range: float = params.field(SONAR_MIN_RANGE, "Range.min_range (m)", low=0.0, high=1.0)
+    sonar_max_range: float = params.field(SONAR_MAX_RANGE, "Range.max_range (m)", low=0.1, high=20.0)
+    reset_clearance: float = params.field(0.15, "least wall distance after a reset (m)", low=0.0, high=5.0)
+    wall_segments: int = params.field(128, "segments of the circular wall polygon", low=16, high=4096)
+    # (x, y, radius) and (x1, y1, x2, y2) in m; as parameters flat lists, grouped by grouped_obstacles.
+    circle_obstacles: tuple[tuple[float, float, float], ...] = params.field(
+        (), "extra pillars: flat list x, y, radius, ... (m)", array=float,
+        to_field=lambda flat: grouped_obstacles("circle_obstacles", flat))
+    segment_obstacles: tuple[tuple[float, float, float, float], ...] = params.field(
+        (), "extra walls: flat list x1, y1, x2, y2, ... (m)", array=float,
+        to_field=lambda flat: grouped_obstacles("segment_obstacles", flat))
 
     def __post_init__(self):
         checks = {

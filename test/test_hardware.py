@@ -11,6 +11,7 @@ import pytest
 import yaml
 from gpiozero.pins.mock import MockFactory
 
+from qpicar_ros import params
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices, make_driver, make_poller
 from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeSMBus
 from qpicar_ros.hardware.octasonic import OctasonicBoard, RangeConversion, open_board
@@ -206,8 +207,9 @@ def test_yaml_holds_the_defaults():
     yaml_path = Path(__file__).resolve().parents[1] / "config" / "hardware.yaml"
     values = yaml.safe_load(yaml_path.read_text())["hardware"]["ros__parameters"]
     defaults = HardwareConfig()
+    default_values = params.values(defaults)  # the car model's keys live in its group
     for name, value in values.items():
-        assert getattr(defaults, name) == pytest.approx(value), name
+        assert default_values[name] == pytest.approx(value), name
     assert HardwareConfig.from_mapping(values) == defaults
 
 

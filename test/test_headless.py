@@ -2,7 +2,11 @@
 import pytest
 
 from qpicar_ros.crashlog import read_crash_log
-from sim_bridge.headless import HeadlessRun, graph_parameters, recovery_config, thresholds, world_config
+from qpicar_ros.discretise import Thresholds
+from qpicar_ros.params import build
+from qpicar_ros.recovery import RecoveryConfig
+from sim_bridge.headless import HeadlessRun, graph_parameters
+from sim_bridge.world import WorldConfig
 
 
 def overrides(tmp_path, algorithm="qlearning", seed=0, learn=True, checkpoint=None):
@@ -20,9 +24,9 @@ def test_parameters_come_from_the_nodes_config_files(tmp_path):
     assert set(params) == {"sim", "discretiser", "recovery", "agent"}
     assert params["recovery"]["reverse_steps"] == 3  # config/recovery.yaml
     assert params["recovery"]["crash_log"].endswith("crash_log.csv")  # the override wins
-    assert thresholds(params["discretiser"]).crash == pytest.approx(0.12)
-    assert recovery_config({**params["recovery"], "pause_before": 0.3}).pause_before == pytest.approx(0.3)
-    assert world_config({"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
+    assert build(Thresholds, params["discretiser"]).crash == pytest.approx(0.12)
+    assert build(RecoveryConfig, {**params["recovery"], "pause_before": 0.3}).pause_before == pytest.approx(0.3)
+    assert build(WorldConfig, {"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
 
 
 def test_a_run_writes_one_crash_log_row_per_crash_and_stops_at_the_clock(tmp_path):

@@ -1,13 +1,15 @@
 """Every setting of the hardware driver in one dataclass, and the devices built from it (no ROS).
 
-The node declares one parameter per field (description and range from the field's
-metadata) and `qpicar hardware-check` reads the same fields from config/hardware.yaml,
-so both drive the car with the same channel map and calibration.
+The node declares one parameter per field (qpicar_ros/params.py: description and range
+from the field) and `qpicar hardware-check` reads the same fields from config/hardware.yaml,
+so both drive the car with the same channel map and calibration. The car model
+(wheelbase, max_steering, forward_speed, reverse_speed) is the group every node shares.
 """
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 
+from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.hardware.drive import CarDriver, RearMotors, ServoCalibration, SpeedMapping, SteeringServo
 from qpicar_ros.hardware.octasonic import (
@@ -21,14 +23,9 @@ from qpicar_ros.hardware.octasonic import (
 from qpicar_ros.hardware.pca9685 import PCA9685, prescale_for
 from qpicar_ros.layout import SONAR_BY_NAME, SONAR_MIN_RANGE, SONAR_NAMES
 
-_CAR = CarModel()
-
 
 def _param(default, description, low=None, high=None, choices=None):
-    meta = {"description": description, "low": low, "high": high, "choices": choices}
-    if isinstance(default, list):
-        return field(default_factory=lambda: list(default), metadata=meta)
-    return field(default=default, metadata=meta)
+    return params.field(default, description, low=low, high=high, choices=choices)
 
 
 @dataclass
@@ -67,10 +64,7 @@ class HardwareConfig:
     servo_min_pulse: float = _param(600e-6, "servo pulse at servo angle 0 deg, s (kit: 600 us)", 100e-6, 3000e-6)
     servo_max_pulse: float = _param(2400e-6, "servo pulse at servo angle 180 deg, s (kit: 2400 us)", 100e-6, 3000e-6)
     servo_left_decreases_angle: bool = _param(True, "turning left lowers the servo angle (the kit's convention)")
-    wheelbase: float = _param(_CAR.wheelbase, "wheelbase for Twist -> steering, m (as the sim and agent)", 0.01, 1.0)
-    max_steering: float = _param(_CAR.max_steering, "steering limit either side of straight, rad", 0.0, 1.2)
-    forward_speed: float = _param(_CAR.forward_speed, "speed of the learning actions, m/s; runs at speed_scale duty",
-                                  0.01, 5.0)
+    car_model: CarModel = params.group(CarModel)  # Twist -> steering; forward_speed runs at speed_scale duty
     speed_scale: float = _param(0.65, "PWM duty at forward_speed (the report's speed 65 %)", 0.0, 1.0)
     motor_pwm_channels: list = _param([4, 5], "PCA9685 channels of the rear motors' PWM inputs (kit: 4, 5)")
     motor_direction_pins: list = _param([17, 27], "BCM GPIOs of the rear motors' direction inputs (kit: 17, 27)")
@@ -97,11 +91,11 @@ class HardwareConfig:
 
     @classmethod
     def from_mapping(cls, values: dict) -> "HardwareConfig":
-        known = {f.name for f in fields(cls)}
+        known = {spec.name for spec in params.specs(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"unknown hardware parameters: {', '.join(unknown)}")
-        return cls(**values)
+        return params.build(cls, values)
 
     def channels(self) -> dict[str, int]:
         return {name: getattr(self, f"channel_{name}") for name in SONAR_NAMES}
@@ -111,7 +105,7 @@ class HardwareConfig:
                                self.max_reading_means)
 
     def car(self) -> CarModel:
-        return CarModel(wheelbase=self.wheelbase, max_steering=self.max_steering, forward_speed=self.forward_speed)
+        return self.car_model
 
 
 @dataclass

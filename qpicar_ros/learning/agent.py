@@ -18,11 +18,12 @@ import math
 import uuid
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from qpicar_ros import params
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, DQNConfig, DQNLearner
 from qpicar_ros.learning.observation import INPUTS, STATE_ENCODING_VERSION, level_vector, range_vector, table_index
@@ -38,29 +39,42 @@ DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Every agent hyperparameter; the field names are the agent node's parameter names."""
+    """Every agent hyperparameter, each an agent node parameter (qpicar_ros/params.py) of the field's name.
 
-    algorithm: str = "qlearning"
-    learn: bool = True  # False: greedy evaluation, no updates
-    seed: int = 0
-    epsilon_start: float = 0.7
-    epsilon_decay: float = 0.005
-    epsilon_min: float = 0.005
-    stats_window: int = 10  # episodes in the progress mean
-    q_learning_rate: float = 0.01
-    q_gamma: float = 0.1
-    dqn_mode: str = "thesis"
-    activation: str = "relu"
-    input: str = "levels"
-    hidden: tuple[int, ...] = (15,)
-    dqn_learning_rate: float = 0.01
-    dqn_gamma: float = 0.3
-    target_sync_steps: int = 100
-    reward_scale: float = 0.01
-    buffer_size: int = 10_000
-    batch_size: int = 32
-    learning_starts: int = 200
-    max_grad_norm: float = 10.0
+    The learners' defaults are read from their own configs (QLearningConfig, DQNConfig): one place each.
+    """
+
+    algorithm: str = params.field("qlearning", "qlearning (the report's 243 x 3 Q-table) or dqn", choices=ALGORITHMS)
+    learn: bool = params.field(True, "true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, "
+                               "no updates")
+    seed: int = params.field(0, "seed of exploration, tie-breaking, network initialisation and replay sampling",
+                             low=0, high=2**31 - 1)
+    epsilon_start: float = params.field(0.7, "epsilon of the first episode", low=0.0, high=1.0)
+    epsilon_decay: float = params.field(0.005, "subtracted from epsilon after every episode", low=0.0, high=1.0)
+    epsilon_min: float = params.field(0.005, "floor of epsilon", low=0.0, high=1.0)
+    stats_window: int = params.field(10, "episodes in the progress mean", low=1, high=100_000)
+    q_learning_rate: float = params.field(QLearningConfig.learning_rate, "Q-learning alpha", low=0.0, high=1.0)
+    q_gamma: float = params.field(QLearningConfig.gamma, "Q-learning discount", low=0.0, high=1.0)
+    dqn_mode: str = params.field(DQNConfig.mode, "thesis (online SGD, no replay, as the report) or modern (replay, "
+                                 "Double DQN, Huber, Adam)", choices=MODES)
+    activation: str = params.field(DQNConfig.activation, "hidden-layer activation of the DQN", choices=ACTIVATIONS)
+    input: str = params.field("levels", "DQN input: levels (the five levels, as the report) or ranges (five ranges "
+                              "/ 2.55 m)", choices=INPUTS)
+    hidden: tuple[int, ...] = params.field(DQNConfig.hidden, "widths of the DQN's hidden layers", array=int)
+    dqn_learning_rate: float = params.field(DQNConfig.learning_rate, "DQN optimiser learning rate", low=0.0,
+                                            high=1.0)
+    dqn_gamma: float = params.field(DQNConfig.gamma, "DQN discount", low=0.0, high=1.0)
+    target_sync_steps: int = params.field(DQNConfig.target_sync_steps, "copy the policy network to the target "
+                                          "network every this many learning steps", low=1, high=10_000_000)
+    reward_scale: float = params.field(DQNConfig.reward_scale, "rewards are multiplied by this before the DQN "
+                                       "learns them", low=1e-6, high=1e3)
+    buffer_size: int = params.field(DQNConfig.buffer_size, "modern: replay buffer capacity (transitions)", low=1,
+                                    high=10_000_000)
+    batch_size: int = params.field(DQNConfig.batch_size, "modern: mini-batch size", low=1, high=65_536)
+    learning_starts: int = params.field(DQNConfig.learning_starts, "modern: transitions collected before the first "
+                                        "mini-batch", low=0, high=10_000_000)
+    max_grad_norm: float = params.field(DQNConfig.max_grad_norm, "modern: gradient-norm clipping", low=1e-6,
+                                        high=1e6)
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -89,9 +103,8 @@ class AgentConfig:
 
     @classmethod
     def from_mapping(cls, values: Mapping) -> "AgentConfig":
-        """An AgentConfig from any mapping (e.g. node parameters); unknown keys are ignored."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
+        """An AgentConfig from any mapping of parameters (params.build); unknown keys are ignored."""
+        return params.build(cls, values)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,58 @@
+"""The parameters of the discretiser, recovery and agent nodes beyond their cores' configs (no ROS, no torch).
+
+Each node declares its dataclasses with qpicar_ros.ros_wiring.declare_params
+(PARAMETERS of the node class); sim_bridge/headless.py builds the same ones
+from the graph's plain dicts (qpicar_ros.params.build).
+"""
+from dataclasses import dataclass
+
+from qpicar_ros import params
+from qpicar_ros.car_model import CarModel
+from qpicar_ros.discretise import Thresholds
+from qpicar_ros.recovery import RecoveryConfig
+
+
+@dataclass(frozen=True)
+class CmdVelParams:
+    """How a node publishes (or the sim takes) cmd_vel: qpicar_ros/cmd_vel.py."""
+
+    use_stamped_cmd_vel: bool = params.field(
+        False, "cmd_vel is geometry_msgs/TwistStamped, stamped with the sensor time it answers")
+
+
+@dataclass(frozen=True)
+class DiscretiserParams:
+    thresholds: Thresholds = params.group(Thresholds)  # writable at run time (the node checks them)
+    stale_timeout: float = params.field(0.5, "a sonar without a valid reading for longer than this (s, ROS time) "
+                                        "is stale", low=0.01, high=60.0)
+    stale_check_period: float = params.field(0.1, "period of the stale check and of the zero Twist while stale "
+                                             "(s, ROS time)", low=0.01, high=10.0)
+    diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0)
+    cmd_vel: CmdVelParams = params.group(CmdVelParams)
+
+
+@dataclass(frozen=True)
+class RecoveryParams:
+    recovery: RecoveryConfig = params.group(RecoveryConfig)  # the crash rule's thresholds and the car model too
+    seed: int = params.field(0, "seed of the random reverse steerings", low=0, high=2**31 - 1)
+    stale_timeout: float = params.field(0.5, "no tick while a needed sonar has no valid reading for longer than "
+                                        "this, s", low=0.01, high=60.0)
+    crash_log: str = params.field("", "crash-log CSV path; empty: <user data dir>/crash_log.csv")
+    cmd_vel: CmdVelParams = params.group(CmdVelParams)
+
+
+@dataclass(frozen=True)
+class AgentNodeParams:
+    """The agent node's parameters besides its learner's (qpicar_ros.learning.agent.AgentConfig)."""
+
+    car: CarModel = params.group(CarModel)
+    checkpoint: str = params.field("", "checkpoint file, loaded if present; empty: "
+                                   "<user data dir>/agent_<algorithm>.npz|.pt")
+    autosave_every: int = params.field(10, "save every this many episodes (0: only at exit)", low=0, high=1_000_000,
+                                       read_only=False)
+    overwrite: bool = params.field(False, "start a new run and replace an existing checkpoint file")
+    ranges_window: float = params.field(0.05, "input=ranges: a range belongs to a state when at most this much "
+                                        "older than the state's stamp, s", low=0.0, high=1.0)
+    diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0,
+                                             read_only=False)
+    cmd_vel: CmdVelParams = params.group(CmdVelParams)

@@ -1,0 +1,24 @@
+"""The sim node's parameters (no ROS): the World's, the node's own and how it takes cmd_vel.
+
+The sim node declares them (qpicar_ros.ros_wiring.declare_params); the
+headless runner builds the same dataclass from the graph's plain dict.
+"""
+from dataclasses import dataclass
+
+from qpicar_ros import params
+from qpicar_ros.node_params import CmdVelParams
+from sim_bridge.world import WorldConfig
+
+
+@dataclass(frozen=True)
+class SimParams:
+    world: WorldConfig = params.group(WorldConfig)  # the car model group too
+    mode: str = params.field("realtime", "realtime: wall-clock timer; lockstep: one period per cmd_vel",
+                             choices=("realtime", "lockstep"))
+    real_time_factor: float = params.field(1.0, "realtime mode: simulated s per wall s", low=0.01, high=1000.0)
+    lockstep_timeout: float = params.field(0.5, "lockstep mode: wall s without cmd_vel before advancing with the "
+                                           "last one", low=0.001, high=60.0)
+    cmd_timeout: float = params.field(0.5, "realtime mode: sim s without cmd_vel before the car stops (0: hold "
+                                      "forever)", low=0.0, high=3600.0)
+    seed: int = params.field(0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1)
+    cmd_vel: CmdVelParams = params.group(CmdVelParams)
