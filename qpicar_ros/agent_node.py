@@ -29,7 +29,6 @@ from qpicar_ros.learning.agent import (
     load_or_create,
 )
 from qpicar_ros.learning.checkpoint import CheckpointError
-from qpicar_ros.learning.observation import RangeLineup
 from qpicar_ros.messages import (
     CrashEvent,
     Progress,
@@ -42,7 +41,6 @@ from qpicar_ros.messages import (
 from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import in_data_dir
-from qpicar_ros.recovery_gate import RecoveryGate
 from qpicar_ros.ros_wiring import (
     LATCHED,
     LOG_THROTTLE_SEC,
@@ -53,7 +51,7 @@ from qpicar_ros.ros_wiring import (
     diagnostic_status,
     sonar_subscriptions,
 )
-from qpicar_ros.sonar_input import valid_range
+from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
 
@@ -74,15 +72,13 @@ class AgentNode(Node):
         self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
         self.config = config
         self.bad_messages = 0
-        self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self.crash_events = 0
         self.saves = 0
         self.save_failures = 0
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
-        self.lineup = RangeLineup(ranges_window) if config.input == "ranges" else None
-        self._held = None  # (record, received) of a state waiting for its ranges
-        self.gate = RecoveryGate()
-        self._early = None  # (record, received) of the newest state seen while recovering
+        # Which states get a command, and the command: qpicar_ros.tick (the stamp rules of msg_notes/topics.md).
+        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window)
+        self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
 
         self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
@@ -116,54 +112,13 @@ class AgentNode(Node):
         except ValueError as err:
             self._bad(f"state: {err}")
             return
-        self._on_record(record, received)
-
-    def _on_record(self, record, received: float) -> None:
-        if self._answered_by_recovery(record.stamp_ns):
-            return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
-        if record.crash:
-            self.gate.on_crash_state()
-        self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest
-        # The newest state seen while recovering may be the first one after recovery's last tick, having
-        # overtaken recovery/end: it is answered when recovery/end comes, instead of the sim waiting out its
-        # lockstep timeout.
-        self._early = (record, received) if self.gate.recovering and not record.crash else None
-        if self._held is not None:  # its ranges never came: acting on it now would be a second command this tick
-            self._held = None
-            self.misaligned_states += 1
-            self.get_logger().warning(f"input=ranges: a state's ranges never arrived ({self.misaligned_states} "
-                                      "dropped so far)", throttle_duration_sec=LOG_THROTTLE_SEC)
-        if self.lineup is not None and not record.crash and not self.lineup.ready(record.stamp):
-            self._held = (record, received)
-            return
-        self._decide(record, received)
+        self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
-        distance = valid_range(msg.range, msg.min_range, msg.max_range)
-        # An invalid reading still completes the set, with the last valid range, as the discretiser does
-        # (it counts and reports invalid readings).
-        self.lineup.update(name, distance, stamp_ns(msg) * 1e-9)
-        if self._held is not None and self.lineup.ready(self._held[0].stamp):
-            self._decide(*self._held)
-
-    def _decide(self, record, received: float) -> None:
-        self._held = None
-        ranges = self.lineup.ranges() if self.lineup is not None else None
-        if self.lineup is not None and ranges is None and not record.crash:
-            self._bad("input=ranges: no reading yet from every state sonar")
-            return
-        episode = self.core.episode
-        action = self.core.act(record.levels, record.crash, ranges, self._now())
-        if action is not None:
-            self.commands.publish(*self.car.action_twist(action), record.stamp_ns)
-            self.latencies.append(time.perf_counter() - received)
-        self.core.learn_pending()
-        if self.core.episode != episode:
-            self._end_of_episode()
+        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg))
 
     def _on_recovery_active(self, msg: Bool) -> None:
-        self.gate.on_active(bool(msg.data))
-        self.core.set_recovering(self.gate.recovering)
+        self.tick.active(bool(msg.data))
 
     def _on_recovery_end(self, msg: Float64MultiArray) -> None:
         try:
@@ -172,20 +127,7 @@ class AgentNode(Node):
             self.bad_messages += 1
             self.get_logger().warning(f"recovery/end: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
-        self.gate.on_end(end.stamp_ns)
-        self.core.set_recovering(False)
-        early, self._early = self._early, None
-        if early is not None and early[0].stamp_ns > end.stamp_ns:
-            self._on_record(*early)
-
-    def _answered_by_recovery(self, stamp_ns: int) -> bool:
-        fallbacks = self.gate.fallbacks
-        answered = self.gate.answered(stamp_ns)
-        if self.gate.fallbacks != fallbacks:
-            self.get_logger().warning("a crash or recovery/active=false without the rest of the recovery "
-                                      f"messages: driving again after {self.gate.grace} states "
-                                      f"(latest: {', '.join(self.gate.trail)})")
-        return answered
+        self.tick.end(end)
 
     def _on_crash(self, msg: Float64MultiArray) -> None:
         try:
@@ -195,6 +137,25 @@ class AgentNode(Node):
             self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
         self.crash_events += 1
+
+    # --- the tick's outputs (qpicar_ros.tick.AgentSide's `out`) -----------------------------------------------
+
+    @property
+    def misaligned_states(self) -> int:
+        return self.tick.misaligned_states
+
+    def command(self, linear_x: float, angular_z: float, answers_ns: int, received: float) -> None:
+        self.commands.publish(linear_x, angular_z, answers_ns)
+        self.latencies.append(time.perf_counter() - received)
+
+    def episode_ended(self) -> None:
+        self._end_of_episode()
+
+    def warn(self, text: str, throttle: bool) -> None:
+        self.get_logger().warning(text, **({"throttle_duration_sec": LOG_THROTTLE_SEC} if throttle else {}))
+
+    def bad(self, reason: str) -> None:
+        self._bad(reason)
 
     def _bad(self, reason: str) -> None:
         """Bad input never kills the node: count it, log it (throttled) and stop the car."""

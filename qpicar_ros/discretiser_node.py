@@ -1,7 +1,8 @@
 """The discretiser node: six sonars in, the report's learning state out on `state` (msg_notes/discretiser.md).
 
-Thin wiring of qpicar_ros.discretise: SonarInput validates (REP 117), counts
-and watches for stale sensors; levels/is_crash make the state. While any
+Thin wiring of the discretiser's part of the tick (qpicar_ros.tick.StateSide):
+SonarInput validates (REP 117), counts and watches for stale sensors;
+qpicar_ros.discretise's levels/is_crash make the state. While any
 sonar is stale the node publishes no state and a zero Twist every
 `stale_check_period`, so the car never drives blind.
 """
@@ -12,9 +13,9 @@ from std_msgs.msg import Int32MultiArray
 
 from qpicar_ros import params
 from qpicar_ros.cmd_vel import CommandPublisher
-from qpicar_ros.discretise import Thresholds, is_crash, levels
-from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_SENSORS, STATE_TOPIC
-from qpicar_ros.messages import StateRecord, encode_state, stamp_ns
+from qpicar_ros.discretise import Thresholds
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_TOPIC
+from qpicar_ros.messages import encode_state, stamp_ns
 from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
@@ -27,7 +28,7 @@ from qpicar_ros.ros_wiring import (
     diagnostic_status,
     sonar_subscriptions,
 )
-from qpicar_ros.sonar_input import SonarInput
+from qpicar_ros.tick import StateSide
 
 # Thresholds change at run time (the crash rule of a running car); every other parameter is read-only.
 THRESHOLD_PARAMETERS = tuple(spec.name for spec in params.specs(Thresholds))
@@ -39,12 +40,13 @@ class DiscretiserNode(Node):
     def __init__(self, **kwargs):
         super().__init__("discretiser", **kwargs)
         config = declare_params(self, DiscretiserParams, writable=THRESHOLD_PARAMETERS)
-        self.thresholds = config.thresholds
         stale_timeout = config.stale_timeout
         self.add_on_set_parameters_callback(self._check_thresholds)
         self.add_post_set_parameters_callback(self._apply_thresholds)
 
-        self.input = SonarInput(STATE_SENSORS, SONAR_NAMES, stale_timeout)
+        # The discretiser's part of the tick (qpicar_ros.tick): fresh sets of the state sonars -> states.
+        self.tick = StateSide(config.thresholds, stale_timeout)
+        self.input = self.tick.input
         self.states_published = 0
         self.stale_stops = 0
         self.state_pub = self.create_publisher(Int32MultiArray, STATE_TOPIC, 10)
@@ -66,13 +68,10 @@ class DiscretiserNode(Node):
             self.get_logger().warning(
                 f"sonar/{name}: invalid reading {msg.range} (valid: [{msg.min_range}, {msg.max_range}] or +-inf); "
                 f"{self.input.health[name].invalid} so far, not used", throttle_duration_sec=LOG_THROTTLE_SEC)
-        fresh = self.input.take_fresh(now)
-        if fresh is None:
+        state = self.tick.take(now)
+        if state is None:
             return
-        ranges, newest_ns = fresh
-        sec, nanosec = divmod(newest_ns, 1_000_000_000)
-        record = StateRecord(levels(ranges, self.thresholds), is_crash(ranges, self.thresholds), sec, nanosec)
-        self.state_pub.publish(encode_state(record))
+        self.state_pub.publish(encode_state(state[0]))
         self.states_published += 1
 
     def _check_stale(self) -> None:
@@ -106,6 +105,10 @@ class DiscretiserNode(Node):
             {"states_published": self.states_published, "stale_stops": self.stale_stops}))
         self.diagnostics.publish(statuses)
 
+    @property
+    def thresholds(self) -> Thresholds:
+        return self.tick.thresholds
+
     def _check_thresholds(self, changes) -> SetParametersResult:
         try:
             self._thresholds_with(changes)
@@ -114,7 +117,7 @@ class DiscretiserNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_thresholds(self, changes) -> None:
-        self.thresholds = self._thresholds_with(changes)
+        self.tick.thresholds = self._thresholds_with(changes)
 
     def _thresholds_with(self, changes) -> Thresholds:
         """The thresholds with the changed parameters applied; ValueError when they are invalid."""

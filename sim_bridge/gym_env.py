@@ -7,6 +7,8 @@
 One step is one control period of the World with the action's Twist (CarModel.action_twist). The observation
 is what the agent node's learner sees: the five levels (-1..2) or the five ranges scaled by the sonar's max
 range to [0, 1] (qpicar_ros.learning.observation). The reward is the report's (qpicar_ros.learning.reward).
+The World's readings go through the nodes' own tick path (qpicar_ros.tick.ControlTick: the same SonarInputs,
+crash rule and RecoveryController as the discretiser and recovery nodes; the agent's part is the caller's).
 An episode terminates on the report's crash rule (discretise.is_crash, decided by the same RecoveryController
 as the recovery node) and is truncated after `time_limit` simulated seconds.
 
@@ -14,16 +16,19 @@ reset() after a crash runs the report's recovery inside the World (stop, three r
 the next episode starts where the car stands then, as in the experiment; the first reset, a reset with a seed,
 one after a truncation, or options={"random_pose": True} put the car at a random collision-free pose instead.
 """
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from qpicar_ros.discretise import Thresholds, levels
-from qpicar_ros.layout import SONAR_NAMES, STATE_SENSORS
+from qpicar_ros.discretise import Thresholds
+from qpicar_ros.layout import STATE_SENSORS
 from qpicar_ros.learning.observation import INPUTS, level_vector, range_vector
 from qpicar_ros.learning.reward import reward
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from qpicar_ros.sonar_input import valid_range
+from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
+from sim_bridge.headless import GraphConfig
 from sim_bridge.world import World, WorldConfig
 
 ENV_ID = "QPiCar-v0"
@@ -37,7 +42,7 @@ class QPiCarEnv(gym.Env):
 
     def __init__(self, observation: str = "levels", time_limit: float = 600.0, world_config: WorldConfig | None = None,
                  thresholds: Thresholds | None = None, recovery_config: RecoveryConfig | None = None,
-                 reward_scale: float = 1.0):
+                 reward_scale: float = 1.0, parameters: dict | None = None):
         if observation not in INPUTS:
             raise ValueError(f"observation must be one of {INPUTS}, got {observation!r}")
         if not time_limit > 0:
@@ -45,18 +50,26 @@ class QPiCarEnv(gym.Env):
         self.observation_kind = observation
         self.time_limit = float(time_limit)
         self.reward_scale = float(reward_scale)
-        self.world = World(world_config, seed=None)
+        # The sim graph's parameters ({node: {parameter: value}} over config/*.yaml, as HeadlessRun takes them);
+        # world_config, thresholds and recovery_config replace their parts.
+        graph = GraphConfig.of(parameters)
+        self.world = World(world_config or graph.sim.world, seed=None)
         self.car = self.world.car
-        self.thresholds = thresholds or Thresholds()
-        self.recovery_config = recovery_config or RecoveryConfig(thresholds=self.thresholds, car=self.car)
+        self.thresholds = thresholds or graph.discretiser.thresholds
+        self.recovery_config = recovery_config or dataclasses.replace(graph.recovery.recovery,
+                                                                      thresholds=self.thresholds, car=self.car)
         if self.recovery_config.thresholds != self.thresholds:
             raise ValueError("recovery_config.thresholds must equal thresholds: one crash rule for both")
+        self.stale_timeouts = (graph.discretiser.stale_timeout, graph.recovery.stale_timeout)
         self.action_space = spaces.Discrete(3)
         if observation == "levels":
             self.observation_space = spaces.Box(-1.0, 2.0, shape=(len(STATE_SENSORS),), dtype=np.float32)
         else:
             self.observation_space = spaces.Box(0.0, 1.0, shape=(len(STATE_SENSORS),), dtype=np.float32)
         self.recovery: RecoveryController | None = None
+        self.control: ControlTick | None = None  # the nodes' tick path, the agent's part played by step()
+        self.tick = None  # the last tick
+        self.state = None  # the last state the car sensed
         self.ranges: dict[str, float] = {}  # latest valid reading of each sonar, as the nodes keep them
         self.result = None
         self.crashed = False
@@ -64,12 +77,15 @@ class QPiCarEnv(gym.Env):
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """options: random_pose (see the module), recovery_seed (seed of the recovery's steerings; default: drawn
+        from the env's seed)."""
         super().reset(seed=seed)
+        options = options or {}
         recovered = 0
-        if self.crashed and seed is None and not (options or {}).get("random_pose", False):
+        if self.crashed and seed is None and not options.get("random_pose", False):
             recovered = self._recover()
         if recovered == 0:
-            self._random_pose(seed)
+            self._random_pose(seed, options.get("recovery_seed"))
         self.crashed = False
         self.episode_start = self.result.time
         return self._observation(), self._info(crashes_during_reset=max(recovered - 1, 0))
@@ -82,66 +98,70 @@ class QPiCarEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
         self._advance(self.car.action_twist(int(action)))
-        tick = self.recovery.tick(self.result.time, self.ranges)
-        self.crashed = tick.crash is not None
-        state_levels = levels(self.ranges, self.thresholds)
+        self._wait_for_a_state()
+        crash = self.tick.crash
+        self.crashed = crash is not None
         truncated = not self.crashed and self.result.time - self.episode_start >= self.time_limit - 1e-9
         info = self._info()
         if self.crashed:
-            info["crash_free_duration"] = tick.crash.duration
-        return (self._observation(), reward(state_levels) * self.reward_scale, self.crashed, truncated, info)
+            info["crash_free_duration"] = crash.duration
+        return (self._observation(), reward(self.state.levels) * self.reward_scale, self.crashed, truncated, info)
 
-    # -- the World -------------------------------------------------------------------------------------------
+    # -- the World, through the nodes' tick ------------------------------------------------------------------
     def _advance(self, command: tuple[float, float]) -> None:
         self.result = self.world.step(*command)
         self._sense()
 
-    def _sense(self) -> bool:
-        """Keep the latest valid reading of every sonar; True once each has given one."""
+    def _sense(self) -> None:
         cfg = self.world.config
-        for name in SONAR_NAMES:
-            distance = valid_range(self.result.readings[name], cfg.sonar_min_range, cfg.sonar_max_range)
-            if distance is not None:
-                self.ranges[name] = distance
-        return len(self.ranges) == len(SONAR_NAMES)
+        self.tick = self.control.sense(self.result.readings, cfg.sonar_min_range, cfg.sonar_max_range,
+                                       self.result.time)
+        if self.tick.state is not None:
+            self.state = self.tick.state
+            self.ranges = {**self.ranges, **self.tick.ranges}
 
-    def _random_pose(self, seed: int | None) -> None:
+    def _wait_for_a_state(self) -> None:
+        """Until the agent's turn (or a crash): a sonar without a valid reading stops the car, as the nodes do."""
+        for _ in range(MAX_WAIT_TICKS):
+            if self.tick.agent_turn or self.tick.crash is not None:
+                return
+            self._advance(self.control.pick(self.tick, None))
+        raise RuntimeError(f"a sonar gave no valid reading in {MAX_WAIT_TICKS} ticks")
+
+    def _random_pose(self, seed: int | None, recovery_seed: int | None) -> None:
         if seed is not None:  # a seeded reset starts a fresh World: its clock from 0 too, so runs repeat exactly
             self.world = World(self.world.config, seed=seed)
         self.result = self.world.reset()
-        self.ranges = {}
-        for _ in range(MAX_WAIT_TICKS):
-            if self._sense():
-                break
-            self._advance((0.0, 0.0))  # a sonar with no valid reading yet: wait standing, as the nodes do
-        else:
-            raise RuntimeError(f"a sonar gave no valid reading in {MAX_WAIT_TICKS} ticks")
-        self.recovery = RecoveryController(self.recovery_config, seed=int(self.np_random.integers(2**63)),
-                                           start_time=self.result.time)
+        if recovery_seed is None:
+            recovery_seed = int(self.np_random.integers(2**63))
+        # A new episode from a new pose: fresh sonar inputs and recovery, its first tick starting the episode.
+        self.recovery = RecoveryController(self.recovery_config, seed=recovery_seed)
+        self.control = ControlTick(StateSide(self.thresholds, self.stale_timeouts[0]),
+                                   RecoverySide(self.recovery, self.stale_timeouts[1]))
+        self.state, self.ranges = None, {}
+        self._sense()
+        self._wait_for_a_state()
 
     def _recover(self) -> int:
         """Run the recovery after the crash of the last step; the number of recoveries run, 0 if it gave up.
 
-        The recovery ends on the first tick where the controller hands the car back (no command); a crash
+        The recovery ends on the first tick where the controller hands the car back (the agent's turn); a crash
         declared on that state starts another recovery, as on the real car.
         """
-        recoveries, tick = 1, None
-        command = (0.0, 0.0)  # the crash tick's stop
+        recoveries = 1
         for _ in range(MAX_RECOVERIES * 1000):
-            self._advance(command)
-            tick = self.recovery.tick(self.result.time, self.ranges)
-            if tick.crash is not None:
+            self._advance(self.control.pick(self.tick, None))  # the crash tick's stop, then recovery's commands
+            if self.tick.crash is not None:
                 recoveries += 1
                 if recoveries > MAX_RECOVERIES:
                     return 0
-            if tick.command is None:
+            if self.tick.agent_turn:
                 return recoveries
-            command = tick.command
         return 0
 
     def _observation(self) -> np.ndarray:
         if self.observation_kind == "levels":
-            return level_vector(levels(self.ranges, self.thresholds))
+            return level_vector(self.state.levels)
         return range_vector(self.ranges)
 
     def _info(self, **extra) -> dict:

@@ -5,27 +5,25 @@
     run.close()                             # saves the checkpoint (learning runs)
 
 One iteration is one tick of the lockstep protocol of msg_notes/topics.md:
-the World's readings (what the sim node publishes) go through the nodes'
-SonarInput (REP 117 validation, complete fresh sets, staleness) to the
-discretiser's levels and crash rule, to the RecoveryController (its crash
-rows go to the crash log, as the recovery node writes them) and to the
-AgentCore; exactly one command drives the World one control period. Every
+the World's readings (what the sim node publishes) go through the one tick
+path of the nodes (qpicar_ros.tick.ControlTick: the discretiser's, the
+recovery node's and the agent node's parts, their SonarInputs, crash rule,
+RecoveryController with its crash log, RecoveryGate and AgentCore); exactly
+one command drives the World one control period. Every
 parameter comes from the same place as the nodes': config/<node>.yaml
 under the caller's overrides (qpicar_ros.graphs.node_parameters).
 """
-import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 from qpicar_ros import graphs
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.discretise import is_crash, levels
-from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
 from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
 from qpicar_ros.params import build
 from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
 from qpicar_ros.recovery import RecoveryController
-from qpicar_ros.sonar_input import SonarInput
+from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
 from sim_bridge.sim_params import SimParams
 from sim_bridge.world import World
 
@@ -38,78 +36,73 @@ def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str 
     return {spec.name: graphs.node_parameters(spec, overrides.get(spec.name)) for spec in graphs.graph(graph)}
 
 
+@dataclass(frozen=True)
+class GraphConfig:
+    """The dataclasses the sim graph's nodes declare, built from the same parameters (qpicar_ros/params.py)."""
+
+    sim: SimParams
+    discretiser: DiscretiserParams
+    recovery: RecoveryParams
+    agent: AgentConfig
+    agent_node: AgentNodeParams
+
+    @classmethod
+    def of(cls, overrides: Mapping[str, Mapping] | None = None) -> "GraphConfig":
+        p = graph_parameters(overrides)
+        return cls(build(SimParams, p["sim"]), build(DiscretiserParams, p["discretiser"]),
+                   build(RecoveryParams, p["recovery"]), build(AgentConfig, p["agent"]),
+                   build(AgentNodeParams, p["agent"]))
+
+
 class HeadlessRun:
     """One training (or greedy evaluation) run of the sim graph's cores, tick by tick."""
 
     def __init__(self, overrides: Mapping[str, Mapping] | None = None):
-        self.params = p = graph_parameters(overrides)
-        # The dataclasses the nodes declare, from the same parameters (qpicar_ros/params.py).
-        sim, disc, rec = build(SimParams, p["sim"]), build(DiscretiserParams, p["discretiser"]), \
-            build(RecoveryParams, p["recovery"])
-        agent = build(AgentNodeParams, p["agent"])
-        self.world = World(sim.world, seed=sim.seed)
-        self.thresholds = disc.thresholds
-        self.writer = CrashLogWriter(in_data_dir(rec.crash_log, CRASH_LOG_NAME))
-        self.recovery = RecoveryController(rec.recovery, seed=rec.seed, first_episode=self.writer.last_episode + 1)
-        self.agent_config = build(AgentConfig, p["agent"])
-        self.checkpoint = in_data_dir(agent.checkpoint, default_checkpoint_name(self.agent_config.algorithm))
-        self.overwrite = agent.overwrite
+        self.params = graph_parameters(overrides)
+        self.config = c = GraphConfig.of(overrides)
+        self.world = World(c.sim.world, seed=c.sim.seed)
+        self.writer = CrashLogWriter(in_data_dir(c.recovery.crash_log, CRASH_LOG_NAME))
+        self.recovery = RecoveryController(c.recovery.recovery, seed=c.recovery.seed,
+                                           first_episode=self.writer.last_episode + 1)
+        self.agent_config = c.agent
+        self.checkpoint = in_data_dir(c.agent_node.checkpoint, default_checkpoint_name(c.agent.algorithm))
+        self.overwrite = c.agent_node.overwrite
         self.agent, _ = load_or_create(self.checkpoint, self.agent_config, self.overwrite)
-        self.car = agent.car
-        # The discretiser's and the recovery node's inputs: the same validation, sets and staleness.
-        self.state_input = SonarInput(STATE_SENSORS, SONAR_NAMES, disc.stale_timeout)
-        self.recovery_input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, rec.stale_timeout)
+        # The discretiser's, the recovery node's and the agent node's parts of the tick, in one loop.
+        self.control = ControlTick(StateSide(c.discretiser.thresholds, c.discretiser.stale_timeout),
+                                   RecoverySide(self.recovery, c.recovery.stale_timeout, self.writer),
+                                   self.agent, c.agent_node.car, c.agent_node.ranges_window)
         self.result = self.world.reset()
-        self.crashes = 0
-        self.durations_total = 0.0
-        self.stale_ticks = 0
 
     @property
     def sim_time(self) -> float:
         return self.result.time
 
     @property
+    def crashes(self) -> int:
+        return self.control.crashes
+
+    @property
     def mean_duration(self) -> float:
-        return self.durations_total / self.crashes if self.crashes else math.nan
+        return self.control.mean_duration
+
+    @property
+    def stale_ticks(self) -> int:
+        return self.control.stale_ticks
+
+    @property
+    def state_input(self):
+        return self.control.state_side.input
 
     def tick(self) -> None:
-        """One control period: sense, discretise, recovery, agent, one command to the World."""
-        now = self.result.time
+        """One control period: the World's readings through the tick (qpicar_ros/tick.py), its command to the World."""
         cfg = self.world.config
-        for name in SONAR_NAMES:  # as the sim publishes them; each input validates (REP 117) and counts
-            value = self.result.readings[name]
-            for sonar_input in (self.state_input, self.recovery_input):
-                if name in sonar_input.health:
-                    sonar_input.reading(name, value, cfg.sonar_min_range, cfg.sonar_max_range, now, now)
-        state_set = self.state_input.take_fresh(now)
-        recovery_set = self.recovery_input.take_fresh(now)
-        was_recovering = self.recovery.active
-        step = self.recovery.tick(now, recovery_set[0]) if recovery_set is not None else None
-        if step is not None and step.crash is not None:
-            self.writer.append(step.episode_start, step.crash.crash_time)
-            self.crashes += 1
-            self.durations_total += step.crash.duration
-        action = None
-        if state_set is not None:
-            ranges = state_set[0]
-            # The agent sees every state; on a crash it learns the terminal step, while recovering it drops it.
-            action = self.agent.act(levels(ranges, self.thresholds), is_crash(ranges, self.thresholds), ranges, now)
-            self.agent.learn_pending()
-        if step is not None and step.active and not was_recovering:
-            self.agent.set_recovering(True)
-        if step is not None and step.ended:
-            self.agent.set_recovering(False)
-        if step is not None and step.command is not None:
-            command = step.command
-        elif action is not None:
-            command = self.car.action_twist(action)
-        else:
-            # No fresh set (a sensor stale or not seen yet): the discretiser's stop; the lockstep sim
-            # would wait for its timeout and then advance holding the last command, a stop here.
-            self.stale_ticks += 1
-            command = (0.0, 0.0)
+        command = self.control.run(self.result.readings, cfg.sonar_min_range, cfg.sonar_max_range, self.result.time)
+        if self.control.recovery_side.last_log_error is not None:  # a run whose log misses rows is worthless
+            raise self.control.recovery_side.last_log_error
+        # Without a fresh set (a sensor stale or not seen yet) the command is the discretiser's stop: the lockstep
+        # sim would wait for its timeout and then advance holding the last command, a stop here.
         self.result = self.world.step(*command)
-
     def run_until(self, t_end: float, progress: Callable[[float, int, float], None] | None = None,
                   every_ticks: int = 500) -> None:
         """Tick until the simulated clock reaches t_end (s); progress(sim_time, crashes, mean_duration)."""

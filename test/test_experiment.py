@@ -3,10 +3,11 @@ import json
 import math
 
 import pytest
+from gym_replay import gym_replay, headless_decisions
 
 from qpicar_ros import cli
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.experiment import REPORT_TABLE1, report_specs, run_experiment, train
+from qpicar_ros.experiment import REPORT_TABLE1, node_overrides, report_specs, run_experiment, train
 
 SHORT_ROWS = ("qtable", "dqn_relu")
 
@@ -76,7 +77,8 @@ def test_a_short_experiment_through_ros_writes_every_output_file(tmp_path, capsy
 
 
 def test_headless_and_the_ros_graph_in_one_executor_give_the_same_run(tmp_path):
-    """Same row, same seeds: the nodes over DDS in one executor and the headless loop crash at the same times.
+    """Same row, same seeds: the nodes over DDS in one executor, the headless loop and the Gymnasium env (given the
+    headless agent's actions) crash at the same times.
 
     Tolerance: none beyond the crash log's 1 ms rounding. Both paths run the same core classes on the
     same ticks, and one executor delivers each tick's messages in the same order every time.
@@ -86,6 +88,11 @@ def test_headless_and_the_ros_graph_in_one_executor_give_the_same_run(tmp_path):
     headless = train(spec, tmp_path / "headless", "headless", progress=False)
     assert ros.summary.crashes > 5
     assert read_crash_log(ros.crash_log) == read_crash_log(headless.crash_log)
+    # The Gymnasium env, given the same parameters, seeds and the headless agent's actions, drives the same run.
+    settings = node_overrides(spec, tmp_path / "gym")
+    decisions = headless_decisions(settings, spec.minutes * 60.0)
+    assert gym_replay(settings, decisions, tmp_path / "gym" / "gym_crash_log.csv") == decisions
+    assert read_crash_log(tmp_path / "gym" / "gym_crash_log.csv") == read_crash_log(ros.crash_log)
 
 
 def test_headless_and_the_ros_graph_as_processes_agree_statistically(tmp_path):

@@ -1,5 +1,6 @@
 """The headless runner: the graph's core classes in one loop, no ROS."""
 import pytest
+from gym_replay import gym_replay, headless_decisions
 
 from qpicar_ros.crashlog import read_crash_log
 from qpicar_ros.discretise import Thresholds
@@ -89,3 +90,15 @@ def test_dropped_readings_are_handled_as_the_nodes_handle_them(tmp_path):
     assert run.state_input.health["front"].invalid > 0
     assert run.stale_ticks > 0  # three NaNs in a row on one of six sensors happens within a minute
     assert run.crashes == len(read_crash_log(tmp_path / "crash_log.csv")) > 0
+
+
+@pytest.mark.parametrize("algorithm", ["qlearning", "dqn"])
+def test_the_gym_env_given_the_same_seeds_and_actions_drives_the_same_run(tmp_path, algorithm):
+    """The env senses and recovers through the same tick path: every state, pose and crash is the same."""
+    pytest.importorskip("gymnasium")
+    settings = overrides(tmp_path, algorithm, seed=4)
+    decisions = headless_decisions(settings, 90.0)
+    replayed = gym_replay(settings, decisions, tmp_path / "gym_crash_log.csv")
+    assert len(decisions) > 100 and replayed == decisions
+    crashes = read_crash_log(tmp_path / "crash_log.csv")
+    assert len(crashes) > 5 and read_crash_log(tmp_path / "gym_crash_log.csv") == crashes
