@@ -11,23 +11,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros import params
+from qpicar_ros import params, ros_wiring
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.discretise import Thresholds
 from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_TOPIC
 from qpicar_ros.messages import encode_state, stamp_ns
 from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import (
-    ERROR,
-    LOG_THROTTLE_SEC,
-    OK,
-    WARN,
-    Diagnostics,
-    declare_params,
-    diagnostic_status,
-    sonar_subscriptions,
-)
+from qpicar_ros.ros_wiring import LOG_THROTTLE_SEC, Diagnostics, declare_params, diagnostic_status, sonar_subscriptions
 from qpicar_ros.tick import StateSide
 
 # Thresholds change at run time (the crash rule of a running car); every other parameter is read-only.
@@ -90,17 +81,17 @@ class DiscretiserNode(Node):
         statuses = []
         for name, health in self.input.health.items():
             if name in stale:
-                level, message = ERROR, "stale: no valid reading"
+                level, message = ros_wiring.ERROR, "stale: no valid reading"
             elif health.invalid:
-                level, message = WARN, "invalid readings seen"
+                level, message = ros_wiring.WARN, "invalid readings seen"
             else:
-                level, message = OK, "ok"
+                level, message = ros_wiring.OK, "ok"
             statuses.append(diagnostic_status(
                 f"{self.get_name()}: sonar/{name}", level, message, {
                     "valid": health.valid, "invalid": health.invalid, "last_range": health.last_value,
                     "age_s": round(self.input.age(name, now), 3)}, hardware_id=SONAR_BY_NAME[name].frame_id))
         statuses.append(diagnostic_status(
-            f"{self.get_name()}: state", ERROR if stale else OK,
+            f"{self.get_name()}: state", ros_wiring.ERROR if stale else ros_wiring.OK,
             "stale sonars: stopping the car" if stale else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops}))
         self.diagnostics.publish(statuses)

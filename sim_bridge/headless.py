@@ -78,21 +78,11 @@ class HeadlessRun:
     def sim_time(self) -> float:
         return self.result.time
 
-    @property
-    def crashes(self) -> int:
-        return self.control.crashes
-
-    @property
-    def mean_duration(self) -> float:
-        return self.control.mean_duration
-
-    @property
-    def stale_ticks(self) -> int:
-        return self.control.stale_ticks
-
-    @property
-    def state_input(self):
-        return self.control.state_side.input
+    # What the tick counted: crashes, their mean crash-free duration, ticks nobody commanded; the discretiser's input.
+    crashes = property(lambda self: self.control.crashes)
+    mean_duration = property(lambda self: self.control.mean_duration)
+    stale_ticks = property(lambda self: self.control.stale_ticks)
+    state_input = property(lambda self: self.control.state_side.input)
 
     def tick(self) -> None:
         """One control period: the World's readings through the tick (qpicar_ros/tick.py), its command to the World."""
