@@ -48,7 +48,7 @@ class Spec:
             ok = _is_a(value, kind)
         if not ok:
             return f"{self.name}={value!r}: expected {kind.__name__}"
-        if self.low is not None and not self.low <= value <= self.high:
+        if (self.low is not None and value < self.low) or (self.high is not None and value > self.high):
             return f"{self.name}={value!r}: outside [{self.low}, {self.high}]"
         if self.choices is not None and value not in self.choices:
             return f"{self.name}={value!r}: not one of {', '.join(self.choices)}"
