@@ -48,10 +48,11 @@ class StateSide:
         return StateRecord.at(levels(ranges, self.thresholds), is_crash(ranges, self.thresholds), stamp_ns), ranges
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # one per tick: plain slots are the cheapest to build
 class RecoveryTick:
     step: RecoveryStep
     set_ns: int  # stamp of the sonar set it answers
+    ranges: dict[str, float]  # the set's ranges (front, diagonals, rear)
     end: RecoveryEnd | None  # to publish: recovery ended on this tick
     announce_active: bool  # recovery/active changes to step.active on this tick
     log_error: OSError | None  # the crash row could not be written
@@ -81,7 +82,7 @@ class RecoverySide:
         end = RecoveryEnd(self.controller.episode, *divmod(set_ns, 1_000_000_000)) if step.ended else None
         announce = step.active != self.announced_active
         self.announced_active = step.active
-        return RecoveryTick(step, set_ns, end, announce, log_error)
+        return RecoveryTick(step, set_ns, ranges, end, announce, log_error)
 
     def _log(self, step: RecoveryStep) -> OSError | None:
         """Every crash is appended to the crash log before it is published; a full disk must not stop recovery."""
@@ -181,14 +182,19 @@ class AgentSide:
             self.out.episode_ended()
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Tick:
     """What one sonar set gave: the state (None: no fresh set, or a stale sonar) and the recovery's tick."""
 
     now: float
     state: StateRecord | None
-    ranges: dict[str, float]  # the state's ranges and the recovery's (front, diagonals, rear)
+    state_ranges: dict[str, float]  # the state's ranges ({} without a state)
     recovery: RecoveryTick | None
+
+    @property
+    def ranges(self) -> dict[str, float]:
+        """The state's ranges and the recovery's (front, diagonals, rear): the latest valid reading of each."""
+        return {**self.state_ranges, **(self.recovery.ranges if self.recovery is not None else {})}
 
     @property
     def recovery_command(self) -> tuple[float, float] | None:
@@ -217,6 +223,10 @@ class ControlTick:
         self.now = 0.0
         self.agent = None if agent_core is None else AgentSide(agent_core, car, self, lambda: self.now, ranges_window)
         self._to_agent = _RecoveryToAgent(self.agent)
+        # Per sonar, the inputs that read it (the tick's hot loop: 6 sonars x 2 inputs per tick).
+        self._inputs = [(name, tuple(side.input for side in (state, recovery) if name in side.input.health))
+                        for name in SONAR_NAMES]
+        self._lineup = self.agent is not None and self.agent.lineup is not None
         self.crashes = 0
         self.durations_total = 0.0  # crash-free durations of the crashed episodes, s
         self.stale_ticks = 0  # ticks nobody commanded (a stale sonar): the discretiser's stop
@@ -225,20 +235,18 @@ class ControlTick:
     def sense(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float) -> Tick:
         """One sonar set, stamped `now` (s) as the sim stamps it, through the nodes' inputs."""
         self.now, stamp_ns = now, round(now * 1e9)
-        for name in SONAR_NAMES:  # as the sim publishes them; each input validates (REP 117) and counts
+        for name, inputs in self._inputs:  # as the sim publishes them; each input validates (REP 117) and counts
             value = readings[name]
-            for side in (self.state_side, self.recovery_side):
-                if name in side.input.health:
-                    side.input.reading(name, value, min_range, max_range, stamp_ns, now)
-            if self.agent is not None and self.agent.lineup is not None and name in STATE_SENSORS:
+            for sonar_input in inputs:
+                sonar_input.reading(name, value, min_range, max_range, stamp_ns, now)
+            if self._lineup and name in STATE_SENSORS:
                 self.agent.range(name, value, min_range, max_range, stamp_ns)
         state = self.state_side.take(now)
         recovery = self.recovery_side.take(now)
         if recovery is not None and recovery.step.crash is not None:
             self.crashes += 1
             self.durations_total += recovery.step.crash.duration
-        ranges = {**(state[1] if state else {}), **(self.recovery_side.input.sonars.latest if recovery else {})}
-        return Tick(now, state[0] if state else None, ranges, recovery)
+        return Tick(now, state[0], state[1], recovery) if state else Tick(now, None, {}, recovery)
 
     def run(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float):
         """A whole tick: sense, the agent's answer to the state, recovery's outputs; the one command of the tick."""
