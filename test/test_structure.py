@@ -10,7 +10,8 @@ CORE_MODULES = (
     "sim_bridge.world", "sim_bridge.sonar", "sim_bridge.headless", "sim_bridge.gym_env", "sim_bridge.calibration",
     "qpicar_ros.records", "qpicar_ros.layout", "qpicar_ros.car_model", "qpicar_ros.discretise",
     "qpicar_ros.sonar_input", "qpicar_ros.recovery", "qpicar_ros.recovery_gate", "qpicar_ros.crashlog",
-    "qpicar_ros.crash_stats", "qpicar_ros.paths", "qpicar_ros.atomic_io", "qpicar_ros.graphs",
+    "qpicar_ros.crash_stats", "qpicar_ros.paths", "qpicar_ros.atomic_io", "qpicar_ros.graphs", "qpicar_ros.tick",
+    "qpicar_ros.params", "qpicar_ros.node_params", "sim_bridge.sim_params",
     "qpicar_ros.learning.agent", "qpicar_ros.learning.dqn", "qpicar_ros.learning.qlearning",
     "qpicar_ros.learning.reward", "qpicar_ros.learning.observation", "qpicar_ros.learning.checkpoint",
 )
