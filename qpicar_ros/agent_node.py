@@ -8,19 +8,13 @@ published before the transition is learned, so learning never delays it.
 import math
 import time
 from collections import deque
-from dataclasses import fields
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
-from qpicar_ros.atomic_io import user_data_dir
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.command import CommandPublisher
-from qpicar_ros.discretise import valid_range
-from qpicar_ros.discretiser_node import LOG_THROTTLE_SEC, sonar_subscriptions
+from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.layout import (
     CRASH_TOPIC,
     PROGRESS_TOPIC,
@@ -30,14 +24,11 @@ from qpicar_ros.layout import (
     STATE_TOPIC,
 )
 from qpicar_ros.learning.agent import (
-    ALGORITHMS,
     AgentConfig,
     default_checkpoint_name,
     load_or_create,
 )
 from qpicar_ros.learning.checkpoint import CheckpointError
-from qpicar_ros.learning.dqn import ACTIVATIONS, MODES
-from qpicar_ros.learning.observation import INPUTS, RangeLineup
 from qpicar_ros.messages import (
     CrashEvent,
     Progress,
@@ -47,96 +38,52 @@ from qpicar_ros.messages import (
     encode_record,
     stamp_ns,
 )
+from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
-from qpicar_ros.recovery_gate import RecoveryGate
-from qpicar_ros.recovery_node import LATCHED
+from qpicar_ros.paths import in_data_dir
+from qpicar_ros.ros_wiring import (
+    LATCHED,
+    LOG_THROTTLE_SEC,
+    OK,
+    WARN,
+    Diagnostics,
+    declare_params,
+    diagnostic_status,
+    sonar_subscriptions,
+)
+from qpicar_ros.tick import AgentSide
 
-# AgentConfig field -> (description, declare() keywords). Read at start-up (read-only).
-CONFIG_PARAMS = {
-    "algorithm": ("qlearning (the report's 243 x 3 Q-table) or dqn", {"choices": ALGORITHMS}),
-    "learn": ("true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, no updates", {}),
-    "seed": ("seed of exploration, tie-breaking, network initialisation and replay sampling",
-             {"low": 0, "high": 2**31 - 1}),
-    "epsilon_start": ("epsilon of the first episode", {"low": 0.0, "high": 1.0}),
-    "epsilon_decay": ("subtracted from epsilon after every episode", {"low": 0.0, "high": 1.0}),
-    "epsilon_min": ("floor of epsilon", {"low": 0.0, "high": 1.0}),
-    "stats_window": ("episodes in the progress mean", {"low": 1, "high": 100_000}),
-    "q_learning_rate": ("Q-learning alpha", {"low": 0.0, "high": 1.0}),
-    "q_gamma": ("Q-learning discount", {"low": 0.0, "high": 1.0}),
-    "dqn_mode": ("thesis (online SGD, no replay, as the report) or modern (replay, Double DQN, Huber, Adam)",
-                 {"choices": MODES}),
-    "activation": ("hidden-layer activation of the DQN", {"choices": tuple(ACTIVATIONS)}),
-    "input": ("DQN input: levels (the five levels, as the report) or ranges (five ranges / 2.55 m)",
-              {"choices": INPUTS}),
-    "hidden": ("widths of the DQN's hidden layers", {}),
-    "dqn_learning_rate": ("DQN optimiser learning rate", {"low": 0.0, "high": 1.0}),
-    "dqn_gamma": ("DQN discount", {"low": 0.0, "high": 1.0}),
-    "target_sync_steps": ("copy the policy network to the target network every this many learning steps",
-                          {"low": 1, "high": 10_000_000}),
-    "reward_scale": ("rewards are multiplied by this before the DQN learns them", {"low": 1e-6, "high": 1e3}),
-    "buffer_size": ("modern: replay buffer capacity (transitions)", {"low": 1, "high": 10_000_000}),
-    "batch_size": ("modern: mini-batch size", {"low": 1, "high": 65_536}),
-    "learning_starts": ("modern: transitions collected before the first mini-batch", {"low": 0, "high": 10_000_000}),
-    "max_grad_norm": ("modern: gradient-norm clipping", {"low": 1e-6, "high": 1e6}),
-}
 LATENCY_SAMPLES = 1000
 
 
-def declare_agent_config(node: Node) -> AgentConfig:
-    defaults = AgentConfig()
-    values = {}
-    for f in fields(AgentConfig):
-        description, limits = CONFIG_PARAMS[f.name]
-        default = getattr(defaults, f.name)
-        default = list(default) if isinstance(default, tuple) else default
-        values[f.name] = declare(node, f.name, default, description, read_only=True, **limits)
-    return AgentConfig.from_mapping(values)
-
-
 class AgentNode(Node):
+    PARAMETERS = (AgentConfig, AgentNodeParams)
+
     def __init__(self, **kwargs):
         super().__init__("agent", **kwargs)
-        config = declare_agent_config(self)
-        car = CarModel()
-        self.car = CarModel(
-            forward_speed=declare(self, "forward_speed", car.forward_speed, "speed of every action, m/s",
-                                  low=0.01, high=2.0, read_only=True),
-            wheelbase=declare(self, "wheelbase", car.wheelbase, "wheelbase of the car, m",
-                              low=0.01, high=1.0, read_only=True),
-            max_steering=declare(self, "max_steering", car.max_steering, "steering of a turn action, rad",
-                                 low=0.01, high=1.5, read_only=True),
-        )
-        path = declare(self, "checkpoint", "", "checkpoint file, loaded if present; empty: "
-                       "<user data dir>/agent_<algorithm>.npz|.pt", read_only=True)
-        self.autosave_every = declare(self, "autosave_every", 10, "save every this many episodes (0: only at exit)",
-                                      low=0, high=1_000_000)
-        overwrite = declare(self, "overwrite", False, "start a new run and replace an existing checkpoint file",
-                            read_only=True)
-        ranges_window = declare(self, "ranges_window", 0.05, "input=ranges: a range belongs to a state when at "
-                                "most this much older than the state's stamp, s", low=0.0, high=1.0, read_only=True)
-        diagnostics_period = declare(self, "diagnostics_period", 1.0, "period of /diagnostics (s, ROS time)",
-                                     low=0.1, high=60.0)
+        config = declare_params(self, AgentConfig)
+        node = declare_params(self, AgentNodeParams)
+        self.car = node.car
+        path, self.autosave_every, overwrite = node.checkpoint, node.autosave_every, node.overwrite
+        ranges_window, diagnostics_period = node.ranges_window, node.diagnostics_period
 
-        self.checkpoint = path or str(user_data_dir() / default_checkpoint_name(config.algorithm))
+        self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
         self.overwrite = overwrite
         self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
         self.config = config
         self.bad_messages = 0
-        self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self.crash_events = 0
         self.saves = 0
         self.save_failures = 0
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
-        self.lineup = RangeLineup(ranges_window) if config.input == "ranges" else None
-        self._held = None  # (record, received) of a state waiting for its ranges
-        self.gate = RecoveryGate()
-        self._early = None  # (record, received) of the newest state seen while recovering
+        # Which states get a command, and the command: qpicar_ros.tick (the stamp rules of msg_notes/topics.md).
+        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window)
+        self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
 
-        self.commands = CommandPublisher(self)
+        self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diagnostics = Diagnostics(self)
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
@@ -165,54 +112,13 @@ class AgentNode(Node):
         except ValueError as err:
             self._bad(f"state: {err}")
             return
-        self._on_record(record, received)
-
-    def _on_record(self, record, received: float) -> None:
-        if self._answered_by_recovery(record.stamp_ns):
-            return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
-        if record.crash:
-            self.gate.on_crash_state()
-        self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest
-        # The newest state seen while recovering may be the first one after recovery's last tick, having
-        # overtaken recovery/end: it is answered when recovery/end comes, instead of the sim waiting out its
-        # lockstep timeout.
-        self._early = (record, received) if self.gate.recovering and not record.crash else None
-        if self._held is not None:  # its ranges never came: acting on it now would be a second command this tick
-            self._held = None
-            self.misaligned_states += 1
-            self.get_logger().warning(f"input=ranges: a state's ranges never arrived ({self.misaligned_states} "
-                                      "dropped so far)", throttle_duration_sec=LOG_THROTTLE_SEC)
-        if self.lineup is not None and not record.crash and not self.lineup.ready(record.stamp):
-            self._held = (record, received)
-            return
-        self._decide(record, received)
+        self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
-        distance = valid_range(msg.range, msg.min_range, msg.max_range)
-        # An invalid reading still completes the set, with the last valid range, as the discretiser does
-        # (it counts and reports invalid readings).
-        self.lineup.update(name, distance, stamp_ns(msg) * 1e-9)
-        if self._held is not None and self.lineup.ready(self._held[0].stamp):
-            self._decide(*self._held)
-
-    def _decide(self, record, received: float) -> None:
-        self._held = None
-        ranges = self.lineup.ranges() if self.lineup is not None else None
-        if self.lineup is not None and ranges is None and not record.crash:
-            self._bad("input=ranges: no reading yet from every state sonar")
-            return
-        episode = self.core.episode
-        action = self.core.act(record.levels, record.crash, ranges, self._now())
-        if action is not None:
-            self.commands.publish(*self.car.action_twist(action), record.stamp_ns)
-            self.latencies.append(time.perf_counter() - received)
-        self.core.learn_pending()
-        if self.core.episode != episode:
-            self._end_of_episode()
+        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg))
 
     def _on_recovery_active(self, msg: Bool) -> None:
-        self.gate.on_active(bool(msg.data))
-        self.core.set_recovering(self.gate.recovering)
+        self.tick.active(bool(msg.data))
 
     def _on_recovery_end(self, msg: Float64MultiArray) -> None:
         try:
@@ -221,20 +127,7 @@ class AgentNode(Node):
             self.bad_messages += 1
             self.get_logger().warning(f"recovery/end: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
-        self.gate.on_end(end.stamp_ns)
-        self.core.set_recovering(False)
-        early, self._early = self._early, None
-        if early is not None and early[0].stamp_ns > end.stamp_ns:
-            self._on_record(*early)
-
-    def _answered_by_recovery(self, stamp_ns: int) -> bool:
-        fallbacks = self.gate.fallbacks
-        answered = self.gate.answered(stamp_ns)
-        if self.gate.fallbacks != fallbacks:
-            self.get_logger().warning("a crash or recovery/active=false without the rest of the recovery "
-                                      f"messages: driving again after {self.gate.grace} states "
-                                      f"(latest: {', '.join(self.gate.trail)})")
-        return answered
+        self.tick.end(end)
 
     def _on_crash(self, msg: Float64MultiArray) -> None:
         try:
@@ -244,6 +137,25 @@ class AgentNode(Node):
             self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
         self.crash_events += 1
+
+    # --- the tick's outputs (qpicar_ros.tick.AgentSide's `out`) -----------------------------------------------
+
+    @property
+    def misaligned_states(self) -> int:
+        return self.tick.misaligned_states
+
+    def command(self, linear_x: float, angular_z: float, answers_ns: int, received: float) -> None:
+        self.commands.publish(linear_x, angular_z, answers_ns)
+        self.latencies.append(time.perf_counter() - received)
+
+    def episode_ended(self) -> None:
+        self._end_of_episode()
+
+    def warn(self, text: str, throttle: bool) -> None:
+        self.get_logger().warning(text, **({"throttle_duration_sec": LOG_THROTTLE_SEC} if throttle else {}))
+
+    def bad(self, reason: str) -> None:
+        self._bad(reason)
 
     def _bad(self, reason: str) -> None:
         """Bad input never kills the node: count it, log it (throttled) and stop the car."""
@@ -287,24 +199,19 @@ class AgentNode(Node):
         s = self.core.stats()
         median, p99 = self.latency_ms()
         ok = self.save_failures == 0 and self.bad_messages == 0
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: learning",
-            message="recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"),
-            values=[KeyValue(key=k, value=str(v)) for k, v in (
-                ("algorithm", self.config.algorithm), ("episode", s.episode), ("epsilon", round(s.epsilon, 4)),
-                ("steps", s.steps), ("last_duration_s", s.duration), ("mean_duration_s", s.mean_duration),
-                ("loss", s.loss), ("latency_median_ms", round(median, 3)), ("latency_p99_ms", round(p99, 3)),
-                ("bad_messages", self.bad_messages), ("dropped_states", self.core.dropped_states),
-                ("misaligned_states", self.misaligned_states),
-                ("states_answered_by_recovery", self.gate.states_answered_by_recovery),
-                ("recovery_fallbacks", self.gate.fallbacks),
-                ("truncated_episodes", self.core.truncated_episodes), ("crash_events", self.crash_events),
-                ("checkpoint", self.checkpoint), ("saves", self.saves), ("save_failures", self.save_failures),
-            )],
-        ))
-        self.diag_pub.publish(array)
+        self.diagnostics.publish([diagnostic_status(
+            f"{self.get_name()}: learning", OK if ok else WARN,
+            "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"), {
+                "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),
+                "steps": s.steps, "last_duration_s": s.duration, "mean_duration_s": s.mean_duration,
+                "loss": s.loss, "latency_median_ms": round(median, 3), "latency_p99_ms": round(p99, 3),
+                "bad_messages": self.bad_messages, "dropped_states": self.core.dropped_states,
+                "misaligned_states": self.misaligned_states,
+                "states_answered_by_recovery": self.gate.states_answered_by_recovery,
+                "recovery_fallbacks": self.gate.fallbacks,
+                "truncated_episodes": self.core.truncated_episodes, "crash_events": self.crash_events,
+                "checkpoint": self.checkpoint, "saves": self.saves, "save_failures": self.save_failures,
+            })])
 
     def destroy_node(self):
         # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.

@@ -7,9 +7,8 @@ fails, and on shutdown (Ctrl-C, SIGTERM), which also centres the steering.
 """
 import math
 import time
-from dataclasses import fields
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -21,7 +20,7 @@ from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver,
 from qpicar_ros.hardware.pca9685 import ChannelError
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONARS
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
+from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status
 
 QOS = QoSProfile(depth=10)  # reliable, volatile (msg_notes/topics.md)
 DRIVE_RETRY_PERIOD = 2.0  # s between attempts to bring up a missing PCA9685
@@ -29,17 +28,12 @@ BAD_COMMAND_WARN_HOLD = 5.0  # s the drive diagnostic stays WARN after a non-fin
 
 
 class HardwareNode(Node):
+    PARAMETERS = (HardwareConfig,)
+
     def __init__(self, devices=None, **kwargs):
         super().__init__("hardware", **kwargs)
-        values = {}
-        for f in fields(HardwareConfig):
-            meta = f.metadata
-            default = f.default_factory() if callable(f.default_factory) else f.default
-            values[f.name] = declare(self, f.name, default, meta["description"], low=meta["low"],
-                                     high=meta["high"], choices=meta["choices"], read_only=True)
-        # Array parameters come back as array.array; the config holds plain lists.
-        self.config = HardwareConfig.from_mapping({k: v if isinstance(v, str | bool | int | float) else list(v)
-                                                   for k, v in values.items()})
+        self.config = declare_params(self, HardwareConfig)
+        self.car = self.config.car()
         self.devices = devices if devices is not None else devices_for(self.config)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.poller = make_poller(self.config, self.devices)
@@ -52,7 +46,7 @@ class HardwareNode(Node):
         self._bring_up_drive()
 
         self.range_pubs = {s.name: self.create_publisher(Range, s.topic, QOS) for s in SONARS}
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", QOS)
+        self.diag = Diagnostics(self, QOS)
         self.create_subscription(Twist, CMD_VEL_TOPIC, self._on_cmd_vel, QOS)
         self.create_service(SetBool, "hardware/emergency_stop", self._on_emergency_stop)
         # Safety timers on the steady clock: they must run even when ROS (sim) time stands still.
@@ -150,36 +144,31 @@ class HardwareNode(Node):
 
     # --- diagnostics and shutdown -------------------------------------------------------------------------
     def diagnostics(self) -> DiagnosticArray:
-        p, d = self.poller, self.driver
-        sonar = DiagnosticStatus(name="hardware: sonars", hardware_id=f"octasonic spi{self.config.spi_bus}."
-                                 f"{self.config.spi_device}")
-        sonar.level = DiagnosticStatus.OK if p.healthy else DiagnosticStatus.ERROR
-        sonar.message = "ok" if p.healthy else f"failing: {p.last_error}"
-        sonar.values = _key_values(polls=p.polls, spi_errors=p.spi_errors, impossible_readings=p.impossible_readings,
-                                   failed_reads=p.failed_reads, opens=p.opens, backoff=p.backoff,
-                                   **{f"raw_cm.{k}": v for k, v in p.last_raw.items()})
-        drive = DiagnosticStatus(name="hardware: drive",
-                                 hardware_id=f"pca9685 i2c{self.config.i2c_bus}@{self.config.pca9685_address:#04x}")
+        p, d, c = self.poller, self.driver, self.config
+        sonar = diagnostic_status(
+            "hardware: sonars", OK if p.healthy else ERROR, "ok" if p.healthy else f"failing: {p.last_error}", {
+                "polls": p.polls, "spi_errors": p.spi_errors, "impossible_readings": p.impossible_readings,
+                "failed_reads": p.failed_reads, "opens": p.opens, "backoff": p.backoff,
+                **{f"raw_cm.{k}": v for k, v in p.last_raw.items()}},
+            hardware_id=f"octasonic spi{c.spi_bus}.{c.spi_device}")
         if d is None:
-            drive.level, drive.message = DiagnosticStatus.ERROR, f"not up: {self.drive_error}"
+            level, message = ERROR, f"not up: {self.drive_error}"
         elif d.estopped:
-            drive.level, drive.message = DiagnosticStatus.WARN, "emergency stop latched"
+            level, message = WARN, "emergency stop latched"
         elif self.last_bad_command is not None and time.monotonic() - self.last_bad_command < BAD_COMMAND_WARN_HOLD:
-            drive.level = DiagnosticStatus.WARN
-            drive.message = f"non-finite cmd_vel refused, car stopped ({self.bad_commands} so far)"
+            level, message = WARN, f"non-finite cmd_vel refused, car stopped ({self.bad_commands} so far)"
         else:
-            drive.level = DiagnosticStatus.WARN if self.drive_error else DiagnosticStatus.OK
-            drive.message = self.drive_error or "ok"
-        drive.values = _key_values(commands=self.commands, bad_commands=self.bad_commands,
-                                   drive_errors=self.drive_errors, timeouts=d.timeouts if d else 0,
-                                   estopped=self.estop, duty=d.motors.duty if d else 0.0,
-                                   servo_angle_deg=d.steering.angle if d else None)
-        array = DiagnosticArray(status=[sonar, drive])
-        array.header.stamp = self.get_clock().now().to_msg()
-        return array
+            level, message = WARN if self.drive_error else OK, self.drive_error or "ok"
+        drive = diagnostic_status(
+            "hardware: drive", level, message, {
+                "commands": self.commands, "bad_commands": self.bad_commands, "drive_errors": self.drive_errors,
+                "timeouts": d.timeouts if d else 0, "estopped": self.estop, "duty": d.motors.duty if d else 0.0,
+                "servo_angle_deg": d.steering.angle if d else None},
+            hardware_id=f"pca9685 i2c{c.i2c_bus}@{c.pca9685_address:#04x}")
+        return self.diag.array([sonar, drive])
 
     def _publish_diagnostics(self):
-        self.diag_pub.publish(self.diagnostics())
+        self.diag.pub.publish(self.diagnostics())
 
     def destroy_node(self):
         """Motors off and wheels straight before anything else goes away."""
@@ -194,10 +183,6 @@ class HardwareNode(Node):
         self.driver, self._resources = None, []
         self.poller.close()
         return super().destroy_node()
-
-
-def _key_values(**values) -> list[KeyValue]:
-    return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
 
 
 def main(args=None):

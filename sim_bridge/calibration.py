@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from qpicar_ros.crash_stats import load_log
-from qpicar_ros.discretise import Thresholds, levels, valid_range
+from qpicar_ros.discretise import Thresholds, levels
 from qpicar_ros.driving_metrics import driving_metrics
 from qpicar_ros.layout import ACTION_LEFT, SONAR_NAMES
 from qpicar_ros.learning.baselines import BASELINES
 from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.sonar_input import valid_range
 from sim_bridge.fidelity import PROFILES, FidelityProfile, fidelity_profile
 from sim_bridge.world import World, WorldConfig
 

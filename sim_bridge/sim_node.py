@@ -6,15 +6,13 @@ control period; drives the car from cmd_vel. Modes:
   lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
             without a command for lockstep_timeout wall seconds the world advances holding the last one.
             With use_stamped_cmd_vel, only the first TwistStamped stamped with the current tick's time
-            advances it (qpicar_ros/command.py): a late or second command for a tick is dropped and counted.
+            advances it (qpicar_ros/cmd_vel.py): a late or second command for a tick is dropped and counted.
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
 """
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -24,13 +22,12 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.command import declare_stamped
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
-from sim_bridge.world import StepResult, World, WorldConfig, grouped_obstacles
+from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
+from sim_bridge.sim_params import SimParams
+from sim_bridge.world import StepResult, World, WorldConfig
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -38,26 +35,20 @@ ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 
 
 class SimNode(Node):
+    PARAMETERS = (SimParams,)
+
     def __init__(self, **kwargs):
         super().__init__("sim", **kwargs)
         if self.get_parameter("use_sim_time").value:
             # The sim is the clock source: waiting on its own /clock would stall it.
             self.get_logger().warning("use_sim_time is ignored by the sim node: it publishes /clock")
             self.set_parameters([Parameter("use_sim_time", value=False)])
-        self.mode = declare(self, "mode", "realtime", "realtime: wall-clock timer; lockstep: one period per cmd_vel",
-                            choices=("realtime", "lockstep"), read_only=True)
-        self.real_time_factor = declare(self, "real_time_factor", 1.0, "realtime mode: simulated s per wall s",
-                                        low=0.01, high=1000.0, read_only=True)
-        self.lockstep_timeout = declare(self, "lockstep_timeout", 0.5,
-                                        "lockstep mode: wall s without cmd_vel before advancing with the last one",
-                                        low=0.001, high=60.0, read_only=True)
-        self.cmd_timeout = declare(self, "cmd_timeout", 0.5,
-                                   "realtime mode: sim s without cmd_vel before the car stops (0: hold forever)",
-                                   low=0.0, high=3600.0, read_only=True)
-        stamped = declare_stamped(self)
-        seed = declare(self, "seed", 0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1,
-                       read_only=True)
-        self.world = World(self._world_config(), seed=seed)
+        config = declare_params(self, SimParams)
+        self.mode, self.real_time_factor = config.mode, config.real_time_factor
+        self.lockstep_timeout, self.cmd_timeout = config.lockstep_timeout, config.cmd_timeout
+        stamped, seed = config.cmd_vel.use_stamped_cmd_vel, config.seed
+        self.world = World(config.world, seed=seed)
+        self.car = self.world.car
 
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
@@ -84,52 +75,13 @@ class SimNode(Node):
         else:
             period = self.world.config.control_period / self.real_time_factor
             self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         self.publish(self.world.reset())  # tick 0: the first sonar set, at the start pose
         self.get_logger().info(
             f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
             f"arena {self.world.config.arena_diameter} m"
         )
-
-    def _world_config(self) -> WorldConfig:
-        d = WorldConfig()
-        car = CarModel()
-
-        def p(name, default, description, low, high):
-            return declare(self, name, default, description, low=low, high=high, read_only=True)
-
-        return WorldConfig(
-            arena_diameter=p("arena_diameter", d.arena_diameter, "inner diameter of the circular wall (m)", 0.5, 20.0),
-            car_length=p("car_length", d.car_length, "car outline length (m)", 0.05, 2.0),
-            car_width=p("car_width", d.car_width, "car outline width (m)", 0.05, 2.0),
-            rear_axle_x=p("rear_axle_x", d.rear_axle_x, "rear axle position ahead of the car's centre (m)", -1.0, 1.0),
-            car=CarModel(
-                wheelbase=p("wheelbase", car.wheelbase, "wheelbase of the bicycle model (m)", 0.01, 2.0),
-                max_steering=p("max_steering", car.max_steering, "steering limit either side (rad)", 0.01, 1.4),
-            ),
-            max_speed=p("max_speed", d.max_speed, "|linear.x| is clipped to this (m/s)", 0.01, 10.0),
-            control_period=p("control_period", d.control_period, "simulated time of one step (s)", 0.001, 10.0),
-            substeps=p("substeps", d.substeps, "minimum integration substeps per control period", 1, 1000),
-            contact_skin=p("contact_skin", d.contact_skin, "the car touches a wall closer than this (m)", 1e-4, 0.05),
-            sonar_half_angle=p("sonar_half_angle", d.sonar_half_angle, "half the sonar beam cone (rad)", 0.0, 1.5),
-            sonar_rays=p("sonar_rays", d.sonar_rays, "rays sampled across each sonar cone", 1, 101),
-            sonar_noise_std=p("sonar_noise_std", d.sonar_noise_std, "Gaussian sonar noise (m)", 0.0, 1.0),
-            sonar_dropout=p("sonar_dropout", d.sonar_dropout, "probability of a NaN reading", 0.0, 1.0),
-            sonar_min_range=p("sonar_min_range", d.sonar_min_range, "Range.min_range (m)", 0.0, 1.0),
-            sonar_max_range=p("sonar_max_range", d.sonar_max_range, "Range.max_range (m)", 0.1, 20.0),
-            reset_clearance=p("reset_clearance", d.reset_clearance, "least wall distance after a reset (m)", 0.0, 5.0),
-            wall_segments=p("wall_segments", d.wall_segments, "segments of the circular wall polygon", 16, 4096),
-            circle_obstacles=self._obstacles("circle_obstacles", "extra pillars: flat list x, y, radius, ... (m)"),
-            segment_obstacles=self._obstacles("segment_obstacles", "extra walls: flat list x1, y1, x2, y2, ... (m)"),
-        )
-
-    def _obstacles(self, name: str, description: str) -> tuple:
-        # Declared with a type, not through params.declare: an empty default would make rclpy type it BYTE_ARRAY
-        # and refuse a YAML list of doubles.
-        self.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, ParameterDescriptor(description=description,
-                                                                                      read_only=True))
-        return grouped_obstacles(name, self.get_parameter_or(name, Parameter(name, value=[])).value)
 
     @staticmethod
     def _range_template(sonar, cfg: WorldConfig) -> Range:
@@ -170,16 +122,11 @@ class SimNode(Node):
         # Commands that came late or twice (stale_commands) and ticks nobody commanded in time (timeout_ticks)
         # are what slows a lockstep graph down or would break it: visible here, not only in a debug log.
         ok = self.bad_commands == 0
-        array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
-        array.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.OK if ok else DiagnosticStatus.WARN, name=f"{self.get_name()}: world",
-            message=f"{self.mode}, t={self.world.time:.2f} s", values=[KeyValue(key=k, value=str(v)) for k, v in (
-                ("sim_time_s", round(self.world.time, 3)), ("ticks", self.ticks), ("timeout_ticks", self.timeout_ticks),
-                ("stale_commands", self.stale_commands), ("bad_commands", self.bad_commands),
-                ("contact", self.last_result.contact))],
-        ))
-        self.diag_pub.publish(array)
+        self.diagnostics.publish([diagnostic_status(
+            f"{self.get_name()}: world", OK if ok else WARN, f"{self.mode}, t={self.world.time:.2f} s", {
+                "sim_time_s": round(self.world.time, 3), "ticks": self.ticks, "timeout_ticks": self.timeout_ticks,
+                "stale_commands": self.stale_commands, "bad_commands": self.bad_commands,
+                "contact": self.last_result.contact})])
 
     def _on_realtime_tick(self) -> None:
         if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:

@@ -1,8 +1,13 @@
 """The headless runner: the graph's core classes in one loop, no ROS."""
 import pytest
+from gym_replay import gym_replay, headless_decisions
 
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.headless import HeadlessRun, graph_parameters, recovery_config, thresholds, world_config
+from qpicar_ros.discretise import Thresholds
+from qpicar_ros.params import build
+from qpicar_ros.recovery import RecoveryConfig
+from sim_bridge.headless import HeadlessRun, graph_parameters
+from sim_bridge.world import WorldConfig
 
 
 def overrides(tmp_path, algorithm="qlearning", seed=0, learn=True, checkpoint=None):
@@ -20,15 +25,9 @@ def test_parameters_come_from_the_nodes_config_files(tmp_path):
     assert set(params) == {"sim", "discretiser", "recovery", "agent"}
     assert params["recovery"]["reverse_steps"] == 3  # config/recovery.yaml
     assert params["recovery"]["crash_log"].endswith("crash_log.csv")  # the override wins
-    assert thresholds(params["discretiser"]).crash == pytest.approx(0.12)
-    assert recovery_config({**params["recovery"], "pause_before": 0.3}).pause_before == pytest.approx(0.3)
-    assert world_config({"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
-
-
-def test_the_runner_listens_to_the_sonars_the_nodes_listen_to():
-    from qpicar_ros import headless, recovery_node
-
-    assert headless.RECOVERY_SENSORS == recovery_node.RECOVERY_SENSORS
+    assert build(Thresholds, params["discretiser"]).crash == pytest.approx(0.12)
+    assert build(RecoveryConfig, {**params["recovery"], "pause_before": 0.3}).pause_before == pytest.approx(0.3)
+    assert build(WorldConfig, {"arena_diameter": 2.0, "forward_speed": 0.3}).car.forward_speed == pytest.approx(0.3)
 
 
 def test_a_run_writes_one_crash_log_row_per_crash_and_stops_at_the_clock(tmp_path):
@@ -91,3 +90,15 @@ def test_dropped_readings_are_handled_as_the_nodes_handle_them(tmp_path):
     assert run.state_input.health["front"].invalid > 0
     assert run.stale_ticks > 0  # three NaNs in a row on one of six sensors happens within a minute
     assert run.crashes == len(read_crash_log(tmp_path / "crash_log.csv")) > 0
+
+
+@pytest.mark.parametrize("algorithm", ["qlearning", "dqn"])
+def test_the_gym_env_given_the_same_seeds_and_actions_drives_the_same_run(tmp_path, algorithm):
+    """The env senses and recovers through the same tick path: every state, pose and crash is the same."""
+    pytest.importorskip("gymnasium")
+    settings = overrides(tmp_path, algorithm, seed=4)
+    decisions = headless_decisions(settings, 90.0)
+    replayed = gym_replay(settings, decisions, tmp_path / "gym_crash_log.csv")
+    assert len(decisions) > 100 and replayed == decisions
+    crashes = read_crash_log(tmp_path / "crash_log.csv")
+    assert len(crashes) > 5 and read_crash_log(tmp_path / "gym_crash_log.csv") == crashes

@@ -2,7 +2,7 @@
 
 specs.py         the rows (RunSpec, report_specs) and the parameters each node of a run gets
 run.py           train one row, evaluate a policy, run the whole experiment into a results folder
-headless_runs.py a row without ROS (qpicar_ros.headless)
+headless_runs.py a row without ROS (sim_bridge.headless)
 ros_runs.py      a row through the ROS graph: as processes or in one executor (in_process.py), in a
                  ROS domain of its own (ros_domain.py), memory from /proc (memory.py)
 outcome.py       what a run reports: RunProgress while it runs, RunOutcome / EvalOutcome and their records

@@ -1,4 +1,4 @@
-"""A row without ROS: qpicar_ros.headless runs the nodes' core classes in one loop (msg_notes/experiment.md)."""
+"""A row without ROS: sim_bridge.headless runs the nodes' core classes in one loop (msg_notes/experiment.md)."""
 import time
 from collections.abc import Callable
 
@@ -8,7 +8,7 @@ from sim_bridge.experiment.specs import RunSpec
 
 def train_headless(spec: RunSpec, overrides: dict, progress: Callable[[float, int, float], None] | None = None):
     """(simulated s, wall s, {"self": peak kB}); progress(sim_time, crashes, mean_duration) now and then."""
-    from qpicar_ros.headless import HeadlessRun
+    from sim_bridge.headless import HeadlessRun
 
     run = HeadlessRun(overrides)
     started = time.monotonic()
