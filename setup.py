@@ -8,7 +8,8 @@ PACKAGE = "qpicar_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge"],
+    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge",
+              "sim_bridge.sweep", "sim_bridge.commands"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -17,8 +18,10 @@ setup(
     ],
     # ROS 2 packages (rclpy, messages) come from apt on a ROS machine and from
     # requirements.txt on the pip route, so they are not listed here.
-    install_requires=["setuptools", "numpy", "pymunk>=7,<8", "PyYAML"],
-    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["octasonic", "spidev", "smbus2", "gpiozero"]},
+    install_requires=["setuptools", "numpy", "scipy", "pymunk>=7,<8", "PyYAML"],
+    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["octasonic", "spidev", "smbus2", "gpiozero"],
+                    # qpicar sweep --backend ray
+                    "ray": ["ray"]},
     zip_safe=True,
     maintainer="qpicar_ros developers",
     maintainer_email="qpicar@example.com",

@@ -3,15 +3,16 @@ import argparse
 import importlib
 import sys
 
-# One module per subcommand under qpicar_ros/commands, each with register(subparsers).
-COMMANDS = ("run", "launch", "echo", "topics", "report", "experiment", "hardware_check")
+# One module per subcommand, each with register(subparsers): a name under qpicar_ros/commands, or a full
+# module path (sim_bridge's commands: they drive the simulator, which qpicar_ros never imports).
+COMMANDS = ("run", "launch", "echo", "topics", "report", "experiment", "hardware_check", "sim_bridge.commands.sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="qpicar", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"qpicar_ros.commands.{name}").register(sub)
+        importlib.import_module(name if "." in name else f"qpicar_ros.commands.{name}").register(sub)
     return parser
 
 

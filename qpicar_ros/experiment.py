@@ -88,18 +88,23 @@ def checkpoint_name(spec: RunSpec) -> str:
     return "checkpoint.npz" if spec.agent.get("algorithm") == "qlearning" else "checkpoint.pt"
 
 
-def node_overrides(spec: RunSpec, run_dir: Path) -> dict[str, dict]:
+def node_overrides(spec: RunSpec, run_dir: Path, extra: dict[str, dict] | None = None) -> dict[str, dict]:
     """Parameters of each node of the run, beyond their config/<node>.yaml defaults: the one description
-    both paths use (the ROS path hands it to the launcher, the headless path to its core classes)."""
+    both paths use (the ROS path hands it to the launcher, the headless path to its core classes).
+
+    `extra` ({node: {parameter: value}}, e.g. a simulator profile from a sweep) goes under the row's own
+    parameters: seeds, files and learn always come from `spec`."""
     checkpoint = run_dir / checkpoint_name(spec)
     if spec.checkpoint_in is not None and Path(spec.checkpoint_in) != checkpoint:
         # The agent loads and may autosave its checkpoint: work on a copy, never on the trained file.
         shutil.copyfile(spec.checkpoint_in, checkpoint)
-    return {
+    own = {
         "sim": {"mode": "lockstep", "seed": spec.seeds["sim"], "lockstep_timeout": LOCKSTEP_TIMEOUT},
         "recovery": {"seed": spec.seeds["recovery"], "crash_log": str(run_dir / "crash_log.csv")},
         "agent": {**spec.agent, "seed": spec.seeds["agent"], "learn": spec.learn, "checkpoint": str(checkpoint)},
     }
+    extra = extra or {}
+    return {node: {**extra.get(node, {}), **own.get(node, {})} for node in {**extra, **own}}
 
 
 @dataclass
@@ -168,13 +173,15 @@ class ProgressBar:
         self.stream.flush()
 
 
-def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: bool = True, stream=None) -> RunOutcome:
-    """Run one row to `spec.minutes` simulated minutes through the ROS graph or headless."""
+def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: bool = True, stream=None,
+          extra_overrides: dict[str, dict] | None = None) -> RunOutcome:
+    """Run one row to `spec.minutes` simulated minutes through the ROS graph or headless
+    (`extra_overrides`: node parameters beyond the row's, see node_overrides)."""
     if path not in PATHS:
         raise ValueError(f"path must be one of {PATHS}, got {path!r}")
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    overrides = node_overrides(spec, run_dir)
+    overrides = node_overrides(spec, run_dir, extra_overrides)
     bar = ProgressBar(spec.label if spec.learn else f"eval {spec.name}", spec.minutes * 60.0, stream) \
         if progress else None
     lockstep = {}
