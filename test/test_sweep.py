@@ -169,3 +169,13 @@ def test_progress_shows_done_running_left_and_an_eta():
     line = stream.getvalue()
     # 2 Q-tables x 6 s + 4 DQNs x 20 s on 2 slots = 46 s.
     assert "runs 4/10 done (2 finished before), 0 running, 6 left" in line and "ETA 0m46s" in line
+
+
+def test_a_sweep_through_the_ros_graph_runs_every_node_as_a_process(tmp_path):
+    spec = SweepSpec((Configuration("dqn_relu", "dqn_relu", 0.5),), (0,), path="ros", eval_minutes=0.25)
+    outcome = run_sweep(open_store(tmp_path / "ros", spec), LocalBackend(1), progress=False)
+    assert not outcome.failed
+    (record,) = outcome.records
+    assert (tmp_path / "ros" / "runs" / "dqn_relu" / "seed0" / "graph.log").is_file()  # the launcher's nodes
+    assert record["result"]["crashes"] > 0 and record["timing"]["sim_s"] >= 29.9
+    assert [p["minute"] for p in record["result"]["curve"]] == [0.5]  # the agent node saves at the end only

@@ -141,9 +141,11 @@ def markdown(res: dict) -> str:
         lines.append(f"| {c['label']} | {c['minutes']:g} | {rep_dur} | {_estimate(m['mean_duration_s'])} | "
                      f"{_iqm(m['mean_duration_s'])} | {c['beats_report']['text']} | {rep['crashes'] if own else '-'} | "
                      f"{_estimate(m['crashes'], 1)} | {_estimate(m['training_time_per_crash_s'], 1)} |")
+    when = (f"every {sweep['curve_every_min']:g} training min" if sweep["path"] == "headless" and
+            sweep["curve_every_min"] > 0 else "after training only")
     lines += ["", f"Greedy evaluation (learn=false, {sweep['eval_runs']} drive(s) of {sweep['eval_minutes']:g} "
-              f"simulated min on seeds from {sweep['eval_seed']}, every {sweep['curve_every_min']:g} training min; "
-              "not training time). Time to competence: training minutes until the greedy policy first drives "
+              f"simulated min on seeds from {sweep['eval_seed']}, {when}; not training time). "
+              "Time to competence: training minutes until the greedy policy first drives "
               f"{sweep['eval_minutes']:g} min without a crash (seeds that never did count with their whole "
               "training: a lower bound).", "",
               "| configuration | time to competence (min) | greedy after training: crash-free (s) | "
