@@ -1,6 +1,11 @@
 """`qpicar sweep`: the grid, identical runs on every backend and worker count, resume, curves, tables."""
 import io
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from dataclasses import asdict
 
 import pytest
@@ -179,3 +184,40 @@ def test_a_sweep_through_the_ros_graph_runs_every_node_as_a_process(tmp_path):
     assert (tmp_path / "ros" / "runs" / "dqn_relu" / "seed0" / "graph.log").is_file()  # the launcher's nodes
     assert record["result"]["crashes"] > 0 and record["timing"]["sim_s"] >= 29.9
     assert [p["minute"] for p in record["result"]["curve"]] == [0.5]  # the agent node saves at the end only
+
+
+def test_a_row_beats_the_report_only_when_its_whole_interval_is_above():
+    from qpicar_ros import stats
+
+    def verdict(values, minutes=75.0, row="dqn_relu"):  # the report: DQN ReLU 24.22 s in 75 min
+        return summary.beats(stats.estimate(values), minutes, row)["verdict"]
+
+    assert verdict([25.0, 26.0, 27.0, 28.0]) == "yes"
+    assert verdict([22.0, 24.0, 26.5, 28.0]) == "no"  # mean above 24.22, interval not
+    assert verdict([20.0, 21.0, 22.0]) == "no"
+    assert verdict([25.0, 26.0, 27.0], minutes=10.0) == "n/a"  # trained shorter than the report
+    assert summary.beats(stats.estimate([27.0, 28.0]), 75.0, "dqn_modern")["against"] == "dqn_softplus"
+
+
+def test_ctrl_c_stops_a_sweep_at_once_and_resume_runs_only_the_rest(tmp_path, capsys):
+    out = tmp_path / "interrupted"
+    seeds = 6
+    command = [sys.executable, "-m", "qpicar_ros.cli", "sweep", "--rows", "qtable", "--seeds", str(seeds),
+               "--minutes-q", "1", "--curve-every", "0.5", "--eval-minutes", "0.5", "--vary", "agent.q_gamma=0.1,0.5",
+               "--workers", "2", "--out", str(out), "--no-figures"]
+    # A session of its own: SIGINT to its process group is what Ctrl-C in a terminal sends (workers included).
+    proc = subprocess.Popen(command, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("runs/*/seed*.json"))) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and f"Resume: qpicar sweep --resume {out}" in err
+    finished = {p.relative_to(out) for p in out.glob("runs/*/seed*.json")}
+    assert 2 <= len(finished) < 2 * seeds
+    capsys.readouterr()
+    assert cli.main(["sweep", "--resume", str(out), "--no-progress", "--no-figures"]) == 0
+    assert f"{2 * seeds - len(finished)} runs now, {len(finished)} finished before" in capsys.readouterr().out
+    assert len(json.loads((out / "results.json").read_text())["configurations"][1]["runs"]) == seeds

@@ -1,5 +1,6 @@
 """`qpicar sweep`: configurations x seeds in parallel, statistics over seeds, learning curves (msg_notes/sweep.md)."""
 import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -86,6 +87,10 @@ def build_spec(args):
     return grid.SweepSpec(tuple(configurations), tuple(seeds), **options)
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run(args) -> int:
     from sim_bridge.sweep import summary
     from sim_bridge.sweep.backends import make_backend
@@ -105,6 +110,7 @@ def run(args) -> int:
         return 2
     command = "qpicar " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["sweep"] \
         else "qpicar sweep (from Python)"
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops a sweep as Ctrl-C does
     try:
         outcome = run_sweep(store, backend, progress=not args.no_progress)
     except KeyboardInterrupt:
@@ -114,6 +120,8 @@ def run(args) -> int:
     except RuntimeError as err:
         print(f"qpicar sweep: {err}", file=sys.stderr)
         return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     res = summary.results(store.spec, outcome.records, command, backend.name, backend.slots, outcome.wall_s)
     summary.write(store.out_dir, res, with_figures=not args.no_figures)
     print(summary.markdown(res))
