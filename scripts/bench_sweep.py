@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark `qpicar sweep`: one sweep of N headless runs on 1 and 2 local workers and on a local Ray.
 
-    .venv/bin/python scripts/bench_sweep.py [--runs 8] [--row dqn_relu] [--minutes 10] [--no-ray] [--json FILE]
+    .venv/bin/python scripts/bench_sweep.py [--runs 8] [--row dqn_relu] [--minutes 30] [--no-ray] [--json FILE]
 
 Each backend runs the same sweep (one configuration, N seeds, a greedy point only after training) into a
 fresh folder, timed from the call to the last saved record, start-up of the workers (or of Ray) included.
@@ -35,6 +35,8 @@ def bench(name: str, backend, spec: SweepSpec, root: Path) -> dict:
     return {"backend": name, "workers": backend.slots, "runs": len(outcome.records), "wall_s": wall,
             "sim_s_per_wall_s": sim / wall, "runs_per_hour": len(outcome.records) / wall * 3600.0,
             "mean_run_wall_s": sum(run_wall) / len(run_wall),
+            # Wall time not spent inside a run: worker (or Ray) start-up, scheduling, idle slots at the end.
+            "outside_runs_s": wall - sum(run_wall) / backend.slots,
             "results": {(r["configuration"], r["seed"]): r["result"] for r in outcome.records}}
 
 
@@ -50,7 +52,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=8, help="seeds in the sweep (8)")
     parser.add_argument("--row", default="dqn_relu", help="experiment row (dqn_relu)")
-    parser.add_argument("--minutes", type=float, default=10.0, help="simulated training minutes per run (10)")
+    parser.add_argument("--minutes", type=float, default=30.0, help="simulated training minutes per run (30)")
     parser.add_argument("--no-ray", action="store_true", help="local workers only")
     parser.add_argument("--json", type=Path, help="also write the numbers here")
     args = parser.parse_args()
@@ -75,11 +77,12 @@ def main() -> int:
     efficiency = one["wall_s"] / (2 * two["wall_s"])
     print(f"Sweep of {args.runs} headless runs of {args.row}, {args.minutes:g} simulated min each; "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end.\n")
-    print("| backend | workers | wall (s) | simulated s / wall s | runs per hour | mean wall per run (s) |")
-    print("|---|---|---|---|---|---|")
+    print("| backend | workers | wall (s) | simulated s / wall s | runs per hour | mean wall per run (s) | "
+          "wall outside runs (s) |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['backend']} | {r['workers']} | {r['wall_s']:.1f} | {r['sim_s_per_wall_s']:.0f} | "
-              f"{r['runs_per_hour']:.0f} | {r['mean_run_wall_s']:.1f} |")
+              f"{r['runs_per_hour']:.0f} | {r['mean_run_wall_s']:.1f} | {r['outside_runs_s']:.1f} |")
     print(f"\nParallel efficiency, 2 local workers: {efficiency:.0%} (target >= 80 %)")
     out = {"runs": args.runs, "row": args.row, "minutes": args.minutes, "identical_results": same,
            "parallel_efficiency_2": efficiency, "backends": [{k: v for k, v in r.items() if k != "results"}
