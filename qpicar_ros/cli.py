@@ -13,6 +13,7 @@ COMMANDS = (
     "qpicar_ros.commands.report",
     "sim_bridge.commands.experiment",
     "qpicar_ros.commands.hardware_check",
+    "sim_bridge.commands.sweep",
 )
 
 

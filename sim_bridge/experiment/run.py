@@ -16,14 +16,15 @@ from sim_bridge.experiment.ros_runs import train_ros
 from sim_bridge.experiment.specs import PATHS, RunSpec, node_overrides
 
 
-def train(spec: RunSpec, run_dir: Path, path: str = "ros",
-          progress: Callable[[RunProgress], None] | None = None) -> RunOutcome:
-    """Run one row to `spec.minutes` simulated minutes through the ROS graph or headless."""
+def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[RunProgress], None] | None = None,
+          extra_overrides: dict[str, dict] | None = None) -> RunOutcome:
+    """Run one row to `spec.minutes` simulated minutes through the ROS graph or headless
+    (`extra_overrides`: node parameters beyond the row's, see node_overrides)."""
     if path not in PATHS:
         raise ValueError(f"path must be one of {PATHS}, got {path!r}")
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    overrides = node_overrides(spec, run_dir)
+    overrides = node_overrides(spec, run_dir, extra_overrides)
     label, total_s, started = spec.label if spec.learn else f"eval {spec.name}", spec.minutes * 60.0, time.monotonic()
 
     def report(sim_time: float, crashes: int, mean_duration: float, final: bool = False) -> None:
