@@ -4,7 +4,7 @@ import importlib
 import sys
 
 # One module per subcommand under qpicar_ros/commands, each with register(subparsers).
-COMMANDS = ("run", "launch", "echo", "topics", "report", "experiment", "hardware_check")
+COMMANDS = ("run", "launch", "echo", "topics", "record", "report", "experiment", "hardware_check")
 
 
 def build_parser() -> argparse.ArgumentParser:

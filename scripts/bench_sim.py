@@ -2,6 +2,7 @@
 """Benchmark the simulator: headless World steps/s, and lockstep closed-loop ticks/s through ROS.
 
     .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0]
+    .venv/bin/python scripts/bench_sim.py --record [--rounds 5] [--recorder-cpu 1]   # without / with `qpicar record`
 
 Closed loop: the sim node in lockstep mode and a trivial responder node that
 answers each complete six-sonar set with one Twist (random left/forward/right),
@@ -15,6 +16,7 @@ of its own.
 import argparse
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -164,15 +166,67 @@ def bench_two_processes(seconds: float, kind: str) -> float:
             child.wait()
 
 
+def process_cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process (/proc/<pid>/stat)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tuple[float, float]]:
+    """Alternating rounds of the one-process closed loop without and with `qpicar record` of all topics.
+
+    The recorder runs as its own process, as a user runs it, pinned to `recorder_cpu` (-1: the loop's CPU,
+    the worst case where the two share one core). The rate with it pays for every message the sim now sends
+    to one more process and for the debug topics the sim only builds for a listener; the recorder's own CPU
+    time per message is printed beside it. Returns [(ticks/s without, ticks/s with)] per round.
+    """
+    import tempfile
+
+    root = Path(__file__).resolve().parent.parent
+    pin = [] if recorder_cpu < 0 else ["taskset", "-c", str(recorder_cpu)]
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(rounds):
+            without = bench_one_process(seconds, "single")
+            out = Path(tmp, f"r{k}.mcap")
+            recorder = subprocess.Popen([*pin, sys.executable, "-m", "qpicar_ros.cli", "record", "-o", str(out)],
+                                        cwd=root, env=os.environ.copy(), stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True)
+            try:
+                time.sleep(3.0)  # the recorder's imports and start-up stay out of the measurement
+                cpu_before = process_cpu_seconds(recorder.pid)
+                with_recording = bench_one_process(seconds, "single")
+                cpu = process_cpu_seconds(recorder.pid) - cpu_before
+            finally:
+                recorder.send_signal(signal.SIGINT)
+                summary = recorder.communicate(timeout=30)[0].splitlines()
+            messages = int(summary[0].split(": ")[1].split()[0])
+            print(f"round {k + 1}: without {without:,.0f} ticks/s, recording all topics {with_recording:,.0f} "
+                  f"ticks/s ({with_recording / without - 1:+.1%}); the recorder used {cpu:.2f} CPU s meanwhile and "
+                  f"wrote {messages} messages, {out.stat().st_size / 1e6:.1f} MB", flush=True)
+            results.append((without, with_recording))
+    return results
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="wall seconds per measurement")
     parser.add_argument("--cpu", type=int, default=0, help="pin to this CPU (-1: no pinning)")
+    parser.add_argument("--record", action="store_true", help="only: closed loop without / with recording")
+    parser.add_argument("--rounds", type=int, default=5, help="--record: alternating rounds")
+    parser.add_argument("--recorder-cpu", type=int, default=1, help="--record: pin the recorder here (-1: --cpu)")
     args = parser.parse_args()
     os.environ.update(isolated_env())  # localhost only, a free ROS domain; inherited by the child process
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     print(f"cpu={args.cpu} ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} seconds={args.seconds}")
+    if args.record:
+        results = bench_recording(args.seconds, args.rounds, args.recorder_cpu)
+        without, with_recording = (statistics.median(r[i] for r in results) for i in (0, 1))
+        print(f"median of {len(results)} rounds: without {without:,.0f} ticks/s, recording {with_recording:,.0f} "
+              f"ticks/s ({with_recording / without - 1:+.1%})")
+        return
     print(f"headless World steps/s (six 5-ray cones, random actions): {bench_headless(args.seconds):,.0f}", flush=True)
     for kind in EXECUTORS:
         one = bench_one_process(args.seconds, kind)

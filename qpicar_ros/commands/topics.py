@@ -29,8 +29,9 @@ def register(subparsers) -> None:
 
 # -- helpers shared with `qpicar echo` ------------------------------------
 @contextmanager
-def probe_node(kind: str):
-    """A hidden node on a private context (like ros2cli's daemon-less nodes), and its executor."""
+def probe_node(kind: str, executor_class=None):
+    """A hidden node on a private context (like ros2cli's daemon-less nodes), and its executor
+    (a SingleThreadedExecutor unless `executor_class` is given)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -40,7 +41,7 @@ def probe_node(kind: str):
     node = rclpy.create_node(
         f"_qpicar_{kind}_{os.getpid()}", context=context, enable_rosout=False, start_parameter_services=False
     )
-    executor = SingleThreadedExecutor(context=context)
+    executor = (executor_class or SingleThreadedExecutor)(context=context)
     executor.add_node(node)
     try:
         yield node, executor

@@ -1,0 +1,81 @@
+"""`qpicar record [TOPICS...] -o FILE.mcap [--duration S]`: live topics to MCAP, like `ros2 bag record -s mcap`.
+
+Without TOPICS every topic is recorded, including those that appear later (`ros2 bag record -a`). The
+file is ROS 2 MCAP (cdr messages, ros2msg schemas): `ros2 bag info FILE.mcap`, `ros2 bag play FILE.mcap`,
+Foxglove and `qpicar report --recording FILE.mcap` read it. Ctrl-C, SIGTERM or --duration end the recording
+with its index and summary written; until then it grows under a hidden temporary name beside FILE.
+"""
+import argparse
+import math
+import sys
+import time
+
+from rclpy.executors import ExternalShutdownException
+from rclpy.parameter import Parameter
+
+from qpicar_ros.commands.topics import probe_node, resolve_topic
+from qpicar_ros.recording import COMPRESSIONS, McapRecording
+from qpicar_ros.topic_recorder import TopicRecorder
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "record", help="record live topics to an MCAP file (ros2 bag's format)", description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="exit codes: 0 recorded (the summary lists what); 1 the output exists or cannot be written",
+    )
+    p.add_argument("topics", nargs="*", metavar="TOPIC", help="topics to record (default: all)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.mcap", help="the recording to write")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S wall seconds (default: Ctrl-C)")
+    p.add_argument("--overwrite", action="store_true", help="replace FILE if it exists")
+    p.add_argument("--use-sim-time", action="store_true", help="log times from /clock instead of the wall clock")
+    p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="chunk compression")
+    p.add_argument("--include-hidden", action="store_true", help="with no TOPIC: also hidden topics (_name)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    try:
+        recording = McapRecording(args.output, overwrite=args.overwrite, compression=args.compression)
+    except OSError as err:
+        print(f"qpicar record: {err}", file=sys.stderr)
+        return 1
+    try:
+        with recording:  # closed (index, summary, final name) however the loop below ends
+            recorded, skipped = record(recording, args)
+    except FileExistsError as err:
+        print(f"qpicar record: {err}", file=sys.stderr)
+        return 1
+    print(summary(recording, recorded, skipped, args.topics))
+    return 0
+
+
+def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
+    """Spin a recorder until the duration ends or Ctrl-C / SIGTERM; returns the topics recorded and skipped."""
+    from rclpy.experimental import EventsExecutor
+    with probe_node("record", EventsExecutor) as (node, executor):
+        if args.use_sim_time:
+            node.set_parameters([Parameter("use_sim_time", value=True)])
+        recorder = TopicRecorder(node, recording, args.topics or None, use_sim_time=args.use_sim_time,
+                                 include_hidden=args.include_hidden)
+        print(f"qpicar record: recording {', '.join(args.topics) or 'all topics'} to {args.output}; Ctrl-C stops",
+              file=sys.stderr, flush=True)
+        deadline = math.inf if args.duration is None else time.monotonic() + args.duration
+        try:
+            while (left := deadline - time.monotonic()) > 0:
+                executor.spin_once(timeout_sec=min(0.05, left))
+        except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C / SIGTERM, directly or via rclpy
+            pass
+        return recorder.topics, dict(recorder.skipped)
+
+
+def summary(recording: McapRecording, recorded, skipped, wanted) -> str:
+    lines = [f"{recording.path}: {recording.message_count} messages on {len(recorded)} topics"]
+    for topic in recorded:
+        lines.append(f"  {topic:<30} [{recording.types[topic]}]  {recording.counts[recording.channels[topic]]}")
+    for topic, why in sorted(skipped.items()):
+        lines.append(f"  {topic:<30} not recorded: {why}")
+    missing = sorted({resolve_topic(t) for t in wanted} - set(recorded) - set(skipped))
+    for topic in missing:
+        lines.append(f"  {topic:<30} not recorded: no publisher seen")
+    return "\n".join(lines)

@@ -1,0 +1,157 @@
+"""Recording to MCAP: the ROS-free writer, a lockstep run recorded in-process, and `qpicar record` stopped by
+Ctrl-C. Every recording is read back with rosbags, a reader independent of the `mcap` library that wrote it
+(it decodes from the message definitions stored in the file, not from the installed message packages)."""
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import Range
+
+from qpicar_ros.cli import main as qpicar
+from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
+from qpicar_ros.msgdefs import DELIMITER, full_definition
+from qpicar_ros.recording import McapRecording
+from qpicar_ros.topic_recorder import TopicRecorder
+from sim_bridge.sim_node import SENSOR_QOS, SimNode
+
+TICKS = 25
+RECORDED = ["/clock", *[f"/{s.topic}" for s in SONARS], "/sim/odom", "/sim/contact", "/cmd_vel"]
+
+
+def read_back(path: Path) -> dict[str, list]:
+    """topic -> [(log time ns, message type, decoded message)] by rosbags, from the file's own definitions."""
+    out = {}
+    with AnyReader([path]) as reader:
+        for connection, log_time, raw in reader.messages():
+            out.setdefault(connection.topic, []).append(
+                (log_time, connection.msgtype, reader.deserialize(raw, connection.msgtype)))
+        out["_connections"] = [(c.topic, c.msgtype, c.msgcount) for c in reader.connections]
+    return out
+
+
+def stamp_ns(msg) -> int:
+    stamp = msg.clock if hasattr(msg, "clock") else msg.header.stamp
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_definition_holds_every_nested_type_once_behind_rosbag2s_delimiter():
+    text = full_definition("nav_msgs/msg/Odometry")
+    assert text.startswith("# This represents an estimate of a position and velocity")
+    nested = [line for line in text.splitlines() if line.startswith("MSG: ")]
+    assert nested[0] == "MSG: std_msgs/msg/Header" and len(nested) == len(set(nested))
+    assert {"MSG: builtin_interfaces/msg/Time", "MSG: geometry_msgs/msg/Quaternion",
+            "MSG: geometry_msgs/msg/Vector3"} <= set(nested)
+    assert text.count(DELIMITER + "\n") == len(nested)
+
+
+def test_recording_is_complete_and_named_only_when_closed_and_never_overwrites(tmp_path):
+    path = tmp_path / "r.mcap"
+    rec = McapRecording(path)
+    channel = rec.add_topic("/sonar/front", "sensor_msgs/msg/Range", full_definition("sensor_msgs/msg/Range"))
+    from rclpy.serialization import serialize_message
+
+    msg = Range(range=0.5)
+    for k in range(3):
+        msg.header.stamp.sec = k
+        rec.write(channel, serialize_message(msg), log_time_ns=1_000 + k)
+    assert not path.exists() and rec.partial_path.exists()  # under a hidden name while being written
+    assert rec.close() == path
+    assert not rec.partial_path.exists() and path.stat().st_mode & 0o044  # readable like any file
+    got = read_back(path)
+    assert got["_connections"] == [("/sonar/front", "sensor_msgs/msg/Range", 3)]
+    assert [(t, m.header.stamp.sec, m.range) for t, _, m in got["/sonar/front"]] == [
+        (1_000, 0, 0.5), (1_001, 1, 0.5), (1_002, 2, 0.5)]
+    before = path.read_bytes()
+    with pytest.raises(FileExistsError):
+        McapRecording(path)
+    assert qpicar(["record", "-o", str(path), "--duration", "0"]) == 1
+    assert path.read_bytes() == before
+    assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+
+
+class OdomResponder(Node):
+    """Answers each odometry of the sim with one forward Twist, `ticks` times: a minimal lockstep driver."""
+
+    def __init__(self, context, ticks: int):
+        super().__init__("responder", context=context)
+        self.left = ticks
+        self.pub = self.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)
+        self.create_subscription(Odometry, ODOM_TOPIC, lambda _: self.send(), SENSOR_QOS)
+
+    def send(self) -> None:
+        if self.left > 0:
+            self.left -= 1
+            self.pub.publish(Twist())  # standing still: every tick the same, nothing to crash into
+
+
+def test_a_lockstep_run_is_recorded_message_for_message(ros_context, executor, spin_until, tmp_path):
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep"),
+                                                            Parameter("lockstep_timeout", value=30.0)])
+    node = Node("recorder", context=ros_context)
+    path = tmp_path / "run.mcap"
+    recording = McapRecording(path)
+    recorder = TopicRecorder(node, recording, topics=[t.lstrip("/") for t in RECORDED])
+    responder = OdomResponder(ros_context, TICKS)
+    for n in (sim, node, responder):
+        executor.add_node(n)
+    # Everything subscribed before the first command: the sim waits (30 s timeout) until the responder starts it.
+    assert spin_until(lambda: recorder.topics == sorted(RECORDED) and sim.count_subscribers(ODOM_TOPIC) == 2
+                      and responder.pub.get_subscription_count() == 2, timeout=20.0)
+    responder.send()
+    expected = {t: TICKS for t in RECORDED}
+    assert spin_until(lambda: {t: recording.counts[recording.channels[t]] for t in RECORDED} == expected,
+                      timeout=30.0)
+    recording.close()
+    assert sim.ticks == 1 + TICKS  # tick 0 at start-up (before the recorder), then one per command
+
+    got = read_back(path)
+    period_ns = round(sim.world.config.control_period * 1e9)
+    ticks_ns = [k * period_ns for k in range(1, TICKS + 1)]
+    for topic in RECORDED:
+        types = {msgtype for _, msgtype, _ in got[topic]}
+        assert types == {{"/clock": "rosgraph_msgs/msg/Clock", "/sim/odom": "nav_msgs/msg/Odometry",
+                          "/sim/contact": "std_msgs/msg/Bool", "/cmd_vel": "geometry_msgs/msg/Twist"}.get(
+                              topic, "sensor_msgs/msg/Range")}
+        assert len(got[topic]) == TICKS
+        log_times = [t for t, _, _ in got[topic]]
+        assert log_times == sorted(log_times)
+        if topic not in ("/sim/contact", "/cmd_vel"):  # no header
+            assert [stamp_ns(m) for _, _, m in got[topic]] == ticks_ns
+    for sonar in SONARS:
+        frames = {m.header.frame_id for _, _, m in got[f"/{sonar.topic}"]}
+        assert frames == {sonar.frame_id}
+    assert {m.header.frame_id for _, _, m in got["/sim/odom"]} == {"odom"}
+
+
+def test_qpicar_record_stops_on_sigint_with_a_complete_file(ros_context, executor, spin_until, tmp_path):
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0)])
+    executor.add_node(sim)
+    path = tmp_path / "cli.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "qpicar_ros.cli", "record", "sonar/front", "clock", "-o", str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=os.environ.copy())
+    try:
+        assert spin_until(lambda: sim.count_subscribers("sonar/front") == 1, timeout=30.0), "the recorder never came"
+        ticks = sim.ticks
+        assert spin_until(lambda: sim.ticks >= ticks + 12, timeout=10.0)
+        proc.send_signal(signal.SIGINT)
+        assert spin_until(lambda: proc.poll() is not None, timeout=20.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out = proc.communicate()[0]
+    assert proc.returncode == 0, out
+    got = read_back(path)
+    assert {topic for topic, _, _ in got["_connections"]} == {"/sonar/front", "/clock"}
+    stamps = [stamp_ns(m) for _, _, m in got["/sonar/front"]]
+    period_ns = round(sim.world.config.control_period * 1e9)
+    assert len(stamps) >= 10 and all(b - a == period_ns for a, b in zip(stamps, stamps[1:], strict=False))
+    assert f"{path}: {len(stamps) + len(got['/clock'])} messages on 2 topics" in out
+    assert list(tmp_path.iterdir()) == [path]
