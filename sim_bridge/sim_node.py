@@ -30,6 +30,7 @@ from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.params import declare
+from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig, grouped_obstacles
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -63,6 +64,7 @@ class SimNode(Node):
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
         self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
         self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
+        self.visualisation = SimVisualisation(self, self.world.config)  # sim/markers, /tf, /tf_static
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
         self.create_service(Trigger, "sim/reset", self._on_reset)
         if stamped:
@@ -210,6 +212,7 @@ class SimNode(Node):
             self.odom_pub.publish(self._odometry(result, clock.clock))
         if self.contact_pub.get_subscription_count():
             self.contact_pub.publish(Bool(data=result.contact))
+        self.visualisation.publish(result, clock.clock)  # only for a listener, too
 
     @staticmethod
     def _odometry(result: StepResult, stamp) -> Odometry:

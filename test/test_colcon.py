@@ -51,6 +51,7 @@ def test_install_has_the_ros2_layout(install):
     configs = {p.name for p in (REPO / "config").glob("*.yaml")}
     assert configs >= {f"{n}.yaml" for n in NODES}
     assert {p.name for p in (install / "share" / "qpicar_ros" / "config").glob("*.yaml")} == configs
+    assert (install / "share" / "qpicar_ros" / "config" / "qpicar.rviz").is_file()
     launches = {p.name for p in (REPO / "launch").glob("*.launch.py")}
     assert launches == {"sim_train.launch.py", "sim_eval.launch.py", "car.launch.py"}
     assert {p.name for p in (install / "share" / "qpicar_ros" / "launch").glob("*.launch.py")} == launches
