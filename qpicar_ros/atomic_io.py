@@ -26,6 +26,25 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     fsync_dir(path.parent)
 
 
+def publish_file(tmp: str | os.PathLike, path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Give the finished file `tmp` (in `path`'s directory) its name `path`, atomically, and sync the directory.
+
+    Without `overwrite` an existing `path` is never replaced, not even one that appeared while `tmp` was being
+    written (link() refuses it): FileExistsError, and `tmp` is kept.
+    """
+    tmp, path = Path(tmp), Path(path)
+    if overwrite:
+        os.replace(tmp, path)
+    else:
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise FileExistsError(f"{path} exists: not overwritten; the new file is kept as {tmp}") from None
+        tmp.unlink()
+    fsync_dir(path.parent)
+    return path
+
+
 def append_line_durable(path: str | os.PathLike, line: str) -> None:
     """Append one whole line to `path` and sync it, so a kill -9 never loses earlier rows.
 

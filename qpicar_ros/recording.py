@@ -20,7 +20,7 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
-from qpicar_ros.atomic_io import fsync_dir
+from qpicar_ros.atomic_io import publish_file
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
@@ -79,17 +79,7 @@ class McapRecording:
             os.fsync(self._file.fileno())
         finally:
             self._file.close()
-        if self.overwrite:
-            os.replace(self.partial_path, self.path)
-        else:
-            # link() fails if the name was taken meanwhile: never replace a file that appeared while recording.
-            try:
-                os.link(self.partial_path, self.path)
-            except FileExistsError:
-                raise FileExistsError(f"{self.path} appeared while recording: the recording is kept as "
-                                      f"{self.partial_path}") from None
-            self.partial_path.unlink()
-        fsync_dir(self.path.parent)
+        publish_file(self.partial_path, self.path, self.overwrite)
         return self.path
 
     def __enter__(self):
