@@ -1,4 +1,5 @@
-"""`qpicar report LOG... [--plot DIR]`: the report's Table 1 metrics and Figures 10-11 from crash logs."""
+"""`qpicar report LOG... [--plot DIR]`: the report's Table 1 metrics and Figures 10-11 from crash logs;
+`--recording FILE.mcap`: the trajectory figure of a recorded run."""
 import argparse
 import math
 import sys
@@ -18,7 +19,10 @@ def register(subparsers) -> None:
         "5-minute window (msg_notes/report.md). The format of each log is detected; a log may hold several sessions, "
         "which count as trained one after another.",
     )
-    p.add_argument("logs", nargs="+", metavar="LOG", type=Path, help="crash log file")
+    p.add_argument("logs", nargs="*", metavar="LOG", type=Path, help="crash log file")
+    p.add_argument("--recording", action="append", default=[], type=Path, metavar="FILE.mcap",
+                   help="a recording with sim/odom (qpicar record): its path and crashes; with --plot, "
+                   "DIR/trajectory_<name>.png")
     p.add_argument("--plot", metavar="DIR", type=Path, help="write the figures as PNGs into DIR")
     p.add_argument("--label", action="append", default=[],
                    help="name of a log in the figures, once per LOG in order (default: the file name)")
@@ -27,6 +31,16 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.logs and not args.recording:
+        print("qpicar report: give a LOG or a --recording", file=sys.stderr)
+        return 2
+    from qpicar_ros.commands.report_recording import report_recording  # mcap only when reading a recording
+
+    for path in args.recording:
+        if (code := report_recording(path, args.plot, args.overwrite)) != 0:
+            return code
+    if not args.logs:
+        return 0
     if args.label and len(args.label) != len(args.logs):
         print(f"qpicar report: {len(args.label)} --label for {len(args.logs)} logs", file=sys.stderr)
         return 2
