@@ -110,7 +110,7 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
                                fps: int = 15, max_frames: int = 150, car_size=(0.25, 0.16), trail_s: float = 20.0,
                                overwrite: bool = False) -> Path:
     """An animated GIF of the run: the car (a rectangle) moving, its last `trail_s` seconds of path, each crash
-    marked from the moment it happens. At most `max_frames` frames, evenly spread over the poses."""
+    marked from the moment it happens. min(len(poses), max_frames) frames, evenly spread over the poses."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     path = Path(path)
@@ -118,7 +118,8 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
         raise FileExistsError(f"{path} exists: not overwritten")
     if not poses:
         raise ValueError("no poses to animate")
-    fig = Figure(figsize=(4.5, 4.5), dpi=80, layout="constrained")
+    fig = Figure(figsize=(4.5, 4.5), dpi=80)  # fixed margins: a layout engine would re-run on every frame
+    fig.subplots_adjust(left=0.17, right=0.97, bottom=0.12, top=0.92)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     _draw_arena(ax, arena)
@@ -130,8 +131,10 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
     (marks,) = ax.plot([], [], "x", color="red", ms=8, mew=2)
     car = ax.add_patch(Polygon(car_corners(*poses[0][1:4], *car_size), closed=True, color="tab:blue", alpha=0.8))
     label = ax.set_title("")
-    step = max(1, math.ceil(len(poses) / max_frames))
-    frames = list(range(0, len(poses), step))
+    n, max_frames = len(poses), max(2, max_frames)
+    # Evenly spread, the first and the last pose included (the run's end, often its last crash, is shown).
+    frames = list(range(n)) if n <= max_frames else sorted({round(i * (n - 1) / (max_frames - 1))
+                                                            for i in range(max_frames)})
 
     def draw(i):
         t, x, y, yaw = poses[i][:4]

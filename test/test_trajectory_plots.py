@@ -48,13 +48,13 @@ def test_figure_shows_the_arena_the_path_and_each_crash(tmp_path):
 
 def test_animation_is_a_gif_with_one_frame_per_pose_up_to_the_limit(tmp_path):
     poses, crashes = synthetic_run()
-    path = write_trajectory_animation(tmp_path / "run.gif", poses, ARENA, crashes, max_frames=25)
+    path = write_trajectory_animation(tmp_path / "run.gif", poses, ARENA, crashes, max_frames=10)
     with Image.open(path) as image:
         assert image.format == "GIF" and image.is_animated
-        assert image.n_frames == 25  # 100 poses, every 4th
+        assert image.n_frames == 10  # of 100 poses, evenly spread
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.gif"]  # no temporary file left
     with pytest.raises(FileExistsError):
         write_trajectory_animation(path, poses)
-    small = write_trajectory_animation(tmp_path / "few.gif", poses[:10], None, max_frames=150)
+    small = write_trajectory_animation(tmp_path / "few.gif", poses[:6], None, max_frames=150)
     with Image.open(small) as image:
-        assert image.n_frames == 10
+        assert image.n_frames == 6
