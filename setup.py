@@ -18,7 +18,8 @@ setup(
     # ROS 2 packages (rclpy, messages) come from apt on a ROS machine and from
     # requirements.txt on the pip route, so they are not listed here.
     install_requires=["setuptools", "numpy", "pymunk>=7,<8", "PyYAML"],
-    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["octasonic", "spidev", "smbus2", "gpiozero"]},
+    extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["octasonic", "spidev", "smbus2", "gpiozero"],
+                    "tensorboard": ["tensorboard"]},
     zip_safe=True,
     maintainer="qpicar_ros developers",
     maintainer_email="qpicar@example.com",
