@@ -3,20 +3,25 @@
     vis = SimVisualisation(node, world.config)     # in the node's __init__
     vis.publish(result, stamp)                     # every tick; builds messages only for a listener
 
-`sim/markers` (visualization_msgs/MarkerArray, frame `odom`): the markers of sim_bridge/markers.py. The
-arena and obstacles are built once and only restamped. /tf carries odom -> base_link (the car's pose) every
-tick; /tf_static (latched) base_link -> sonar_<name>_link for each sonar at its mount on the car's outline,
-pointing its way (the same mounts the simulated sonars cast from), so RViz and Foxglove draw each Range in
-place. tf2_msgs is part of any ROS install but not of the pip route's wheels: without it the node says so once
-and publishes the markers only.
+`sim/markers` (visualization_msgs/MarkerArray, frame `odom`): the markers of sim_bridge/markers.py, the car
+and its cones every tick, at most `markers_max_rate` times per wall second (a lockstep sim ticks hundreds of
+times a second, faster than anyone looks, and a full array costs about a tick's work to build and serialize).
+The arena and obstacles are built once; they go out with the first array after a new subscriber matched and
+then every SCENE_REFRESH_S wall seconds (markers stay until replaced). /tf carries odom -> base_link (the
+car's pose) every tick; /tf_static (latched) base_link -> sonar_<name>_link for each sonar at its mount on the
+car's outline, pointing its way (the same mounts the simulated sonars cast from), so RViz and Foxglove draw
+each Range in place. tf2_msgs is part of any ROS install but not of the pip route's wheels: without it the
+node says so once and publishes the markers only.
 """
 import math
+import time
 
 from geometry_msgs.msg import Point, TransformStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
 
 from qpicar_ros.layout import SONARS
+from qpicar_ros.params import declare
 from sim_bridge.markers import FRAME, LINE_LIST, MarkerSpec, scene_markers, step_markers
 from sim_bridge.sonar import mount_points
 
@@ -26,6 +31,7 @@ except ImportError:  # the pip route: no tf2_msgs wheel
     TFMessage = None
 
 MARKERS_TOPIC = "sim/markers"
+SCENE_REFRESH_S = 2.0  # wall s between repeats of the fixed scene (for a viewer that cleared its markers)
 BASE_FRAME = "base_link"
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)  # as tf2_ros's broadcaster
@@ -56,8 +62,13 @@ def set_yaw(quaternion, yaw: float) -> None:
 class SimVisualisation:
     def __init__(self, node, config):
         self.node, self.config = node, config
+        self.max_rate = declare(node, "markers_max_rate", 30.0, f"{MARKERS_TOPIC}: most arrays per wall second "
+                                "(0: one every tick)", low=0.0, high=10000.0, read_only=True)
         self.marker_pub = node.create_publisher(MarkerArray, MARKERS_TOPIC, MARKER_QOS)
         self._scene = [to_marker(spec) for spec in scene_markers(config)]
+        self._last_array = -math.inf  # time.monotonic() of the last array
+        self._last_scene = -math.inf
+        self._listeners = 0
         self.tf_pub = None
         if TFMessage is None:
             node.get_logger().info("tf2_msgs is not installed (the pip route): no /tf or /tf_static, only "
@@ -68,13 +79,22 @@ class SimVisualisation:
         self.tf_static_pub.publish(TFMessage(transforms=self.sonar_transforms(node.get_clock().now().to_msg())))
 
     def publish(self, result, stamp) -> None:
-        if self.marker_pub.get_subscription_count():
-            self.marker_pub.publish(self.markers(result, stamp))
+        listeners = self.marker_pub.get_subscription_count()
+        now = time.monotonic()
+        if listeners and (self.max_rate <= 0.0 or now - self._last_array >= 1.0 / self.max_rate):
+            scene = listeners != self._listeners or now - self._last_scene >= SCENE_REFRESH_S
+            self.marker_pub.publish(self.markers(result, stamp, scene))
+            self._last_array = now
+            if scene:
+                self._last_scene, self._listeners = now, listeners
+        elif not listeners:
+            self._listeners = 0
         if self.tf_pub is not None and self.tf_pub.get_subscription_count():
             self.tf_pub.publish(TFMessage(transforms=[self.base_transform(result, stamp)]))
 
-    def markers(self, result, stamp) -> MarkerArray:
-        array = MarkerArray(markers=self._scene + [to_marker(spec) for spec in step_markers(self.config, result)])
+    def markers(self, result, stamp, scene: bool = True) -> MarkerArray:
+        moving = [to_marker(spec) for spec in step_markers(self.config, result)]
+        array = MarkerArray(markers=(self._scene if scene else []) + moving)
         for marker in array.markers:
             marker.header.stamp = stamp
         return array

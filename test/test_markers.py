@@ -75,7 +75,7 @@ class MarkerProbe(Node):
 
 def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_context, executor, spin_until):
     params = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=30.0),
-              Parameter("circle_obstacles", value=[0.3, 0.3, 0.05])]
+              Parameter("circle_obstacles", value=[0.3, 0.3, 0.05]), Parameter("markers_max_rate", value=0.0)]
     probe = MarkerProbe(ros_context)
     sim = SimNode(context=ros_context, parameter_overrides=params)
     for n in (probe, sim):
@@ -96,7 +96,10 @@ def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_cont
     by_ns = {}
     for m in array.markers:
         by_ns.setdefault(m.ns, []).append(m)
-    assert [len(by_ns[ns]) for ns in ("arena", "obstacles", "car", "sonar_cones")] == [1, 1, 1, len(SONARS)]
+    assert [len(by_ns.get(ns, ())) for ns in ("arena", "obstacles", "car", "sonar_cones")] == [0, 0, 1, len(SONARS)]
+    # The fixed scene went out with the first array after the probe matched, not with every tick.
+    first = {m.ns for m in probe.arrays[0].markers}
+    assert {"arena", "obstacles", "car", "sonar_cones"} <= first
     for sonar, marker in zip(SONARS, sorted(by_ns["sonar_cones"], key=lambda m: m.id), strict=True):
         reading = probe.ranges[stamp][sonar.name]
         assert marker.type == Marker.LINE_STRIP and math.isfinite(reading)
@@ -137,3 +140,20 @@ def test_tf_static_and_tf_reach_a_subscriber(ros_context, executor, spin_until):
     assert spin_until(lambda: static and dynamic, timeout=10.0)
     assert {t.child_frame_id for t in static[0].transforms} == {s.frame_id for s in SONARS}
     assert dynamic[-1].transforms[0].child_frame_id == "base_link"
+
+
+def test_markers_are_throttled_to_their_wall_rate_while_the_ticks_go_on(ros_context, executor, spin_until):
+    probe = MarkerProbe(ros_context)
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=30.0),
+        Parameter("markers_max_rate", value=0.01)])  # one array per 100 wall s
+    for n in (probe, sim):
+        executor.add_node(n)
+    assert spin_until(lambda: sim.visualisation.marker_pub.get_subscription_count() == 1
+                      and probe.cmd_pub.get_subscription_count() == 1)
+    for _ in range(5):
+        ticks = sim.ticks
+        probe.cmd_pub.publish(Twist())
+        assert spin_until(lambda t=ticks: sim.ticks == t + 1 and len(probe.ranges) >= t)
+    assert spin_until(lambda: len(probe.ranges) >= sim.ticks - 1)
+    assert len(probe.arrays) == 1 and {m.ns for m in probe.arrays[0].markers} >= {"arena", "car"}
