@@ -8,7 +8,7 @@ sim:
     cmd_timeout: 0.5            # realtime: sim s without cmd_vel before the car stops (0: hold forever)
     use_stamped_cmd_vel: false  # true: cmd_vel is geometry_msgs/TwistStamped
     seed: 0                     # start pose, sensor noise, resets
-    markers_max_rate: 30.0      # sim/markers: most arrays per wall second (0: every tick)
+    markers_max_rate: 10.0      # sim/markers: most arrays per wall second (0: every tick)
     # World
     arena_diameter: 1.45        # inner diameter of the circular wall
     wall_segments: 128          # the wall as a closed polygon (the sonars see the exact circle)

@@ -174,12 +174,15 @@ def process_cpu_seconds(pid: int) -> float:
 
 
 def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tuple[float, float]]:
-    """Alternating rounds of the one-process closed loop without and with `qpicar record` of all topics.
+    """Alternating rounds of the two-process closed loop (sim | responder) without and with `qpicar record`.
 
-    The recorder runs as its own process, as a user runs it, pinned to `recorder_cpu` (-1: the loop's CPU,
-    the worst case where the two share one core). The rate with it pays for every message the sim now sends
-    to one more process and for the debug topics the sim only builds for a listener; the recorder's own CPU
-    time per message is printed beside it. Returns [(ticks/s without, ticks/s with)] per round.
+    Two processes, as the training graph runs, not the one-process loop: there a reader in another process
+    makes Fast DDS deliver faster (the loop ran up to 2x faster with any remote reader of one of its topics,
+    measured here), which would hide the cost. The recorder records all topics as its own process, as a
+    user runs it, pinned to `recorder_cpu` (-1: the loop's CPU, the worst case where they share one core).
+    The rate with it pays for every message the sim now sends to one more process and for the debug topics
+    (sim/odom, sim/contact, sim/markers) the sim only builds for a listener; the recorder's own CPU time is
+    printed beside it. Returns [(ticks/s without, ticks/s with)] per round.
     """
     import tempfile
 
@@ -188,7 +191,7 @@ def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tupl
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(rounds):
-            without = bench_one_process(seconds, "single")
+            without = bench_two_processes(seconds, "single")
             out = Path(tmp, f"r{k}.mcap")
             recorder = subprocess.Popen([*pin, sys.executable, "-m", "qpicar_ros.cli", "record", "-o", str(out)],
                                         cwd=root, env=os.environ.copy(), stdout=subprocess.PIPE,
@@ -196,7 +199,7 @@ def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tupl
             try:
                 time.sleep(3.0)  # the recorder's imports and start-up stay out of the measurement
                 cpu_before = process_cpu_seconds(recorder.pid)
-                with_recording = bench_one_process(seconds, "single")
+                with_recording = bench_two_processes(seconds, "single")
                 cpu = process_cpu_seconds(recorder.pid) - cpu_before
             finally:
                 recorder.send_signal(signal.SIGINT)

@@ -27,7 +27,7 @@ ECHO_COLOUR = (0.1, 0.7, 0.2, 0.8)
 NO_ECHO_COLOUR = (0.6, 0.6, 0.6, 0.5)  # +inf: drawn to max_range
 TOO_NEAR_COLOUR = (0.9, 0.1, 0.1, 0.8)  # -inf: drawn to min_range
 LINE_WIDTH = 0.01  # m
-CONE_ARC_POINTS = 9
+CONE_ARC_POINTS = 7
 CIRCLE_POINTS = 32
 
 

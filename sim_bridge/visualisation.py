@@ -62,7 +62,7 @@ def set_yaw(quaternion, yaw: float) -> None:
 class SimVisualisation:
     def __init__(self, node, config):
         self.node, self.config = node, config
-        self.max_rate = declare(node, "markers_max_rate", 30.0, f"{MARKERS_TOPIC}: most arrays per wall second "
+        self.max_rate = declare(node, "markers_max_rate", 10.0, f"{MARKERS_TOPIC}: most arrays per wall second "
                                 "(0: one every tick)", low=0.0, high=10000.0, read_only=True)
         self.marker_pub = node.create_publisher(MarkerArray, MARKERS_TOPIC, MARKER_QOS)
         self._scene = [to_marker(spec) for spec in scene_markers(config)]

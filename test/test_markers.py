@@ -9,7 +9,7 @@ from sensor_msgs.msg import Range
 from visualization_msgs.msg import Marker, MarkerArray
 
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONARS
-from sim_bridge.markers import LINE_LIST, cone_length, scene_markers, step_markers
+from sim_bridge.markers import CONE_ARC_POINTS, LINE_LIST, cone_length, scene_markers, step_markers
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 from sim_bridge.sonar import mount_points
 from sim_bridge.visualisation import MARKERS_TOPIC, TFMessage
@@ -42,7 +42,7 @@ def test_each_cone_is_drawn_from_its_mount_to_its_reading():
         mx, my = mounts[sonar.name]
         assert marker.points[0] == pytest.approx((x + math.cos(yaw) * mx - math.sin(yaw) * my,
                                                   y + math.sin(yaw) * mx + math.cos(yaw) * my))
-        assert cone_lengths(marker.points) == pytest.approx([result.readings[sonar.name]] * 9)
+        assert cone_lengths(marker.points) == pytest.approx([result.readings[sonar.name]] * CONE_ARC_POINTS)
         # Across the beam: the arc's ends are 2 x half angle apart as seen from the mount.
         (ox, oy), (ax, ay), (bx, by) = marker.points[0], marker.points[1], marker.points[-2]
         spread = math.atan2(by - oy, bx - ox) - math.atan2(ay - oy, ax - ox)
@@ -57,8 +57,8 @@ def test_special_readings_draw_to_the_range_limits_or_not_at_all():
     readings = {s.name: v for s, v in zip(SONARS, (math.inf, -math.inf, math.nan, 0.5, 0.5, 0.5), strict=True)}
     result = StepResult(0.0, readings, False, (0.0, 0.0, 0.0), (0.0, 0.0))
     _, no_echo, too_near, dropped, *_ = step_markers(cfg, result)
-    assert cone_lengths(no_echo.points) == pytest.approx([cfg.sonar_max_range] * 9)
-    assert cone_lengths(too_near.points) == pytest.approx([cfg.sonar_min_range] * 9)
+    assert cone_lengths(no_echo.points) == pytest.approx([cfg.sonar_max_range] * CONE_ARC_POINTS)
+    assert cone_lengths(too_near.points) == pytest.approx([cfg.sonar_min_range] * CONE_ARC_POINTS)
     assert dropped.delete and cone_length(math.nan, cfg) is None
 
 
@@ -103,7 +103,7 @@ def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_cont
     for sonar, marker in zip(SONARS, sorted(by_ns["sonar_cones"], key=lambda m: m.id), strict=True):
         reading = probe.ranges[stamp][sonar.name]
         assert marker.type == Marker.LINE_STRIP and math.isfinite(reading)
-        assert cone_lengths([(p.x, p.y) for p in marker.points]) == pytest.approx([reading] * 9, abs=1e-6)
+        assert cone_lengths([(p.x, p.y) for p in marker.points]) == pytest.approx([reading] * CONE_ARC_POINTS, abs=1e-6)
 
 
 def test_sonar_frames_sit_on_the_mounts_the_simulator_casts_from(ros_context):
