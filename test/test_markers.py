@@ -73,15 +73,21 @@ class MarkerProbe(Node):
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)
 
 
-def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_context, executor, spin_until):
-    params = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=30.0),
-              Parameter("circle_obstacles", value=[0.3, 0.3, 0.05]), Parameter("markers_max_rate", value=0.0)]
+def lockstep_sim_and_probe(ros_context, executor, spin_until, **params):
+    """A lockstep sim (waiting 30 s for each command) and a MarkerProbe, connected, on the test executor."""
     probe = MarkerProbe(ros_context)
-    sim = SimNode(context=ros_context, parameter_overrides=params)
+    params = {"mode": "lockstep", "lockstep_timeout": 30.0, **params}
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     for n in (probe, sim):
         executor.add_node(n)
     assert spin_until(lambda: sim.visualisation.marker_pub.get_subscription_count() == 1
                       and probe.cmd_pub.get_subscription_count() == 1)
+    return sim, probe
+
+
+def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_context, executor, spin_until):
+    sim, probe = lockstep_sim_and_probe(ros_context, executor, spin_until, circle_obstacles=[0.3, 0.3, 0.05],
+                                        markers_max_rate=0.0)
     for _ in range(3):
         ticks = sim.ticks
         probe.cmd_pub.publish(Twist())
@@ -143,14 +149,7 @@ def test_tf_static_and_tf_reach_a_subscriber(ros_context, executor, spin_until):
 
 
 def test_markers_are_throttled_to_their_wall_rate_while_the_ticks_go_on(ros_context, executor, spin_until):
-    probe = MarkerProbe(ros_context)
-    sim = SimNode(context=ros_context, parameter_overrides=[
-        Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=30.0),
-        Parameter("markers_max_rate", value=0.01)])  # one array per 100 wall s
-    for n in (probe, sim):
-        executor.add_node(n)
-    assert spin_until(lambda: sim.visualisation.marker_pub.get_subscription_count() == 1
-                      and probe.cmd_pub.get_subscription_count() == 1)
+    sim, probe = lockstep_sim_and_probe(ros_context, executor, spin_until, markers_max_rate=0.01)  # 1 per 100 s
     for _ in range(5):
         ticks = sim.ticks
         probe.cmd_pub.publish(Twist())
