@@ -33,6 +33,7 @@ setup(
             "recovery = qpicar_ros.recovery_node:main",
             "agent = qpicar_ros.agent_node:main",
             "hardware = qpicar_ros.hardware_node:main",
+            "recorder = qpicar_ros.recorder_node:main",
             "qpicar = qpicar_ros.cli:main",
         ],
     },

@@ -62,6 +62,20 @@ GRAPHS: dict[str, tuple[NodeSpec, ...]] = {
 }
 
 
+# `record:=true` adds this node to any graph: every topic to MCAP (recorder.output:=FILE.mcap).
+RECORDER = NodeSpec("recorder", "recorder", "recorder.yaml")
+
+
+def graph_for(name: str, items=()) -> tuple[NodeSpec, ...]:
+    """The graph `name`, with the recorder if the command-line `items` hold record:=true."""
+    values = [i.partition(":=")[2] for i in items if i.partition(":=")[0] == "record"]
+    try:
+        record = bool(values) and yaml.safe_load(values[-1] or "false") is True
+    except yaml.YAMLError as e:
+        raise ValueError(f"bad value in record:={values[-1]}: {e}") from None
+    return graph(name) + ((RECORDER,) if record else ())
+
+
 def graph(name: str) -> tuple[NodeSpec, ...]:
     try:
         return GRAPHS[name]
@@ -147,7 +161,8 @@ def parse_assignments(items, specs) -> tuple[dict[str, dict], dict[str, str]]:
 
 
 # Launch arguments every graph (and every launch file) accepts.
-LAUNCH_ARGUMENTS = {"namespace": "ROS namespace of every node, e.g. /car1 (default: none)"}
+LAUNCH_ARGUMENTS = {"namespace": "ROS namespace of every node, e.g. /car1 (default: none)",
+                    "record": "true: a recorder node records every topic to MCAP (recorder.output:=FILE.mcap)"}
 
 
 def _declared(spec: NodeSpec) -> dict:
@@ -168,11 +183,11 @@ def launch_description(graph_name: str):
 
     from launch import LaunchDescription
 
-    specs = graph(graph_name)
-
     def nodes(context, *args, **kwargs):
         # ros2 launch puts every name:=value of the command line into the launch configurations.
-        items = [f"{k}:={v}" for k, v in context.launch_configurations.items() if _is_assignment(k, specs)]
+        configured = [f"{k}:={v}" for k, v in context.launch_configurations.items()]
+        specs = graph_for(graph_name, configured)
+        items = [item for item in configured if _is_assignment(item.partition(":=")[0], specs)]
         overrides, launch_args = parse_assignments(items, specs)
         return [
             Node(

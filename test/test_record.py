@@ -155,3 +155,33 @@ def test_qpicar_record_stops_on_sigint_with_a_complete_file(ros_context, executo
     assert len(stamps) >= 10 and all(b - a == period_ns for a, b in zip(stamps, stamps[1:], strict=False))
     assert f"{path}: {len(stamps) + len(got['/clock'])} messages on 2 topics" in out
     assert list(tmp_path.iterdir()) == [path]
+
+
+def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spin_until, tmp_path):
+    from qpicar_ros.recorder_node import RecorderNode
+
+    path = tmp_path / "node.mcap"
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0)])
+    recorder = RecorderNode(context=ros_context, parameter_overrides=[
+        Parameter("output", value=str(path)), Parameter("topics", value=["sonar/rear", "sim/odom"])])
+    for n in (sim, recorder):
+        executor.add_node(n)
+    channels = recorder.recording.channels
+    assert spin_until(lambda: "/sonar/rear" in channels and recorder.recording.counts[channels["/sonar/rear"]] >= 5
+                      and "/sim/odom" in channels, timeout=20.0)
+    assert not path.exists()
+    executor.remove_node(recorder)
+    recorder.destroy_node()
+    got = read_back(path)
+    assert {topic for topic, _, _ in got["_connections"]} == {"/sonar/rear", "/sim/odom"}
+    assert len(got["/sonar/rear"]) >= 5 and {m.header.frame_id for _, _, m in got["/sonar/rear"]} == {"sonar_rear_link"}
+
+
+def test_launch_with_record_true_adds_the_recorder_node(capsys, tmp_path):
+    out = tmp_path / "graph.mcap"
+    assert qpicar(["launch", "--dry-run", "sim", "record:=true", f"recorder.output:={out}"]) == 0
+    printed = capsys.readouterr().out
+    assert "recorder --ros-args -r __node:=recorder" in printed and f"output: {out}" in printed
+    assert qpicar(["launch", "--dry-run", "sim", f"recorder.output:={out}"]) == 2  # no recorder in the graph
+    assert qpicar(["launch", "--dry-run", "sim", "record:=false"]) == 0
+    assert "recorder --ros-args" not in capsys.readouterr().out

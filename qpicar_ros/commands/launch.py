@@ -36,8 +36,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    specs = graphs.graph(args.graph)
     try:
+        specs = graphs.graph_for(args.graph, args.assignments)
         overrides, launch_args = graphs.parse_assignments(args.assignments, specs)
         if args.dry_run:
             return _dry_run(specs, overrides, launch_args)

@@ -1,0 +1,7 @@
+# The recorder node (qpicar_ros/recorder_node.py; `qpicar launch ... record:=true` adds it to a graph).
+recorder:
+  ros__parameters:
+    output: ""          # MCAP file; empty: <data dir>/recordings/<date-time>.mcap (never overwritten)
+    overwrite: false
+    compression: zstd   # zstd | lz4 | none
+    # topics: [sonar/front, sim/odom]   # leave out for every topic
