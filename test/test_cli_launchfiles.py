@@ -63,8 +63,10 @@ def test_every_launch_file_compiles():
 def test_launch_file_builds_its_graph_from_graphs_py(file_name, fake_launch):
     graph = graphs.graph(FILES[file_name])
     declared, nodes = nodes_of(LAUNCH_DIR / file_name, {})
-    assert declared == {"namespace": ""}
+    assert declared == {"namespace": "", "record": ""}
     assert [n.kwargs["executable"] for n in nodes] == [s.executable for s in graph]
+    _, recorded = nodes_of(LAUNCH_DIR / file_name, {"record": "true"})
+    assert [n.kwargs["executable"] for n in recorded] == [s.executable for s in graph] + ["recorder"]
     assert set(n.kwargs["executable"] for n in nodes) <= set(launcher.executables())
     for node, spec in zip(nodes, graph, strict=True):
         assert (graphs.config_dir() / spec.config).is_file()
