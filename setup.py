@@ -13,7 +13,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.rviz")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     # ROS 2 packages (rclpy, messages) come from apt on a ROS machine and from
@@ -21,7 +21,7 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "pymunk>=7,<8", "PyYAML"],
     extras_require={"gym": ["gymnasium>=1.0"], "hardware": ["spidev", "smbus2", "gpiozero"],
                     # qpicar sweep --backend ray
-                    "ray": ["ray"]},
+                    "ray": ["ray"], "tensorboard": ["tensorboard"]},
     zip_safe=True,
     maintainer="qpicar_ros developers",
     maintainer_email="qpicar@example.com",
@@ -36,6 +36,7 @@ setup(
             "recovery = qpicar_ros.entry_points:recovery",
             "agent = qpicar_ros.entry_points:agent",
             "hardware = qpicar_ros.entry_points:hardware",
+            "recorder = qpicar_ros.entry_points:recorder",
             "qpicar = qpicar_ros.cli:main",
         ],
     },

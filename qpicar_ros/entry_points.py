@@ -15,6 +15,7 @@ NODE_MODULES = {
     "recovery": "qpicar_ros.recovery_node",
     "agent": "qpicar_ros.agent_node",
     "hardware": "qpicar_ros.hardware_node",
+    "recorder": "qpicar_ros.recorder_node",
 }
 
 
@@ -51,3 +52,7 @@ def agent():
 
 def hardware():
     return _main("hardware")
+
+
+def recorder():
+    return _main("recorder")

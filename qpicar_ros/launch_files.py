@@ -48,10 +48,13 @@ def launch_description(graph_name: str):
 
     from launch import LaunchDescription
 
-    specs = graphs.graph(graph_name)
+    # Declared: the graph's arguments and the recorder's, which record:=true adds (graphs.graph_for).
+    declared = graphs.graph(graph_name) + (graphs.RECORDER,)
 
     def nodes(context, *args, **kwargs):
-        items = assignments(context.launch_configurations, getattr(context, "argv", None), specs)
+        configured = context.launch_configurations
+        specs = graphs.graph_for(graph_name, [f"{k}:={v}" for k, v in configured.items() if k == "record"])
+        items = assignments(configured, getattr(context, "argv", None), specs)
         overrides, launch_args = graphs.parse_assignments(items, specs)
         return [
             Node(
@@ -65,7 +68,7 @@ def launch_description(graph_name: str):
 
     return LaunchDescription([
         *(DeclareLaunchArgument(name, default_value="", description=text)
-          for name, text in launch_arguments(specs).items()),
+          for name, text in launch_arguments(declared).items()),
         OpaqueFunction(function=nodes),
     ])
 

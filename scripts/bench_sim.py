@@ -5,6 +5,7 @@
 
 Headless: the World on every fidelity profile (sim_bridge/fidelity.py: ideal and car) side by side, in
 interleaved one-second rounds so that the machine's load hits every profile alike.
+    .venv/bin/python scripts/bench_sim.py --record [--rounds 5] [--recorder-cpu 1]   # without / with `qpicar record`
 
 Closed loop: the sim node in lockstep mode and a trivial responder node that
 answers each complete six-sonar set with one Twist (random left/forward/right),
@@ -18,6 +19,7 @@ of its own.
 import argparse
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -180,16 +182,71 @@ def bench_two_processes(seconds: float, kind: str) -> float:
             child.wait()
 
 
+def process_cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a running process (/proc/<pid>/stat)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tuple[float, float]]:
+    """Alternating rounds of the two-process closed loop (sim | responder) without and with `qpicar record`.
+
+    Two processes, as the training graph runs, not the one-process loop: there a reader in another process
+    makes Fast DDS deliver faster (the loop ran up to 2x faster with any remote reader of one of its topics,
+    measured here), which would hide the cost. The recorder records all topics as its own process, as a
+    user runs it, pinned to `recorder_cpu` (-1: the loop's CPU, the worst case where they share one core).
+    The rate with it pays for every message the sim now sends to one more process and for the debug topics
+    (sim/odom, sim/contact, sim/markers) the sim only builds for a listener; the recorder's own CPU time is
+    printed beside it. Returns [(ticks/s without, ticks/s with)] per round.
+    """
+    import tempfile
+
+    root = Path(__file__).resolve().parent.parent
+    pin = [] if recorder_cpu < 0 else ["taskset", "-c", str(recorder_cpu)]
+    results = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(rounds):
+            without = bench_two_processes(seconds, "single")
+            out = Path(tmp, f"r{k}.mcap")
+            recorder = subprocess.Popen([*pin, sys.executable, "-m", "qpicar_ros.cli", "record", "-o", str(out)],
+                                        cwd=root, env=os.environ.copy(), stdout=subprocess.PIPE,
+                                        stderr=subprocess.DEVNULL, text=True)
+            try:
+                time.sleep(3.0)  # the recorder's imports and start-up stay out of the measurement
+                cpu_before = process_cpu_seconds(recorder.pid)
+                with_recording = bench_two_processes(seconds, "single")
+                cpu = process_cpu_seconds(recorder.pid) - cpu_before
+            finally:
+                recorder.send_signal(signal.SIGINT)
+                summary = recorder.communicate(timeout=30)[0].splitlines()
+            messages = int(summary[0].split(": ")[1].split()[0])
+            print(f"round {k + 1}: without {without:,.0f} ticks/s, recording all topics {with_recording:,.0f} "
+                  f"ticks/s ({with_recording / without - 1:+.1%}); the recorder used {cpu:.2f} CPU s meanwhile and "
+                  f"wrote {messages} messages, {out.stat().st_size / 1e6:.1f} MB", flush=True)
+            results.append((without, with_recording))
+    return results
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="wall seconds per measurement")
     parser.add_argument("--cpu", type=int, default=0, help="pin to this CPU (-1: no pinning)")
     parser.add_argument("--headless-only", action="store_true", help="only the headless World, no ROS")
+    parser.add_argument("--record", action="store_true", help="only: closed loop without / with recording")
+    parser.add_argument("--rounds", type=int, default=5, help="--record: alternating rounds")
+    parser.add_argument("--recorder-cpu", type=int, default=1, help="--record: pin the recorder here (-1: --cpu)")
     args = parser.parse_args()
     os.environ.update(isolated_env())  # localhost only, a free ROS domain; inherited by the child process
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     print(f"cpu={args.cpu} ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} seconds={args.seconds}")
+    if args.record:
+        results = bench_recording(args.seconds, args.rounds, args.recorder_cpu)
+        without, with_recording = (statistics.median(r[i] for r in results) for i in (0, 1))
+        print(f"median of {len(results)} rounds: without {without:,.0f} ticks/s, recording {with_recording:,.0f} "
+              f"ticks/s ({with_recording / without - 1:+.1%})")
+        return
     rates = bench_headless_profiles(args.seconds)
     for name, rate in rates.items():
         print(f"headless World steps/s, {name} profile (six 5-ray cones, random actions): {rate:,.0f} "
