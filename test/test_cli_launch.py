@@ -165,12 +165,12 @@ def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, 
         # The sim graph stamps its commands with the tick they answer (qpicar_ros/cmd_vel.py); the car's are Twist.
         command_type = TwistStamped if graph == "sim" else Twist
         probe.create_subscription(command_type, "cmd_vel", commands.append, 10)
-        # The graph works: the discretiser turns the sonars into states, the agent answers them (a moving command:
-        # the discretiser's stops while a sonar is stale are zero).
+        # The graph works: the discretiser turns the sonars into states, the agent answers them (moving commands:
+        # the discretiser's stops while a sonar is stale are zero). Three, so it has learned (and will save) a step.
         def driving(msg) -> bool:
             return (msg.twist if graph == "sim" else msg).linear.x > 0.0
 
-        assert spin_until(lambda: len(states) > 20 and any(map(driving, commands)), timeout=30.0), "".join(lines)
+        assert spin_until(lambda: len(states) > 20 and sum(map(driving, commands)) >= 3, timeout=30.0), "".join(lines)
         pids = [int(line.rsplit("[", 1)[1].rstrip("]\n")) for line in lines if "process started with pid [" in line]
         assert len(pids) == len(graphs.GRAPHS[graph]) and all(alive(p) for p in pids)
         proc.send_signal(signal.SIGINT)
