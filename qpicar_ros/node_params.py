@@ -56,3 +56,14 @@ class AgentNodeParams:
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0,
                                              read_only=False)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """The recorder node (qpicar_ros/recorder_node.py); compression names as qpicar_ros.recording.COMPRESSIONS."""
+
+    output: str = params.field("", "MCAP file to write (empty: <data dir>/recordings/<date-time>.mcap)")
+    overwrite: bool = params.field(False, "replace the output if it exists")
+    compression: str = params.field("zstd", "chunk compression", choices=("lz4", "none", "zstd"))
+    topics: tuple[str, ...] = params.field((), "topics to record (empty: every topic, also those that appear later)",
+                                           array=str)

@@ -8,31 +8,25 @@ The file is complete (index, summary, its final name) once the node is destroyed
 """
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 
-from qpicar_ros.atomic_io import user_data_dir
+from qpicar_ros.node_params import RecorderParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.params import declare
-from qpicar_ros.recording import COMPRESSIONS, McapRecording
+from qpicar_ros.paths import user_data_dir
+from qpicar_ros.recording import McapRecording
+from qpicar_ros.ros_wiring import declare_params
 from qpicar_ros.topic_recorder import TopicRecorder
 
 
 class RecorderNode(Node):
+    PARAMETERS = (RecorderParams,)
+
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-        output = declare(self, "output", "", "MCAP file to write (empty: <data dir>/recordings/<date-time>.mcap)",
-                         read_only=True)
-        overwrite = declare(self, "overwrite", False, "replace the output if it exists", read_only=True)
-        compression = declare(self, "compression", "zstd", "chunk compression", choices=tuple(sorted(COMPRESSIONS)),
-                              read_only=True)
-        # Typed declaration: an empty list default would be typed BYTE_ARRAY by rclpy and refuse strings.
-        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description="topics to record (empty: every topic, also those that appear later)", read_only=True))
-        topics = list(self.get_parameter_or("topics", Parameter("topics", value=[])).value or [])
-        path = output or str(user_data_dir() / "recordings" / f"{time.strftime('%Y%m%d-%H%M%S')}.mcap")
-        self.recording = McapRecording(path, overwrite=overwrite, compression=compression)
+        config = declare_params(self, RecorderParams)
+        topics = list(config.topics)
+        path = config.output or str(user_data_dir() / "recordings" / f"{time.strftime('%Y%m%d-%H%M%S')}.mcap")
+        self.recording = McapRecording(path, overwrite=config.overwrite, compression=config.compression)
         self.recorder = TopicRecorder(self, self.recording, topics or None,
                                       use_sim_time=self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording {', '.join(topics) or 'every topic'} to {path}")

@@ -14,14 +14,15 @@ from qpicar_ros.agent_node import AgentNode
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretiser_node import DiscretiserNode
 from qpicar_ros.hardware_node import HardwareNode
+from qpicar_ros.recorder_node import RecorderNode
 from qpicar_ros.recovery_node import RecoveryNode
 from sim_bridge.sim_node import SimNode
 
 NODE_CLASSES = {"sim": SimNode, "discretiser": DiscretiserNode, "recovery": RecoveryNode, "agent": AgentNode,
-                "hardware": HardwareNode}
+                "hardware": HardwareNode, "recorder": RecorderNode}
 CAR_PARAMETERS = tuple(s.name for s in params.specs(CarModel))
 # Parameters a YAML file cannot show with their default: an empty list (YAML `[]` has no element type).
-UNSHOWN = {"circle_obstacles", "segment_obstacles"}
+UNSHOWN = {"circle_obstacles", "segment_obstacles", "topics"}
 
 
 def node_specs(executable: str) -> dict[str, params.Spec]:

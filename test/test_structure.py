@@ -68,7 +68,7 @@ def test_qpicar_ros_never_imports_sim_bridge():
 
 def test_no_node_module_imports_another_node_module():
     nodes = [p for package in ("qpicar_ros", "sim_bridge") for p in python_files(package) if p.stem.endswith("_node")]
-    assert len(nodes) == 5
+    assert len(nodes) == 6  # sim, discretiser, recovery, agent, hardware, recorder
     for path in nodes:
         others = [m for m in imported_modules(path) if m.rpartition(".")[2].endswith("_node")]
         assert not others, f"{path.name} imports {others}: shared wiring belongs in qpicar_ros/ros_wiring.py"
