@@ -35,6 +35,25 @@ sim:
     sonar_dropout: 0.0          # probability of a NaN reading
     sonar_min_range: 0.02       # below: -inf (REP 117)
     sonar_max_range: 2.55       # beyond: +inf (REP 117)
+    # Fidelity (sim_bridge/fidelity.py, msg_notes/sim.md "Fidelity profiles"): a named profile, then any of its
+    # parameters changed: [] keeps the profile's value, a number sets it, [low, high] samples it once per episode.
+    profile: car                # car (the real car's sensing and actuation) | ideal (exact, simultaneous, instant)
+    sensing_ping_period: []     # s per board slot (car: [0.055, 0.065]); 0: all sonars at the step's instant
+    sensing_board_channels: []  # slots per board cycle (car: 8)
+    sensing_grazing_angle: []   # rad, no echo beyond this incidence (car: [0.611, 0.785], 35..45 deg)
+    sensing_crosstalk_probability: []  # per ping (car: 0.005)
+    sensing_crosstalk_max_range: []    # m (car: 0.30)
+    sensing_dropout: []         # per ping, NaN (car: 0.02)
+    sensing_integer_cm: []      # truncate to whole cm (car: true)
+    actuation_servo_slew_rate: []      # rad/s (car: 5.24, 60 deg per 0.2 s)
+    actuation_max_wheel_angle: []      # rad at the servo's full lock (car: 0.524, 30 deg; ideal: max_steering)
+    actuation_motor_time_constant: []  # s (car: 0.15)
+    actuation_forward_duty: []  # PWM duty of forward_speed (0.65)
+    actuation_deadband_duty: [] # (car: 0.2)
+    actuation_battery: []       # speed factor (car: [0.85, 1.05])
+    actuation_yaw_rate_scale: []       # slip (car: [0.85, 1.0])
+    actuation_yaw_rate_noise_std: []   # rad/s (car: 0.15)
+    actuation_substeps: []      # (1)
     # Extra obstacles (flat lists; leave out for the empty arena):
     # circle_obstacles: [0.3, 0.0, 0.05]           # x, y, radius, ...
     # segment_obstacles: [-0.2, 0.3, 0.2, 0.3]     # x1, y1, x2, y2, ...

@@ -39,9 +39,14 @@ class Spec:
     array: type | None = None  # element type of a list parameter (declared with it even when empty)
     to_field: Callable | None = None  # parameter value -> field value (None: as is)
     field_type: type | None = None  # type of the field's default (tuple or list for a list parameter)
+    # A parameter of more than one type (declared with dynamic typing): value -> why it cannot be one, or None.
+    accepts: Callable | None = None
 
     def check(self, value) -> str | None:
         """Why `value` cannot be this parameter (type, range, choices), or None."""
+        if self.accepts is not None:
+            why = self.accepts(value)
+            return None if why is None else f"{self.name}={value!r}: {why}"
         kind = type(self.default)
         if kind is list:
             ok = isinstance(value, list | tuple) and all(_is_a(v, self.array) for v in value)
@@ -65,11 +70,15 @@ def _is_a(value, kind) -> bool:
 
 
 def field(default, description: str, *, low=None, high=None, choices=None, read_only: bool = True,
-          name: str | None = None, array: type | None = None, to_field: Callable | None = None):
-    """A dataclass field that is a node parameter; read-only unless the node handles changes."""
+          name: str | None = None, array: type | None = None, to_field: Callable | None = None,
+          accepts: Callable | None = None):
+    """A dataclass field that is a node parameter; read-only unless the node handles changes.
+
+    With `accepts` (value -> why not, or None) the parameter may take values of several types (a number or a
+    list, say): that check replaces the type and range checks, and nodes declare it with dynamic typing."""
     meta = {_PARAM: {"description": description, "low": low, "high": high,
                      "choices": tuple(choices) if choices is not None else None, "read_only": read_only,
-                     "name": name, "array": array, "to_field": to_field}}
+                     "name": name, "array": array, "to_field": to_field, "accepts": accepts}}
     if isinstance(default, list):
         return dataclasses.field(default_factory=lambda: list(default), metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -147,7 +156,7 @@ def _build(cls, values: Mapping):
 
 def _plain(value):
     """Array parameters come back from rclpy as array.array: plain lists here."""
-    return value if isinstance(value, str | bool | int | float | list | tuple) else list(value)
+    return value if value is None or isinstance(value, str | bool | int | float | list | tuple) else list(value)
 
 
 def _field_value(spec: Spec, value):

@@ -80,6 +80,11 @@ _ARRAY_TYPES = {float: Parameter.Type.DOUBLE_ARRAY, int: Parameter.Type.INTEGER_
 
 
 def _declare_spec(node, spec: params.Spec, read_only: bool):
+    if spec.accepts is not None:  # several types (a number or a [low, high] list): build() checks the value
+        # An empty-list default is declared unset (None), as a params file's [] is.
+        node.declare_parameter(spec.name, None if spec.default == [] else spec.default, ParameterDescriptor(
+            description=spec.description, read_only=read_only, dynamic_typing=True))
+        return node.get_parameter(spec.name).value
     if spec.default == []:
         # An empty default would make rclpy type the parameter BYTE_ARRAY and refuse a YAML list: declare the type.
         node.declare_parameter(spec.name, _ARRAY_TYPES[spec.array],

@@ -267,7 +267,7 @@ def main(argv=None) -> None:
     command = argv.pop(0) if argv and argv[0] in ("random", "dqn", "checks", "baselines") else "random"
     parser = argparse.ArgumentParser(prog=f"python -m sim_bridge.calibration {command}",
                                      description=__doc__.splitlines()[0])
-    parser.add_argument("--profile", default="ideal", choices=sorted(PROFILES), help="fidelity profile")
+    parser.add_argument("--profile", default="car", choices=sorted(PROFILES), help="fidelity profile (default car)")
     parser.add_argument("--set", action="append", default=[], metavar="PART.NAME=VALUE",
                         help="change one profile parameter, e.g. actuation.max_wheel_angle_deg=25 or "
                              "sensing.ping_period=0.05:0.07 (repeatable)")

@@ -1,6 +1,7 @@
 """How faithful the simulated car is to the real one: sensing and actuation effects, profiles, randomisation (no ROS).
 
-    WorldConfig(fidelity=PROFILES["car"])     # or fidelity_profile("car"); the default is "ideal"
+    WorldConfig(profile="ideal")             # a named profile (PROFILES); the default is "car"
+    WorldConfig(fidelity=PROFILES["car"])     # or a FidelityProfile object; it wins over `profile`
 
 A profile is a SensingFidelity plus an ActuationFidelity. Every numeric parameter is either a value or a
 (low, high) range sampled uniformly once per episode (World construction and every World.reset()) from the
@@ -21,11 +22,14 @@ full lock (the linkage); the motor speed follows the PWM duty the driver would s
 a dead band and a per-episode battery factor, with a first-order lag; the yaw rate is scaled (slip) and gets
 white noise per control period.
 """
+import dataclasses
 import math
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 
 import numpy as np
+
+from qpicar_ros import params
 
 Param = float | tuple[float, float]  # a value, or (low, high): sampled uniformly once per episode
 
@@ -163,6 +167,111 @@ def fidelity_profile(name: str) -> FidelityProfile:
         return PROFILES[name]
     except KeyError:
         raise ValueError(f"unknown fidelity profile {name!r}; known: {', '.join(PROFILES)}") from None
+
+
+# -- as node parameters ----------------------------------------------------------------------------------------
+# Every field of SensingFidelity / ActuationFidelity is a sim node parameter `sensing_<field>` / `actuation_<field>`
+# (SI units: s, rad, m, rad/s). [] (the default) keeps the profile's value; a number (or true/false) sets it; a
+# [low, high] list makes it a range sampled once per episode (the fields typed Param). [] and not "": a ROS params
+# file's [] declares the parameter unset, which a later params file may still set to a number or a list.
+# msg_notes/sim.md, "Profile files".
+PARAMETER_DESCRIPTIONS = {
+    "sensing": {
+        "ping_period": "s per Octasonic board slot (one channel's ping); 0: every sonar reads at the step's instant",
+        "board_channels": "slots per board cycle (the board pings this many channels in turn)",
+        "grazing_angle": "rad; a surface hit at a larger incidence (from its normal) sends no echo",
+        "crosstalk_probability": "per ping: a spurious short echo instead of the true range",
+        "crosstalk_max_range": "m; a spurious echo reads uniformly in [sonar_min_range, this]",
+        "dropout": "per ping: no echo line (NaN); on top of sonar_dropout",
+        "integer_cm": "truncate to whole centimetres like the firmware (false: round to 1 cm)",
+    },
+    "actuation": {
+        "servo_slew_rate": "rad/s the steering servo turns at most",
+        "max_wheel_angle": "rad the wheels turn at the servo's full lock (the linkage)",
+        "motor_time_constant": "s, first-order lag of the speed; 0: instant",
+        "forward_duty": "PWM duty of forward_speed (the driver's speed scale)",
+        "deadband_duty": "PWM duty below which the motor does not turn",
+        "battery": "speed at forward_duty / forward_speed (charge, motor spread)",
+        "yaw_rate_scale": "actual / kinematic yaw rate (slip; < 1 understeer)",
+        "yaw_rate_noise_std": "rad/s, Gaussian yaw-rate noise drawn once per control period",
+        "substeps": "integration steps per control period for the servo slew and the motor lag",
+    },
+}
+_PARTS = {"sensing": SensingFidelity, "actuation": ActuationFidelity}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _unset(value) -> bool:
+    return value is None or (isinstance(value, list | tuple) and len(value) == 0)  # a ROS node gets None for []
+
+
+def _accepts(kind: str):
+    """The check of one fidelity parameter: [] (the profile's), a value of its kind, or for `range` a [low, high]."""
+    def check(value) -> str | None:
+        if _unset(value):
+            return None
+        if kind == "bool":
+            return None if isinstance(value, bool) else "expected true, false or [] (the profile's)"
+        if kind == "int":
+            return None if isinstance(value, int) and not isinstance(value, bool) else \
+                "expected an integer or [] (the profile's)"
+        if _is_number(value):
+            return None
+        if kind == "range" and isinstance(value, list | tuple) and len(value) == 2 and all(map(_is_number, value)):
+            return None if value[0] <= value[1] else "a range must be [low, high] with low <= high"
+        return "expected a number" + (", a [low, high] list" if kind == "range" else "") + " or [] (the profile's)"
+    return check
+
+
+def _setting(value):
+    """A parameter value as the settings field: () for the profile's, (low, high) for a range, else the value."""
+    if _unset(value):
+        return ()
+    return (float(value[0]), float(value[1])) if isinstance(value, list | tuple) else value
+
+
+def _kind(cls, name: str) -> str:
+    default = getattr(cls(), name)
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, int):
+        return "int"
+    return "float" if name == "forward_duty" else "range"
+
+
+def _settings_fields():
+    out = []
+    for part, cls in _PARTS.items():
+        for f in fields(cls):
+            kind = _kind(cls, f.name)
+            ranged = "; [low, high]: sampled per episode" if kind == "range" else ""
+            desc = PARAMETER_DESCRIPTIONS[part][f.name] + ranged
+            out.append((f"{part}_{f.name}", Param | bool | int | tuple,
+                        params.field((), desc + "; []: the profile's", accepts=_accepts(kind), to_field=_setting)))
+    return out
+
+
+def _apply(self, profile: FidelityProfile) -> FidelityProfile:
+    """`profile` with every parameter that is not () replaced."""
+    parts = {}
+    for part, cls in _PARTS.items():
+        changes = {}
+        for f in fields(cls):
+            value = getattr(self, f"{part}_{f.name}")
+            if value == ():
+                continue
+            changes[f.name] = float(value) if _kind(cls, f.name) in ("range", "float") and not isinstance(
+                value, tuple) else value
+        parts[part] = dataclasses.replace(getattr(profile, part), **changes) if changes else getattr(profile, part)
+    return FidelityProfile(**parts) if any(p is not getattr(profile, k) for k, p in parts.items()) else profile
+
+
+# The fidelity parameters of the sim node (a params.group of WorldConfig); apply(profile) -> the FidelityProfile.
+FidelitySettings = dataclasses.make_dataclass("FidelitySettings", _settings_fields(), frozen=True,
+                                              namespace={"apply": _apply, "__module__": __name__})
 
 
 # -- actuation -------------------------------------------------------------------------------------------------

@@ -82,13 +82,16 @@ class QPiCarEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         recovered = 0
+        self._reset_crashes = []
         if self.crashed and seed is None and not options.get("random_pose", False):
             recovered = self._recover()
         if recovered == 0:
             self._random_pose(seed, options.get("recovery_seed"))
         self.crashed = False
         self.episode_start = self.result.time
-        return self._observation(), self._info(crashes_during_reset=max(recovered - 1, 0))
+        # reset_crashes: (episode start, crash time) of each crash declared while recovering, as the crash log has them
+        return self._observation(), self._info(crashes_during_reset=max(recovered - 1, 0),
+                                               reset_crashes=list(self._reset_crashes))
 
     def step(self, action):
         if self.result is None:
@@ -152,6 +155,8 @@ class QPiCarEnv(gym.Env):
         for _ in range(MAX_RECOVERIES * 1000):
             self._advance(self.control.pick(self.tick, None))  # the crash tick's stop, then recovery's commands
             if self.tick.crash is not None:
+                crash = self.tick.crash
+                self._reset_crashes.append((crash.crash_time - crash.duration, crash.crash_time))
                 recoveries += 1
                 if recoveries > MAX_RECOVERIES:
                     return 0

@@ -21,7 +21,16 @@ import pymunk
 from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.layout import SONAR_BY_NAME, SONAR_MAX_RANGE, SONAR_MIN_RANGE
-from sim_bridge.fidelity import Board, Drivetrain, FidelityProfile, PoseHistory, measure_ping
+from sim_bridge.fidelity import (
+    PROFILES,
+    Board,
+    Drivetrain,
+    FidelityProfile,
+    FidelitySettings,
+    PoseHistory,
+    fidelity_profile,
+    measure_ping,
+)
 from sim_bridge.sonar import SonarArray, measure
 
 
@@ -56,10 +65,18 @@ class WorldConfig:
     segment_obstacles: tuple[tuple[float, float, float, float], ...] = params.field(
         (), "extra walls: flat list x1, y1, x2, y2, ... (m)", array=float,
         to_field=lambda flat: grouped_obstacles("segment_obstacles", flat))
-    # Not a node parameter: the sim node picks a profile by name (sim_bridge/fidelity.py); default ideal.
-    fidelity: FidelityProfile = params.in_code(FidelityProfile)
+    # How faithful to the real car (sim_bridge/fidelity.py, msg_notes/sim.md): a named profile, each of its
+    # parameters changed by the sensing_* / actuation_* parameters ("" keeps the profile's value).
+    profile: str = params.field("car", "fidelity profile: car (the real car's sensing and actuation) or ideal "
+                                "(simultaneous exact sonars, instant actuation)", choices=tuple(PROFILES))
+    fidelity_settings: FidelitySettings = params.group(FidelitySettings)
+    # Not a node parameter: the resolved profile. Left None it is `profile` with `fidelity_settings` applied; a
+    # FidelityProfile given in code (tests, calibration) wins over both.
+    fidelity: FidelityProfile | None = params.in_code(lambda: None)
 
     def __post_init__(self):
+        if self.fidelity is None:
+            object.__setattr__(self, "fidelity", self.fidelity_settings.apply(fidelity_profile(self.profile)))
         checks = {
             "arena_diameter": self.arena_diameter > 0,
             "car_length": self.car_length > 0,

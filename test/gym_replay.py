@@ -36,4 +36,6 @@ def gym_replay(overrides: dict, decisions, crash_log) -> list[tuple[float, tuple
         if terminated:
             writer.append(info["time"] - info["crash_free_duration"], info["time"])
             _, info = env.reset()
+            for start, end in info["reset_crashes"]:  # a crash on the state recovery handed back: recovered again
+                writer.append(start, end)
     return seen

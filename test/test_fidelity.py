@@ -27,8 +27,9 @@ def test_ideal_profile_reproduces_the_pre_fidelity_world_bit_for_bit():
         assert json.loads(json.dumps(trajectory(config, seed=3))) == reference[name], name
 
 
-def test_ideal_is_the_world_default():
-    assert WorldConfig().fidelity.is_ideal
+def test_car_is_the_world_default_and_ideal_a_named_profile():
+    assert WorldConfig().fidelity == CAR and WorldConfig().profile == "car"
+    assert WorldConfig(profile="ideal").fidelity.is_ideal
     assert fidelity_profile("ideal") == FidelityProfile()
     assert not CAR.is_ideal
     with pytest.raises(ValueError, match="unknown fidelity profile"):
@@ -237,7 +238,7 @@ def test_a_car_flush_against_the_wall_slides_along_it_instead_of_sticking():
     # the concave wall, so straight ahead it stops within a centimetre; the car profile's drivetrain slides on.
     hw = WorldConfig().car_width / 2
     x0 = math.sqrt((R - 0.002) ** 2 - HL ** 2) - hw  # the front-right corner 2 mm inside the skin
-    ideal = World(WorldConfig(sonar_rays=1), seed=0)
+    ideal = World(WorldConfig(profile="ideal", sonar_rays=1), seed=0)
     ideal.set_pose(x0, 0.0, math.pi / 2)
     sliding = world(actuation=ActuationFidelity(substeps=2))
     sliding.set_pose(x0, 0.0, math.pi / 2)
@@ -262,3 +263,26 @@ def test_plain_python_wall_echo_equals_the_vectorised_cast():
         vectorised = w.sonars.echo_distances(xs, ys, yaws, R, (), (), min_cos)
         plain = [w.sonars.wall_echo(i, xs[i], ys[i], yaws[i], R, min_cos) for i in range(6)]
         assert plain == pytest.approx(vectorised.tolist(), abs=1e-12)
+
+
+def test_profile_and_fidelity_parameters_reach_the_world_on_every_path(tmp_path):
+    from qpicar_ros import params
+    from sim_bridge.gym_env import QPiCarEnv
+    from sim_bridge.headless import GraphConfig, HeadlessRun
+
+    settings = {"profile": "ideal", "sensing_crosstalk_probability": 0.01, "actuation_battery": [0.9, 1.0],
+                "sensing_integer_cm": True, "actuation_substeps": 2}
+    expected = FidelityProfile(SensingFidelity(crosstalk_probability=0.01, integer_cm=True),
+                               ActuationFidelity(battery=(0.9, 1.0), substeps=2))
+    assert params.build(WorldConfig, settings).fidelity == expected
+    assert GraphConfig.of({"sim": settings}).sim.world.fidelity == expected
+    overrides = {"sim": settings, "recovery": {"crash_log": str(tmp_path / "log.csv")},
+                 "agent": {"checkpoint": str(tmp_path / "q.npz")}}
+    assert HeadlessRun(overrides).world.config.fidelity == expected
+    assert QPiCarEnv(parameters={"sim": settings}).world.config.fidelity == expected
+    assert GraphConfig.of({}).sim.world.fidelity == CAR  # the default profile, config/sim.yaml's [] everywhere
+    assert params.build(WorldConfig, {"profile": "ideal"}).fidelity.is_ideal
+    for bad in ({"sensing_ping_period": [0.1]}, {"sensing_integer_cm": 1}, {"profile": "toy"},
+                {"actuation_battery": [1.1, 0.9]}, {"sensing_ping_period": -1.0}):
+        with pytest.raises(ValueError):
+            params.build(WorldConfig, bad)

@@ -46,7 +46,8 @@ def test_straight_drive_crashes_into_the_wall_and_is_terminated():
 
 def test_reset_after_a_crash_runs_the_recovery_where_the_car_stands():
     config = RecoveryConfig()
-    env = QPiCarEnv(recovery_config=config)
+    # The ideal world: the random-pose reset below must find a complete sonar set on its first tick (no dropouts).
+    env = QPiCarEnv(recovery_config=config, parameters={"sim": {"profile": "ideal"}})
     env.reset(seed=3)
     *_, info = drive_forward_until_crash(env)
     crash_time, crash_pose = info["time"], info["pose"]

@@ -103,7 +103,8 @@ def test_clock_advances_in_realtime_mode(graph, spin_until):
 
 
 def test_twist_moves_the_car_as_commanded(graph, spin_until):
-    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, sonar_noise_std=0.0)
+    # The ideal world: instant steering and speed.
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, sonar_noise_std=0.0, profile="ideal")
     sim.world.set_pose(0.0, 0.0, 0.5)
     period = sim.world.config.control_period
     for _ in range(4):
@@ -133,7 +134,7 @@ def test_lockstep_advances_exactly_one_period_per_command(graph, spin_until, exe
 
 
 def test_lockstep_timeout_advances_holding_the_last_command(graph, spin_until):
-    sim, probe = graph(mode="lockstep", lockstep_timeout=0.02, sonar_noise_std=0.0)
+    sim, probe = graph(mode="lockstep", lockstep_timeout=0.02, sonar_noise_std=0.0, profile="ideal")  # instant speed
     sim.world.set_pose(0.0, 0.0, 0.0)
     probe.send(0.2, 0.0)
     assert spin_until(lambda: sim.ticks >= 6)

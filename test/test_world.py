@@ -1,5 +1,4 @@
 """The simulated world without ROS: sonar geometry, contact, kinematics, determinism."""
-import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +14,7 @@ HL, HW = WorldConfig().car_length / 2, WorldConfig().car_width / 2
 
 def exact_world(**overrides) -> World:
     """A world without noise and with a single ray per sonar: readings are the geometric distance, rounded."""
-    return World(WorldConfig(**{"sonar_noise_std": 0.0, "sonar_rays": 1, **overrides}), seed=0)
+    return World(WorldConfig(**{"profile": "ideal", "sonar_noise_std": 0.0, "sonar_rays": 1, **overrides}), seed=0)
 
 
 def along_ray_to_wall(px: float, py: float, angle: float) -> float:
@@ -60,7 +59,7 @@ def test_cone_reports_the_nearest_echo():
 
 
 def test_noise_is_within_its_spread_and_quantised_to_1_cm():
-    world = World(WorldConfig(sonar_noise_std=0.005, sonar_rays=1), seed=3)
+    world = World(WorldConfig(profile="ideal", sonar_noise_std=0.005, sonar_rays=1), seed=3)
     truth = world.true_distances()["front"]
     samples = np.array([world.set_pose(0.0, 0.0, 0.0).readings["front"] for _ in range(400)])
     assert np.allclose(samples * 100, np.round(samples * 100))
@@ -129,7 +128,7 @@ def test_full_left_lock_drives_the_rear_axle_on_a_circle_of_the_wheelbase_radius
 
 def test_same_seed_gives_identical_runs_and_another_seed_differs():
     def run(seed):
-        world = World(WorldConfig(sonar_dropout=0.05), seed=seed)
+        world = World(WorldConfig(profile="ideal", sonar_dropout=0.05), seed=seed)
         out = [world.reset()]
         rng = np.random.default_rng(99)
         for _ in range(200):
@@ -141,7 +140,7 @@ def test_same_seed_gives_identical_runs_and_another_seed_differs():
 
 
 def test_reset_gives_collision_free_poses_with_clearance():
-    world = World(WorldConfig(sonar_noise_std=0.0), seed=1)
+    world = World(WorldConfig(profile="ideal", sonar_noise_std=0.0), seed=1)
     for _ in range(200):
         result = world.reset()
         assert not result.contact
@@ -152,7 +151,7 @@ def test_reset_gives_collision_free_poses_with_clearance():
 def test_reset_avoids_obstacles_and_sonars_see_them():
     obstacles = ((0.0, 0.0, 0.1),)
     wall = ((-0.3, 0.4, 0.3, 0.4),)
-    world = World(WorldConfig(sonar_noise_std=0.0, sonar_rays=1, circle_obstacles=obstacles,
+    world = World(WorldConfig(profile="ideal", sonar_noise_std=0.0, sonar_rays=1, circle_obstacles=obstacles,
                               segment_obstacles=wall), seed=2)
     for _ in range(100):
         x, y, _ = world.reset().pose
@@ -166,7 +165,7 @@ def test_reset_avoids_obstacles_and_sonars_see_them():
 
 
 def test_time_advances_one_control_period_per_step_and_reset_keeps_the_clock():
-    world = World(dataclasses.replace(WorldConfig(), control_period=0.05), seed=0)
+    world = World(WorldConfig(profile="ideal", control_period=0.05), seed=0)
     for _ in range(10):
         world.step(0.1, 0.0)
     assert world.time == pytest.approx(0.5)

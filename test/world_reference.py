@@ -45,7 +45,7 @@ def trajectory(config: WorldConfig, seed: int, steps: int = STEPS) -> list:
 
 
 def record() -> dict:
-    return {name: trajectory(WorldConfig(**overrides), seed=3) for name, overrides in CASES.items()}
+    return {name: trajectory(WorldConfig(profile="ideal", **overrides), seed=3) for name, overrides in CASES.items()}
 
 
 if __name__ == "__main__":
