@@ -48,3 +48,19 @@ class CarModel:
         """(linear.x, angular.z) for a learning action: forward at full left, straight or full right."""
         steering = {ACTION_LEFT: self.max_steering, ACTION_FORWARD: 0.0, ACTION_RIGHT: -self.max_steering}[action]
         return self.twist_for(self.forward_speed, steering)
+
+
+def wheel_angle_from_circle(diameter: float, wheelbase: float, offset: float = 0.0) -> float:
+    """The front wheels' angle (rad) of a car that drove a circle of `diameter` (m) at a fixed steering.
+
+    In the bicycle model the rear axle's midpoint runs on a circle of radius R = wheelbase / tan(angle), so
+    angle = atan(2 wheelbase / D). `offset` is how far ahead of the rear axle (m, on the car's centre line) the
+    point lies whose circle was measured (0: the rear axle's midpoint, e.g. the mean of the two rear tyres'
+    circles); such a point runs on sqrt(R^2 + offset^2). `qpicar hardware-check --wheel-angle-recipe`.
+    """
+    if not (diameter > 0.0 and wheelbase > 0.0):
+        raise ValueError(f"diameter and wheelbase must be positive (m), got {diameter}, {wheelbase}")
+    radius = diameter / 2.0
+    if radius <= abs(offset):
+        raise ValueError(f"a circle of diameter {diameter} m cannot pass {offset} m ahead of the rear axle")
+    return math.atan(wheelbase / math.sqrt(radius * radius - offset * offset))

@@ -65,3 +65,23 @@ def test_params_file_as_launch_writes_it(tmp_path):
     params.write_text("- not a mapping\n")
     with pytest.raises(ValueError, match="no `hardware"):
         load_params(params)
+
+
+def test_wheel_angle_from_the_full_lock_circle(capsys):
+    import math
+
+    from qpicar_ros.car_model import wheel_angle_from_circle
+
+    # 30 deg wheels, 0.14 m wheelbase: the rear axle runs on R = 0.14 / tan 30 deg = 0.24249 m, D = 0.48497 m.
+    assert math.degrees(wheel_angle_from_circle(0.48497, 0.14)) == pytest.approx(30.0, abs=0.001)
+    assert math.degrees(wheel_angle_from_circle(0.28, 0.14)) == pytest.approx(45.0)  # R = L: tan = 1
+    # The car's centre 0.07 m ahead of the rear axle runs on sqrt(R^2 + 0.07^2).
+    centre = 2.0 * math.hypot(0.24249, 0.07)
+    assert math.degrees(wheel_angle_from_circle(centre, 0.14, offset=0.07)) == pytest.approx(30.0, abs=0.001)
+    with pytest.raises(ValueError):
+        wheel_angle_from_circle(0.1, 0.14, offset=0.07)
+    assert qpicar(["hardware-check", "--circle-diameter", "0.28", "--wheelbase", "0.14"]) == 0
+    out = capsys.readouterr().out
+    assert "atan(2 L / D)" in out and "45.0 deg" in out
+    assert qpicar(["hardware-check", "--wheel-angle-recipe"]) == 0
+    assert "D = (D_inner + D_outer) / 2" in capsys.readouterr().out
