@@ -279,8 +279,8 @@ def test_the_hardware_driver_on_fake_devices_imports_no_octasonic_spidev_or_smbu
 ROSDEP_KEYS_NOBLE = {"python3-numpy", "python3-yaml", "python3-matplotlib", "python3-spidev-pip", "python3-smbus2",
                      "python3-gpiozero", "python3-pytest"}
 ROS_PACKAGES = {"rclpy", "ament_index_python", "builtin_interfaces", "std_msgs", "std_srvs", "sensor_msgs",
-                "geometry_msgs", "nav_msgs", "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs", "tf2_msgs", "launch",
-                "launch_ros"}
+                "geometry_msgs", "nav_msgs", "rosgraph_msgs", "diagnostic_msgs", "visualization_msgs", "tf2_msgs",
+                "launch", "launch_ros"}
 
 
 def test_package_xml_uses_only_rosdep_keys_that_exist_for_noble():
