@@ -22,29 +22,22 @@ import dataclasses
 import math
 import statistics
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from qpicar_ros.crash_stats import load_log
-from qpicar_ros.discretise import Thresholds, levels
-from qpicar_ros.driving_metrics import driving_metrics
-from qpicar_ros.layout import ACTION_LEFT, SONAR_NAMES
+from qpicar_ros.layout import ACTION_LEFT
 from qpicar_ros.learning.baselines import BASELINES
 from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from qpicar_ros.sonar_input import valid_range
+from sim_bridge.calibration_drive import Policy, drive  # one run of a fixed policy; re-exported
 from sim_bridge.fidelity import PROFILES, FidelityProfile, fidelity_profile
-from sim_bridge.world import World, WorldConfig
+from sim_bridge.world import WorldConfig
 
 BLOCK = 20  # episodes per row of the calibration table
-EXTENSION_LIMIT = 4  # the floor-mean extension of a run stops at this many times its length
 FLOOR_EPISODE = 140  # the first episode at the report's epsilon floor: 0.7 - 0.005 * 139 = 0.005
-
-# A policy: (episodes finished so far, the five state levels) -> action; it owns its random generator.
-Policy = Callable[[int, Sequence[int]], int]
 
 
 def baseline_policy(name: str, seed: int) -> Policy:
@@ -63,74 +56,6 @@ def original_dqn_policy(seed: int, schedule: EpsilonSchedule | None = None) -> P
         explore, action = rng.random(), int(rng.integers(0, 3))
         return action if explore < schedule.value(episodes) else ACTION_LEFT
     return act
-
-
-def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0,
-          min_episodes_from: tuple[int, int] | None = None) -> dict:
-    """Drive `policy` with the report's crash rule and recovery for `sim_seconds` of simulated time.
-
-    The crash rule, the recovery and the policy's levels see each sonar's latest valid reading (REP 117; a NaN keeps
-    the previous one), as the discretiser's and the recovery node's inputs hold them. Besides the episodes it
-    returns the driving metrics (qpicar_ros.driving_metrics) and the mean per-step reward of every reward of
-    qpicar_ros.learning.reward over the driving ticks (each action scored with the levels it led to).
-    With min_episodes_from = (n, first) the run goes on past sim_seconds until n episodes numbered >= first have
-    ended (for the epsilon-floor mean), at most to EXTENSION_LIMIT x sim_seconds (a car that never crashes must
-    not run forever).
-    """
-    world = World(config, seed=seed)
-    recovery = RecoveryController(RecoveryConfig(car=config.car), seed=seed + 1)
-    result = world.reset()
-    latest = dict.fromkeys(SONAR_NAMES, math.inf)
-    durations, contacts_driving, ticks, in_time = [], 0, 0, None
-    thresholds = Thresholds()
-    poses, actions, reward_sums, pending = [], [], dict.fromkeys(REWARDS, 0.0), None
-
-    def more():
-        if result.time < sim_seconds:
-            return True
-        if min_episodes_from is None or result.time >= EXTENSION_LIMIT * sim_seconds:
-            return False
-        n, first = min_episodes_from
-        return len(durations) - (first - 1) < n
-
-    while more():
-        for name, value in result.readings.items():
-            distance = valid_range(value, config.sonar_min_range, config.sonar_max_range)
-            if distance is not None:
-                latest[name] = distance
-        state = levels(latest, thresholds)
-        if pending is not None:  # the previous driving tick's action, scored with the state it led to
-            for name, reward in REWARDS.items():
-                reward_sums[name] += reward(pending, state)
-            pending = None
-        step = recovery.tick(result.time, latest)
-        if step.crash is not None:
-            durations.append(step.crash.duration)
-        if step.command is None:
-            pending = policy(len(durations), state)
-            command = config.car.action_twist(pending)
-            contacts_driving += result.contact
-            ticks += 1
-            if in_time is None:
-                poses.append(result.pose)
-                actions.append(pending)
-        else:
-            command = step.command
-        result = world.step(*command)
-        if in_time is None and result.time >= sim_seconds:
-            in_time = len(durations)
-    in_time = len(durations) if in_time is None else in_time
-    return {
-        "durations": durations[:in_time],  # the episodes that ended within sim_seconds
-        "all_durations": durations,
-        "episodes": in_time,
-        "mean_duration": statistics.fmean(durations[:in_time]) if in_time else math.nan,
-        "median_duration": statistics.median(durations[:in_time]) if in_time else math.nan,
-        "driving_ticks_in_contact": contacts_driving / max(ticks, 1),
-        "sim_seconds": sim_seconds,
-        "metrics": driving_metrics(poses, actions, config.arena_radius),
-        "mean_reward": {name: total / max(ticks, 1) for name, total in reward_sums.items()},
-    }
 
 
 def random_policy_durations(config: WorldConfig, sim_seconds: float, seed: int = 0) -> dict:
@@ -262,9 +187,7 @@ def _config(args) -> WorldConfig:
     return config
 
 
-def main(argv=None) -> None:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    command = argv.pop(0) if argv and argv[0] in ("random", "dqn", "checks", "baselines") else "random"
+def _parser(command: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=f"python -m sim_bridge.calibration {command}",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="car", choices=sorted(PROFILES), help="fidelity profile (default car)")
@@ -285,32 +208,37 @@ def main(argv=None) -> None:
     else:
         parser.add_argument("--minutes", type=float, default=10.0, help="simulated minutes per seed (default 10)")
         parser.add_argument("--seeds", type=int, default=10 if command == "checks" else 3)
-    args = parser.parse_args(argv)
-    config = _config(args)
-    if command == "dqn":
-        log = args.log
-        report = dqn_calibration(config, real_log_durations(log), args.seeds, args.minutes)
-        print(f"profile {args.profile} {' '.join(args.set)}: the original DQN's behaviour (full left + epsilon-random, "
-              f"{args.minutes:g} simulated min, seeds 0..{args.seeds - 1}) vs {log.name}")
-        print_dqn_table(report, log.name)
-        return
-    if command == "baselines":
-        table = baseline_table(config, args.seeds, args.minutes)
-        columns = next(iter(table.values())).keys()
-        print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min "
-              "(laps: net turns around the centre; rewards: mean per driving step)")
-        print(" | ".join(f"{c:>18}" for c in ("baseline", *columns)))
-        for name, row in table.items():
-            print(" | ".join([f"{name:>18}"] + [f"{v:18.3f}" for v in row.values()]))
-        return
-    if command == "checks":
-        c = acceptance_checks(config, args.seeds, args.minutes)
-        print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min:")
-        print(f"constant full left: {c['full_left_crashes_per_minute']:.2f} crashes per simulated minute "
-              f"(crashes per seed {c['full_left_per_seed']})")
-        print(f"random policy: mean crash-free time {c['random_mean_duration']:.2f} s (per seed "
-              f"{', '.join(f'{m:.2f}' for m in c['random_per_seed'])})")
-        return
+    return parser
+
+
+def _run_dqn(args, config: WorldConfig) -> None:
+    log = args.log
+    report = dqn_calibration(config, real_log_durations(log), args.seeds, args.minutes)
+    print(f"profile {args.profile} {' '.join(args.set)}: the original DQN's behaviour (full left + epsilon-random, "
+          f"{args.minutes:g} simulated min, seeds 0..{args.seeds - 1}) vs {log.name}")
+    print_dqn_table(report, log.name)
+
+
+def _run_baselines(args, config: WorldConfig) -> None:
+    table = baseline_table(config, args.seeds, args.minutes)
+    columns = next(iter(table.values())).keys()
+    print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min "
+          "(laps: net turns around the centre; rewards: mean per driving step)")
+    print(" | ".join(f"{c:>18}" for c in ("baseline", *columns)))
+    for name, row in table.items():
+        print(" | ".join([f"{name:>18}"] + [f"{v:18.3f}" for v in row.values()]))
+
+
+def _run_checks(args, config: WorldConfig) -> None:
+    c = acceptance_checks(config, args.seeds, args.minutes)
+    print(f"profile {args.profile} {' '.join(args.set)}, {args.seeds} seeds x {args.minutes:g} simulated min:")
+    print(f"constant full left: {c['full_left_crashes_per_minute']:.2f} crashes per simulated minute "
+          f"(crashes per seed {c['full_left_per_seed']})")
+    print(f"random policy: mean crash-free time {c['random_mean_duration']:.2f} s (per seed "
+          f"{', '.join(f'{m:.2f}' for m in c['random_per_seed'])})")
+
+
+def _run_random(args, config: WorldConfig) -> None:
     stats = random_policy_durations(config, args.minutes * 60.0, args.seed)
     print(
         f"profile={args.profile} forward_speed={config.car.forward_speed} m/s "
@@ -319,6 +247,16 @@ def main(argv=None) -> None:
         f"mean crash-free duration={stats['mean_duration']:.2f} s median={stats['median_duration']:.2f} s "
         f"driving ticks in wall contact={100 * stats['driving_ticks_in_contact']:.2f} %"
     )
+
+
+COMMANDS = {"random": _run_random, "dqn": _run_dqn, "checks": _run_checks, "baselines": _run_baselines}
+
+
+def main(argv=None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv.pop(0) if argv and argv[0] in COMMANDS else "random"
+    args = _parser(command).parse_args(argv)
+    COMMANDS[command](args, _config(args))
 
 
 if __name__ == "__main__":
