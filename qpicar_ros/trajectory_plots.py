@@ -111,7 +111,7 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
                                overwrite: bool = False) -> Path:
     """An animated GIF of the run: the car (a rectangle) moving, its last `trail_s` seconds of path, each crash
     marked from the moment it happens. min(len(poses), max_frames) frames, evenly spread over the poses."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.animation import FuncAnimation
 
     path = Path(path)
     if path.exists() and not overwrite:
@@ -131,10 +131,7 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
     (marks,) = ax.plot([], [], "x", color="red", ms=8, mew=2)
     car = ax.add_patch(Polygon(car_corners(*poses[0][1:4], *car_size), closed=True, color="tab:blue", alpha=0.8))
     label = ax.set_title("")
-    n, max_frames = len(poses), max(2, max_frames)
-    # Evenly spread, the first and the last pose included (the run's end, often its last crash, is shown).
-    frames = list(range(n)) if n <= max_frames else sorted({round(i * (n - 1) / (max_frames - 1))
-                                                            for i in range(max_frames)})
+    frames = _spread_frames(len(poses), max_frames)
 
     def draw(i):
         t, x, y, yaw = poses[i][:4]
@@ -147,7 +144,22 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
         label.set_text(f"t = {t - poses[0][0]:.1f} s, crashes: {len(done)}")
         return trail, marks, car, label
 
-    animation = FuncAnimation(fig, draw, frames=frames, blit=False)
+    _save_gif(FuncAnimation(fig, draw, frames=frames, blit=False), path, fps, overwrite)
+    return path
+
+
+def _spread_frames(n: int, max_frames: int) -> list[int]:
+    """At most max(2, max_frames) pose indices, evenly spread, the first and the last included (the run's end,
+    often its last crash, is shown)."""
+    max_frames = max(2, max_frames)
+    return list(range(n)) if n <= max_frames else sorted({round(i * (n - 1) / (max_frames - 1))
+                                                          for i in range(max_frames)})
+
+
+def _save_gif(animation, path: Path, fps: int, overwrite: bool) -> None:
+    """Render to a temporary file beside `path`, then publish it there (never a half-written GIF at `path`)."""
+    from matplotlib.animation import PillowWriter
+
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".gif", dir=path.parent)
     os.close(fd)
     try:
@@ -159,4 +171,3 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path

@@ -57,19 +57,33 @@ def bench_core(overrides: dict, n: int) -> tuple[list, list]:
 
 def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
     import rclpy
-    from geometry_msgs.msg import Twist
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+
+    context = Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    agent, driver, received, pub, end_pub = _agent_and_driver(context, executor, overrides, tmp)
+    round_trips = _round_trips(executor, agent, received, pub, end_pub, n)
+    in_node = list(agent.latencies)
+    agent._destroyed = True  # a benchmark run: no checkpoint
+    for node in (agent, driver):
+        executor.remove_node(node)
+        node.destroy_node()
+    executor.shutdown()
+    context.try_shutdown()
+    return in_node, round_trips
+
+
+def _agent_and_driver(context, executor, overrides: dict, tmp: str):
+    """The agent node and a driver node (state and recovery/end out, cmd_vel arrival times in), matched."""
+    from geometry_msgs.msg import Twist
     from rclpy.node import Node
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
     from qpicar_ros.agent_node import AgentNode
-    from qpicar_ros.messages import RecoveryEnd, StateRecord, encode_record, encode_state
 
-    context = Context()
-    rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
     params = [Parameter(k, value=v) for k, v in overrides.items()]
     params.append(Parameter("checkpoint", value=os.path.join(tmp, f"bench_{overrides['algorithm']}")))
     params.append(Parameter("autosave_every", value=0))
@@ -84,6 +98,13 @@ def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
     while not (pub.get_subscription_count() and end_pub.get_subscription_count()
                and driver.count_publishers("cmd_vel")):
         executor.spin_once(timeout_sec=0.01)
+    return agent, driver, received, pub, end_pub
+
+
+def _round_trips(executor, agent, received: list, pub, end_pub, n: int) -> list:
+    """Publish n states; the seconds from each driving state to its Twist (crash states: recovery hands back)."""
+    from qpicar_ros.messages import RecoveryEnd, StateRecord, encode_record, encode_state
+
     round_trips = []
     for i, (levels, crash) in enumerate(states(n)):
         before = len(received)
@@ -100,14 +121,7 @@ def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
             executor.spin_once(timeout_sec=0.1)
         if len(received) > before:
             round_trips.append(received[-1] - t0)
-    in_node = list(agent.latencies)
-    agent._destroyed = True  # a benchmark run: no checkpoint
-    for node in (agent, driver):
-        executor.remove_node(node)
-        node.destroy_node()
-    executor.shutdown()
-    context.try_shutdown()
-    return in_node, round_trips
+    return round_trips
 
 
 def main() -> None:
