@@ -7,6 +7,7 @@ the process quietly with 0, as a Ctrl-C after start-up does (node_runner).
 import importlib
 import os
 import sys
+from functools import partial
 
 # Console script -> the module whose main() it runs.
 NODE_MODULES = {
@@ -34,25 +35,10 @@ def _main(executable: str):
     return module.main()
 
 
-def sim():
-    return _main("sim")
-
-
-def discretiser():
-    return _main("discretiser")
-
-
-def recovery():
-    return _main("recovery")
-
-
-def agent():
-    return _main("agent")
-
-
-def hardware():
-    return _main("hardware")
-
-
-def recorder():
-    return _main("recorder")
+# One callable per console script of setup.py, named as the script.
+sim = partial(_main, "sim")
+discretiser = partial(_main, "discretiser")
+recovery = partial(_main, "recovery")
+agent = partial(_main, "agent")
+hardware = partial(_main, "hardware")
+recorder = partial(_main, "recorder")
