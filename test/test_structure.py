@@ -7,7 +7,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # The core: everything the headless runner, the Gymnasium env and the unit tests use without ROS.
 CORE_MODULES = (
-    "sim_bridge.world", "sim_bridge.sonar", "sim_bridge.headless", "sim_bridge.gym_env", "sim_bridge.calibration",
+    "sim_bridge.world", "sim_bridge.world_config", "sim_bridge.fidelity_models", "sim_bridge.sonar",
+    "sim_bridge.headless", "sim_bridge.gym_env", "sim_bridge.calibration",
+    "sim_bridge.calibration_drive",
     "qpicar_ros.records", "qpicar_ros.layout", "qpicar_ros.car_model", "qpicar_ros.discretise",
     "qpicar_ros.sonar_input", "qpicar_ros.recovery", "qpicar_ros.recovery_gate", "qpicar_ros.crashlog",
     "qpicar_ros.crash_stats", "qpicar_ros.paths", "qpicar_ros.atomic_io", "qpicar_ros.graphs", "qpicar_ros.tick",
@@ -72,3 +74,34 @@ def test_no_node_module_imports_another_node_module():
     for path in nodes:
         others = [m for m in imported_modules(path) if m.rpartition(".")[2].endswith("_node")]
         assert not others, f"{path.name} imports {others}: shared wiring belongs in qpicar_ros/ros_wiring.py"
+
+
+MAX_MODULE_LINES = 350  # issue 10: short obvious modules
+MAX_FUNCTION_LINES = 50
+
+
+def oversized(source: str) -> list[str]:
+    """The module (if longer than MAX_MODULE_LINES) and every function longer than MAX_FUNCTION_LINES in source."""
+    found = []
+    if len(source.splitlines()) > MAX_MODULE_LINES:
+        found.append(f"module of {len(source.splitlines())} lines")
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            length = node.end_lineno - node.lineno + 1
+            if length > MAX_FUNCTION_LINES:
+                found.append(f"{node.name}() of {length} lines")
+    return found
+
+
+def test_oversized_finds_a_long_module_and_a_long_function():
+    long_function = "def f():\n" + "    x = 1\n" * MAX_FUNCTION_LINES
+    assert oversized(long_function) == [f"f() of {MAX_FUNCTION_LINES + 1} lines"]
+    assert oversized("def f():\n" + "    x = 1\n" * (MAX_FUNCTION_LINES - 1)) == []
+    assert oversized("x = 1\n" * (MAX_MODULE_LINES + 1)) == [f"module of {MAX_MODULE_LINES + 1} lines"]
+
+
+def test_no_module_over_350_lines_and_no_function_over_50():
+    files = [p for package in ("qpicar_ros", "sim_bridge", "scripts") for p in python_files(package)]
+    assert len(files) > 50
+    offenders = {str(p.relative_to(ROOT)): found for p in files if (found := oversized(p.read_text()))}
+    assert offenders == {}
