@@ -15,6 +15,7 @@ COMMANDS = (
     "sim_bridge.commands.experiment",
     "qpicar_ros.commands.hardware_check",
     "sim_bridge.commands.sweep",
+    "sim_bridge.commands.calibrate",
 )
 
 
