@@ -1,14 +1,15 @@
 """The simulator's sensor parameters estimated from a recording of the sonars (no ROS): `qpicar calibrate`.
 
-    sonars = read_sonars("car.mcap")                 # SonarRecording: readings per sonar, the motion timeline
-    est = estimate(sonars, standing=False)           # Estimate: noise, dropout, spurious rate, ping period
-    text = profile_yaml(est, "car.mcap")             # a sim profile file (msg_notes/sim.md "Profile files")
+    drive = read_sonars("drive.mcap")                # SonarRecording: readings per sonar, the motion timeline
+    stand = read_sonars("stand.mcap", standing=True)  # the car stood still throughout
+    est = estimate([drive, stand])                   # Estimate: noise, dropout, spurious rate, ping period, pooled
+    text = profile_yaml(est, ["drive.mcap", "stand.mcap"])  # a sim profile file (msg_notes/sim.md "Profile files")
 
 What is estimated from what (msg_notes/sim.md, "Calibration from a recording"):
 - noise (`sonar_noise_std`): the std of each sonar's finite readings about its median within each stretch where
-  the car stands still (sim/odom shows no motion, else cmd_vel is zero, for at least `settle` s; or the whole
-  recording with standing=True), spurious echoes left out; readings on a whole-cm grid get Sheppard's correction
-  (the grid adds h^2/12 to the variance).
+  the car stands still (sim/odom shows no motion, else cmd_vel is zero or has not come yet, for at least `settle`
+  s; or the whole recording, read with standing=True), spurious echoes left out; readings on a whole-cm grid get
+  Sheppard's correction (the grid adds h^2/12 to the variance).
 - dropout (`sensing_dropout`): the NaN fraction of all readings (a held NaN counts as often as it is read, so
   the fraction is the per-ping probability in expectation).
 - spurious short echoes (`sensing_crosstalk_probability`): runs of one reading (a held ping) far below both
@@ -45,6 +46,7 @@ class SonarRecording:
     readings: dict = field(default_factory=dict)  # sonar name -> [(stamp s, range m)] in log order
     motion: list = field(default_factory=list)  # (t s, moving) events in time order, from odom or cmd_vel
     motion_source: str = "none"  # "sim/odom", "cmd_vel" or "none"
+    standing: bool = False  # the car stood still for the whole recording (the caller says so)
 
 
 @dataclass
@@ -66,8 +68,9 @@ class Estimate:
         return None if self.board_cycle is None else self.board_cycle / self.board_channels
 
 
-def read_sonars(path) -> SonarRecording:
-    """The six sonars' readings and the car's motion (sim/odom, else cmd_vel) of an MCAP recording."""
+def read_sonars(path, standing: bool = False) -> SonarRecording:
+    """The six sonars' readings and the car's motion (sim/odom, else cmd_vel) of an MCAP recording; `standing`:
+    the car stood still throughout."""
     path = Path(path)
     with open(path, "rb") as f:
         try:
@@ -82,11 +85,13 @@ def read_sonars(path) -> SonarRecording:
         if not sonar_topics:
             raise RecordingError(f"{path}: no sonar topics recorded (topics: {', '.join(sorted(channels))})")
         odom, cmd = _topic(channels, ODOM_TOPIC, path), _topic(channels, CMD_VEL_TOPIC, path)
-        out = SonarRecording(readings={name: [] for name in sonar_topics.values()})
+        out = SonarRecording(readings={name: [] for name in sonar_topics.values()}, standing=standing)
         wanted = [*sonar_topics, *(t for t in (odom or cmd,) if t)]
         last_pose, last_stamp, commands = None, None, []
         for _, channel, _, msg in reader.iter_decoded_messages(topics=wanted, log_time_order=True):
             if channel.topic in sonar_topics:
+                if last_stamp is None:  # a driver without commands keeps the motors off: standing until one
+                    commands.append((_seconds(msg.header.stamp), False))
                 last_stamp = _seconds(msg.header.stamp)
                 out.readings[sonar_topics[channel.topic]].append((last_stamp, float(msg.range)))
             elif channel.topic == odom:
@@ -101,6 +106,8 @@ def read_sonars(path) -> SonarRecording:
                 twist = getattr(msg, "twist", msg)
                 if last_stamp is not None:
                     commands.append((last_stamp, bool(twist.linear.x or twist.angular.z)))
+        if not odom and not cmd:
+            commands = []  # nothing tells: no standing stretch (unless the caller says the car stood)
         out.motion_source = ODOM_TOPIC if odom else CMD_VEL_TOPIC if cmd else "none"
         out.motion = out.motion if odom else commands
     return out
@@ -198,14 +205,14 @@ def _change_intervals(series: list[tuple[float, float]], motion: Motion, standin
     return intervals, "capture stamps" if capture else "value changes while moving"
 
 
-def estimate(rec: SonarRecording, standing: bool = False, settle: float = SETTLE,
+def estimate(recordings: list[SonarRecording], settle: float = SETTLE,
              board_channels: int = CAR.sensing.board_channels) -> Estimate:
-    """The sensor parameters of `rec` (module docstring); None where the recording does not tell."""
-    motion = Motion(rec.motion, settle)
+    """The sensor parameters of the recordings, pooled (module docstring); None where they do not tell."""
     est = Estimate(board_channels=board_channels)
     deviations, finite_standing, nan, total, crosstalk, eligible = [], [], 0, 0, 0, 0
     cycle_intervals, sources, sample_periods = [], set(), []
-    for series in rec.readings.values():
+    for recording, series in [(r, series) for r in recordings for series in r.readings.values()]:
+        motion, standing = Motion(recording.motion, settle), recording.standing
         values = [v for _, v in series]
         total += len(values)
         nan += sum(math.isnan(v) for v in values)
@@ -273,12 +280,12 @@ def profile_parameters(est: Estimate) -> dict:
 LEFT_AT_CAR = ("sensing_grazing_angle", "sensing_crosstalk_max_range", "sensing_integer_cm", "actuation_*")
 
 
-def profile_yaml(est: Estimate, source: str) -> str:
+def profile_yaml(est: Estimate, sources: list[str]) -> str:
     """A sim profile file (`sim: ros__parameters:`) with a header saying what was estimated from what."""
     values = profile_parameters(est)
     n = est.readings
     notes = [
-        f"# Simulator profile estimated by `qpicar calibrate` from {source} ({n} sonar readings).",
+        f"# Simulator profile estimated by `qpicar calibrate` from {', '.join(sources)} ({n} sonar readings).",
         "# Use: ros2 run qpicar_ros sim --ros-args --params-file config/sim.yaml --params-file THIS.yaml",
         "# (msg_notes/sim.md, \"Calibration from a recording\").",
         _line("sonar_noise_std", est.noise_std is not None,
@@ -297,7 +304,7 @@ def profile_yaml(est: Estimate, source: str) -> str:
 
 
 def _line(key: str, estimated: bool, how: str) -> str:
-    return f"# {key}: {how}" if estimated else f"# {key}: not estimated (too few readings): the car profile's value"
+    return f"# {key}: {how}" if estimated else f"# {key}: not estimated (the recordings do not tell): left as it is"
 
 
 def _yaml_value(v) -> str:

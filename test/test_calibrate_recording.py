@@ -49,24 +49,26 @@ class StandThenCircle(Node):
             self.pub.publish(msg)
 
 
-def record_known_run(ros_context, executor, spin_until, path, seed: int) -> SimNode:
+def record_known_run(ros_context, executor, spin_until, path, seed: int, stand: int = STAND, drive: int = DRIVE,
+                     topics=TOPICS) -> None:
+    """A lockstep run of the sim with the KNOWN sensor parameters, `topics` recorded to `path`."""
     overrides = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=30.0),
                  Parameter("seed", value=seed), Parameter("actuation_yaw_rate_noise_std", value=0.0),
                  *[Parameter(k, value=v) for k, v in KNOWN.items()]]
     sim = SimNode(context=ros_context, parameter_overrides=overrides)
     node = Node("recorder", context=ros_context)
     recording = McapRecording(path)
-    recorder = TopicRecorder(node, recording, topics=TOPICS)
-    responder = StandThenCircle(ros_context, STAND, DRIVE)
+    recorder = TopicRecorder(node, recording, topics=topics)
+    responder = StandThenCircle(ros_context, stand, drive)
     for n in (sim, node, responder):
         executor.add_node(n)
-    assert spin_until(lambda: len(recorder.topics) == len(TOPICS) and sim.count_subscribers(ODOM_TOPIC) == 2
-                      and responder.pub.get_subscription_count() == 2, timeout=20.0)
+    listeners = 1 + (ODOM_TOPIC in topics), 1 + (CMD_VEL_TOPIC in topics)
+    assert spin_until(lambda: len(recorder.topics) == len(topics) and (sim.count_subscribers(ODOM_TOPIC),
+                      responder.pub.get_subscription_count()) == listeners, timeout=20.0)
     responder.send()
     sonars = [recording.channels[f"/{s.topic}"] for s in SONARS]
-    assert spin_until(lambda: all(recording.counts[c] == STAND + DRIVE for c in sonars), timeout=60.0)
+    assert spin_until(lambda: all(recording.counts[c] == stand + drive for c in sonars), timeout=60.0)
     recording.close()
-    return sim
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -75,7 +77,7 @@ def test_calibration_recovers_the_known_sensor_parameters(ros_context, executor,
     record_known_run(ros_context, executor, spin_until, path, seed)
     sonars = read_sonars(path)
     assert sonars.motion_source == ODOM_TOPIC and {len(r) for r in sonars.readings.values()} == {STAND + DRIVE}
-    est = estimate(sonars)
+    est = estimate([sonars])
     got = {"sonar_noise_std": est.noise_std, "sensing_dropout": est.dropout,
            "sensing_crosstalk_probability": est.crosstalk, "sensing_ping_period": est.ping_period}
     print(seed, got, est)
@@ -108,6 +110,22 @@ def test_calibration_recovers_the_known_sensor_parameters(ros_context, executor,
             node.destroy_node()
     finally:
         context.try_shutdown()
+
+
+def test_a_recording_of_the_sonars_alone_gives_the_noise_only_when_said_to_be_standing(
+        ros_context, executor, spin_until, tmp_path, capsys):
+    path = tmp_path / "stand.mcap"
+    record_known_run(ros_context, executor, spin_until, path, 3, stand=STAND, drive=0,
+                     topics=[s.topic for s in SONARS])
+    assert qpicar(["calibrate", str(path)]) == 0  # no sim/odom, no cmd_vel: no standing stretch known
+    unknown = capsys.readouterr().out
+    assert "# sonar_noise_std: not estimated" in unknown and "sonar_noise_std:" not in unknown.split("sim:")[1]
+    assert qpicar(["calibrate", "--standing", str(path)]) == 0
+    printed = capsys.readouterr().out
+    noise = yaml.safe_load(printed)["sim"]["ros__parameters"]["sonar_noise_std"]
+    assert abs(noise - KNOWN["sonar_noise_std"]) <= TOLERANCE["sonar_noise_std"]
+    assert "stand.mcap (standing)" in printed and "# sensing_ping_period: not estimated" in printed  # never moved
+    assert qpicar(["calibrate"]) == 1 and "no recording given" in capsys.readouterr().err
 
 
 def test_spurious_readings_are_isolated_runs_far_below_both_far_neighbours():
