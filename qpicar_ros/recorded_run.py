@@ -53,17 +53,23 @@ def _topic(channels: set[str], relative: str, path) -> str | None:
     return found[0] if found else None
 
 
+def open_reader(f, path):
+    """A decoding MCAP reader of the open file `f`, and the topics the recording holds; RecordingError if the
+    recording is not complete."""
+    try:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+    except McapError as err:
+        raise RecordingError(f"{path}: not a complete MCAP recording ({err})") from err
+    if summary is None:  # a recording killed before its end: the index and summary are missing
+        raise RecordingError(f"{path}: not a complete MCAP recording (no summary)")
+    return reader, {c.topic for c in summary.channels.values()}
+
+
 def read_run(path) -> RecordedRun:
     path = Path(path)
     with open(path, "rb") as f:
-        try:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-        except McapError as err:
-            raise RecordingError(f"{path}: not a complete MCAP recording ({err})") from err
-        if summary is None:  # a recording killed before its end: the index and summary are missing
-            raise RecordingError(f"{path}: not a complete MCAP recording (no summary)")
-        channels = {c.topic for c in summary.channels.values()}
+        reader, channels = open_reader(f, path)
         odom = _topic(channels, ODOM_TOPIC, path)
         if odom is None:
             raise RecordingError(f"{path}: no {ODOM_TOPIC} recorded (topics: {', '.join(sorted(channels))})")

@@ -26,12 +26,8 @@ import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
-
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
-from qpicar_ros.recorded_run import RecordingError, _seconds, _topic
+from qpicar_ros.recorded_run import RecordingError, _seconds, _topic, open_reader
 from sim_bridge.fidelity import CAR
 
 DETECTABLE_FLOOR = 0.40  # m: both neighbours at least this far, a short echo (<= 0.30 m) is always detected
@@ -73,14 +69,7 @@ def read_sonars(path, standing: bool = False) -> SonarRecording:
     the car stood still throughout."""
     path = Path(path)
     with open(path, "rb") as f:
-        try:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-        except McapError as err:
-            raise RecordingError(f"{path}: not a complete MCAP recording ({err})") from err
-        if summary is None:
-            raise RecordingError(f"{path}: not a complete MCAP recording (no summary)")
-        channels = {c.topic for c in summary.channels.values()}
+        reader, channels = open_reader(f, path)
         sonar_topics = {t: s.name for s in SONARS if (t := _topic(channels, s.topic, path))}
         if not sonar_topics:
             raise RecordingError(f"{path}: no sonar topics recorded (topics: {', '.join(sorted(channels))})")
