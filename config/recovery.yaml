@@ -23,3 +23,6 @@ recovery:
     seed: 0                   # random steerings are reproducible
     stale_timeout: 0.5        # no tick while a needed sonar has no valid reading for longer
     crash_log: ""             # empty: $QPICAR_DATA_DIR or ~/.local/share/qpicar_ros/crash_log.csv
+    diagnostics_period: 1.0   # /diagnostics period (wall s): crash log, sonars, inputs
+    stamp_tolerance: 5.0      # a Range stamped further than this from the clock is not used (msg_notes/faults.md)
+    no_echo_timeout: 30.0     # a sonar reading only +inf for longer is flagged "stuck at no echo"

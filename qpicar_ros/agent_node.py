@@ -10,11 +10,13 @@ import time
 from collections import deque
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
 from qpicar_ros.cmd_vel import CommandPublisher
+from qpicar_ros.file_lock import FileLock
 from qpicar_ros.layout import (
     CRASH_TOPIC,
     PROGRESS_TOPIC,
@@ -42,6 +44,7 @@ from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import in_data_dir
 from qpicar_ros.ros_wiring import (
+    ERROR,
     LATCHED,
     LOG_THROTTLE_SEC,
     OK,
@@ -49,11 +52,13 @@ from qpicar_ros.ros_wiring import (
     Diagnostics,
     declare_params,
     diagnostic_status,
+    publishers_status,
     sonar_subscriptions,
 )
 from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
+RECOVERY_CHECK_PERIOD = 0.1  # wall s between checks that the recovery node is still there while recovering
 
 
 class AgentNode(Node):
@@ -69,7 +74,12 @@ class AgentNode(Node):
 
         self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
         self.overwrite = overwrite
-        self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
+        self.lock = FileLock(self.checkpoint, "agent")  # one graph per checkpoint: FileInUseError refuses the start
+        try:
+            self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
+        except BaseException:
+            self.lock.release()
+            raise
         self.config = config
         self.bad_messages = 0
         self.crash_events = 0
@@ -91,6 +101,8 @@ class AgentNode(Node):
         if self.lineup is not None:
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
         self.create_timer(diagnostics_period, self._publish_diagnostics)
+        self.recovery_stops = 0
+        self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
         learner = config.algorithm
@@ -137,6 +149,18 @@ class AgentNode(Node):
             self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
         self.crash_events += 1
+
+    def _check_recovery(self) -> None:
+        """While recovering, the recovery node must still be there: else stop the car (it has no commander)."""
+        if not self.gate.recovering:
+            return
+        if not self.gate.recovery_silent and self.count_publishers(RECOVERY_ACTIVE_TOPIC) == 0:
+            self.gate.on_recovery_gone()
+            self.get_logger().error("recovery silent: recovery/active has no publisher while recovering; stopping "
+                                    "the car until recovery/end (or a restarted recovery node)")
+        if self.gate.recovery_silent:
+            self.recovery_stops += 1
+            self.commands.stop(self.get_clock().now().nanoseconds)
 
     # --- the tick's outputs (qpicar_ros.tick.AgentSide's `out`) -----------------------------------------------
 
@@ -196,22 +220,29 @@ class AgentNode(Node):
         return float(median), float(p99)
 
     def _publish_diagnostics(self) -> None:
+        self.diagnostics.publish(self.diagnostic_statuses())
+
+    def diagnostic_statuses(self) -> list:
         s = self.core.stats()
         median, p99 = self.latency_ms()
         ok = self.save_failures == 0 and self.bad_messages == 0
-        self.diagnostics.publish([diagnostic_status(
-            f"{self.get_name()}: learning", OK if ok else WARN,
-            "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"), {
+        level = ERROR if self.gate.recovery_silent else (OK if ok else WARN)
+        message = "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating")
+        if self.gate.recovery_silent:
+            message = "recovery silent: the recovery node is gone mid-recovery, car stopped"
+        return [diagnostic_status(
+            f"{self.get_name()}: learning", level, message, {
                 "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),
                 "steps": s.steps, "last_duration_s": s.duration, "mean_duration_s": s.mean_duration,
                 "loss": s.loss, "latency_median_ms": round(median, 3), "latency_p99_ms": round(p99, 3),
                 "bad_messages": self.bad_messages, "dropped_states": self.core.dropped_states,
                 "misaligned_states": self.misaligned_states,
                 "states_answered_by_recovery": self.gate.states_answered_by_recovery,
-                "recovery_fallbacks": self.gate.fallbacks,
+                "recovery_fallbacks": self.gate.fallbacks, "recoveries_lost": self.gate.recoveries_lost,
+                "recovery_stops": self.recovery_stops,
                 "truncated_episodes": self.core.truncated_episodes, "crash_events": self.crash_events,
                 "checkpoint": self.checkpoint, "saves": self.saves, "save_failures": self.save_failures,
-            })])
+            }), publishers_status(self, [STATE_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC])]
 
     def destroy_node(self):
         # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.
@@ -219,6 +250,7 @@ class AgentNode(Node):
             self._destroyed = True
             if self.config.learn and self.core.steps:
                 self.save()
+            self.lock.release()
         super().destroy_node()
 
 

@@ -15,10 +15,18 @@ from qpicar_ros import params, ros_wiring
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.discretise import Thresholds
 from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_TOPIC
-from qpicar_ros.messages import encode_state, stamp_ns
+from qpicar_ros.messages import encode_state
 from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import LOG_THROTTLE_SEC, Diagnostics, declare_params, diagnostic_status, sonar_subscriptions
+from qpicar_ros.ros_wiring import (
+    LOG_THROTTLE_SEC,
+    Diagnostics,
+    declare_params,
+    diagnostic_status,
+    sonar_statuses,
+    sonar_subscriptions,
+    take_range,
+)
 from qpicar_ros.tick import StateSide
 
 # Thresholds change at run time (the crash rule of a running car); every other parameter is read-only.
@@ -36,7 +44,7 @@ class DiscretiserNode(Node):
         self.add_post_set_parameters_callback(self._apply_thresholds)
 
         # The discretiser's part of the tick (qpicar_ros.tick): fresh sets of the state sonars -> states.
-        self.tick = StateSide(config.thresholds, stale_timeout)
+        self.tick = StateSide(config.thresholds, stale_timeout, **params.values(config.sonar_trust))
         self.input = self.tick.input
         self.states_published = 0
         self.stale_stops = 0
@@ -55,10 +63,7 @@ class DiscretiserNode(Node):
 
     def _on_range(self, name: str, msg: Range) -> None:
         now = self._now()
-        if not self.input.reading(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg), now):
-            self.get_logger().warning(
-                f"sonar/{name}: invalid reading {msg.range} (valid: [{msg.min_range}, {msg.max_range}] or +-inf); "
-                f"{self.input.health[name].invalid} so far, not used", throttle_duration_sec=LOG_THROTTLE_SEC)
+        take_range(self, self.input, name, msg, now)
         state = self.tick.take(now)
         if state is None:
             return
@@ -77,23 +82,13 @@ class DiscretiserNode(Node):
 
     def _publish_diagnostics(self) -> None:
         now = self._now()
-        stale = set(self.input.stale(now))
-        statuses = []
-        for name, health in self.input.health.items():
-            if name in stale:
-                level, message = ros_wiring.ERROR, "stale: no valid reading"
-            elif health.invalid:
-                level, message = ros_wiring.WARN, "invalid readings seen"
-            else:
-                level, message = ros_wiring.OK, "ok"
-            statuses.append(diagnostic_status(
-                f"{self.get_name()}: sonar/{name}", level, message, {
-                    "valid": health.valid, "invalid": health.invalid, "last_range": health.last_value,
-                    "age_s": round(self.input.age(name, now), 3)}, hardware_id=SONAR_BY_NAME[name].frame_id))
+        stale = self.input.stale(now)
+        statuses = sonar_statuses(self, self.input, now)
         statuses.append(diagnostic_status(
             f"{self.get_name()}: state", ros_wiring.ERROR if stale else ros_wiring.OK,
             "stale sonars: stopping the car" if stale else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops}))
+        statuses.append(ros_wiring.publishers_status(self, [SONAR_BY_NAME[name].topic for name in SONAR_NAMES]))
         self.diagnostics.publish(statuses)
 
     @property

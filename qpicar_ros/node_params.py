@@ -21,6 +21,16 @@ class CmdVelParams:
 
 
 @dataclass(frozen=True)
+class SonarTrustParams:
+    """Which sonar readings a node trusts (qpicar_ros/sonar_input.py; msg_notes/faults.md, "Stamps")."""
+
+    stamp_tolerance: float = params.field(5.0, "a Range stamped further than this from the node's clock (future or "
+                                          "past, s) is not used", low=0.01, high=3600.0)
+    no_echo_timeout: float = params.field(30.0, "a sonar reading only +inf (no echo) for longer than this (s, ROS "
+                                          "time) is flagged stuck", low=0.1, high=86400.0)
+
+
+@dataclass(frozen=True)
 class DiscretiserParams:
     thresholds: Thresholds = params.group(Thresholds)  # writable at run time (the node checks them)
     stale_timeout: float = params.field(0.5, "a sonar without a valid reading for longer than this (s, ROS time) "
@@ -28,6 +38,7 @@ class DiscretiserParams:
     stale_check_period: float = params.field(0.1, "period of the stale check and of the zero Twist while stale "
                                              "(s, ROS time)", low=0.01, high=10.0)
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0)
+    sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
 
 
@@ -38,6 +49,8 @@ class RecoveryParams:
     stale_timeout: float = params.field(0.5, "no tick while a needed sonar has no valid reading for longer than "
                                         "this, s", low=0.01, high=60.0)
     crash_log: str = params.field("", "crash-log CSV path; empty: <user data dir>/crash_log.csv")
+    diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
+    sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
 
 

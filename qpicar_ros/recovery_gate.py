@@ -11,6 +11,12 @@ A message that never comes must not silence the car for ever: after a crash
 state with no `recovery/active=true` (no recovery node running), or after
 `recovery/active=false` with no `recovery/end` (a recovery node restarted
 mid-recovery), the agent resumes after `grace` states and counts it.
+
+A recovery node that is gone while recovering (`on_recovery_gone`: the node sees no publisher of
+`recovery/active` any more; killed, or its process died) leaves the car with nobody to command it:
+the gate stays recovering and `recovery_silent` says so, so the node stops the car and reports it.
+It clears on the next recovery/end, or on `recovery/active=false` from a restarted recovery node
+followed by the grace count.
 """
 from collections import deque
 
@@ -23,6 +29,8 @@ class RecoveryGate:
         self.answered_until_ns: int | None = None
         self.states_answered_by_recovery = 0  # states dropped because recovery commanded their tick
         self.fallbacks = 0  # recoveries ended by the grace count, not by recovery/end
+        self.recovery_silent = False  # recovering, and the recovery node is gone
+        self.recoveries_lost = 0  # times the recovery node went away mid-recovery
         self._waiting: int | None = None  # states since a message that should have come, or None
         self.trail = deque(maxlen=32)  # the latest inputs, for the log line of a fallback
 
@@ -32,8 +40,18 @@ class RecoveryGate:
         if not self.confirmed and self._waiting is None:
             self._waiting = 0
 
+    def on_recovery_gone(self) -> bool:
+        """Nobody publishes recovery/active any more; True when that leaves a recovery without its node (new)."""
+        if not self.recovering or self.recovery_silent:
+            return False
+        self.trail.append("recovery gone")
+        self.recovery_silent = True
+        self.recoveries_lost += 1
+        return True
+
     def on_active(self, active: bool) -> None:
         self.trail.append(f"active={active}")
+        self.recovery_silent = False
         if active:
             self.recovering = self.confirmed = True
             self._waiting = None
@@ -42,7 +60,7 @@ class RecoveryGate:
 
     def on_end(self, stamp_ns: int) -> None:
         self.trail.append(f"end@{stamp_ns * 1e-9:.2f}")
-        self.recovering = self.confirmed = False
+        self.recovering = self.confirmed = self.recovery_silent = False
         self._waiting = None
         self.answered_until_ns = stamp_ns
 
@@ -61,7 +79,7 @@ class RecoveryGate:
         if self.recovering and self._waiting is not None:
             self._waiting += 1
             if self._waiting > self.grace:
-                self.recovering = self.confirmed = False
+                self.recovering = self.confirmed = self.recovery_silent = False
                 self._waiting = None
                 self.fallbacks += 1
         return False

@@ -6,23 +6,33 @@ front, diagonal and rear sonars, on the node clock (ROS time, so
 simulated seconds with use_sim_time). Every crash is appended to the crash
 log before the event is published.
 """
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 
+from qpicar_ros import params
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS
-from qpicar_ros.messages import encode_record, stamp_ns
+from qpicar_ros.file_lock import FileLock
+from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS, SONAR_BY_NAME
+from qpicar_ros.messages import encode_record
 from qpicar_ros.node_params import RecoveryParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
 from qpicar_ros.recovery import RecoveryController
 from qpicar_ros.ros_wiring import (
+    ERROR,
     LATCHED,
-    LOG_THROTTLE_SEC,
+    OK,
+    WARN,
+    Diagnostics,
     declare_params,
+    diagnostic_status,
+    publishers_status,
+    sonar_statuses,
     sonar_subscriptions,
+    take_range,
 )
 from qpicar_ros.tick import RecoverySide
 
@@ -34,25 +44,37 @@ class RecoveryNode(Node):
         super().__init__("recovery", **kwargs)
         config = declare_params(self, RecoveryParams)
         self.car = config.recovery.car
-        self.writer = CrashLogWriter(in_data_dir(config.crash_log, CRASH_LOG_NAME))
+        log_path = in_data_dir(config.crash_log, CRASH_LOG_NAME)
+        self.lock = FileLock(log_path, "recovery")  # one graph per crash log: FileInUseError refuses the start
+        try:
+            self.writer = CrashLogWriter(log_path)
+        except BaseException:
+            self.lock.release()
+            raise
         self.controller = RecoveryController(config.recovery, seed=config.seed,
                                              first_episode=self.writer.last_episode + 1)
         # The recovery's part of the tick (qpicar_ros.tick): sets of front, diagonals and rear, the crash log.
-        self.tick = RecoverySide(self.controller, config.stale_timeout, self.writer)
+        self.tick = RecoverySide(self.controller, config.stale_timeout, self.writer,
+                                 **params.values(config.sonar_trust))
         self.input = self.tick.input
         self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
+        self.diagnostics = Diagnostics(self)
+        # A wall timer: a stalled /clock must not silence the diagnostics that would say so.
+        self.create_timer(config.diagnostics_period, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.active_pub.publish(Bool(data=False))
         self.get_logger().info(f"crash log {self.writer.path}, next episode {self.controller.episode}")
 
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _on_range(self, name: str, msg: Range) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if not self.input.reading(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg), now):
-            self.get_logger().warning(f"sonar/{name}: invalid reading {msg.range}, not used",
-                                      throttle_duration_sec=LOG_THROTTLE_SEC)
+        now = self._now()
+        take_range(self, self.input, name, msg, now)
         tick = self.tick.take(now)
         if tick is None:
             return
@@ -61,12 +83,37 @@ class RecoveryNode(Node):
             self.get_logger().info(
                 f"crash: episode {crash.episode} ended at {crash.crash_time:.2f} s after {crash.duration:.2f} s")
         if tick.log_error is not None:
-            self.get_logger().error(f"crash log {self.writer.path}: {tick.log_error} ({self.log_failures} rows lost)")
+            # The row is kept in memory and retried with the next one (CrashLogWriter): nothing is lost yet.
+            self.get_logger().error(f"{tick.log_error} ({self.writer.write_failures} failed write(s) so far)")
         RecoverySide.deliver(tick, self)
 
     @property
     def log_failures(self) -> int:
         return self.tick.log_failures
+
+    def crash_log_status(self):
+        writer = self.writer
+        pending, failures = writer.pending_rows, writer.write_failures
+        if pending:
+            level, message = ERROR, f"{pending} crash-log row(s) not on disk, kept in memory and retried"
+        elif failures:
+            level, message = WARN, f"{failures} failed write(s), every row written since"
+        else:
+            level, message = OK, "every row on disk"
+        return diagnostic_status(f"{self.get_name()}: crash log", level, message, {
+            "path": writer.path, "rows_written": writer.rows_written, "pending_rows": pending,
+            "write_failures": failures, "episode": self.controller.episode,
+            "recovering": self.tick.announced_active})
+
+    def _publish_diagnostics(self) -> None:
+        now = self._now()
+        self.diagnostics.publish([
+            self.crash_log_status(), *sonar_statuses(self, self.input, now),
+            publishers_status(self, [SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS])])
+
+    def destroy_node(self):
+        self.lock.release()
+        super().destroy_node()
 
     # --- the tick's outputs, published in the order RecoverySide.deliver calls them ---------------------------
 

@@ -13,6 +13,7 @@ from sensor_msgs.msg import Range
 
 from qpicar_ros import params
 from qpicar_ros.layout import SONAR_BY_NAME
+from qpicar_ros.messages import stamp_ns
 
 LOG_THROTTLE_SEC = 5.0  # s between repeats of a warning about the same kind of bad input
 # Latched, so a late joiner (an agent started after a crash) knows recovery is on.
@@ -95,6 +96,80 @@ def sonar_subscriptions(node, names, callback) -> list:
         node.create_subscription(Range, SONAR_BY_NAME[name].topic, lambda msg, n=name: callback(n, msg), 10)
         for name in names
     ]
+
+
+def metadata_problem(name: str, msg: Range) -> str | None:
+    """Why `msg` is not a reading of sonar `name` (another frame, not ultrasound), or None."""
+    frame = SONAR_BY_NAME[name].frame_id
+    if msg.header.frame_id != frame or msg.radiation_type != Range.ULTRASOUND:
+        return (f"frame {msg.header.frame_id!r}, radiation type {msg.radiation_type} "
+                f"(expected {frame!r}, ULTRASOUND={Range.ULTRASOUND})")
+    return None
+
+
+def take_range(node, sonar_input, name: str, msg: Range, now: float) -> bool:
+    """Feed one Range of sonar `name` to a SonarInput (qpicar_ros/sonar_input.py); log what is not used (throttled).
+
+    The discretiser and the recovery read the sonars through this, so both refuse the same readings.
+    """
+    topic = SONAR_BY_NAME[name].topic
+    problem = metadata_problem(name, msg)
+    if problem is not None:
+        sonar_input.refuse(name, problem, now)
+        node.get_logger().warning(f"{topic}: reading refused, not this sonar's: {problem}; "
+                                  f"{sonar_input.health[name].refused} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+        return False
+    health = sonar_input.health[name]
+    before = (health.bad_stamps, health.unstamped, health.invalid)
+    stamp = stamp_ns(msg)
+    used = sonar_input.reading(name, msg.range, msg.min_range, msg.max_range, stamp, now)
+    if health.bad_stamps != before[0]:
+        node.get_logger().warning(f"{topic}: stamp {stamp * 1e-9:.3f} s is more than "
+                                  f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
+                                  f"not used; {health.bad_stamps} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+    elif health.unstamped != before[1]:
+        node.get_logger().warning(f"{topic}: unstamped reading (stamp 0), dated by its receive time; "
+                                  f"{health.unstamped} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+    elif health.invalid != before[2]:
+        node.get_logger().warning(
+            f"{topic}: invalid reading {msg.range} (valid: [{msg.min_range}, {msg.max_range}] or +-inf); "
+            f"{health.invalid} so far, not used", throttle_duration_sec=LOG_THROTTLE_SEC)
+    return used
+
+
+_LEVELS = {"ok": DiagnosticStatus.OK, "warn": DiagnosticStatus.WARN, "error": DiagnosticStatus.ERROR}
+
+
+def sonar_statuses(node, sonar_input, now: float) -> list[DiagnosticStatus]:
+    """One /diagnostics entry per monitored sonar of a SonarInput: what its readings did to the node's input."""
+    stale = set(sonar_input.stale(now))
+    statuses = []
+    for name, health in sonar_input.health.items():
+        level, message = sonar_input.condition(name, now, name in stale)
+        statuses.append(diagnostic_status(
+            f"{node.get_name()}: {SONAR_BY_NAME[name].topic}", _LEVELS[level], message, {
+                "valid": health.valid, "invalid": health.invalid, "bad_stamps": health.bad_stamps,
+                "unstamped": health.unstamped, "late": health.late, "refused": health.refused,
+                "last_range": health.last_value, "age_s": round(sonar_input.age(name, now), 3),
+                "no_echo_s": round(sonar_input.no_echo_for(name, now), 3)},
+            hardware_id=SONAR_BY_NAME[name].frame_id))
+    return statuses
+
+
+def publishers_status(node, topics) -> DiagnosticStatus:
+    """ERROR when an input that must have one publisher has more (two graphs in one ROS domain, two sims).
+
+    Logged once per change, so the cross-talk is named in the log as well as on /diagnostics.
+    """
+    counts = {topic: node.count_publishers(topic) for topic in topics}
+    extra = {topic: n for topic, n in counts.items() if n > 1}
+    text = ", ".join(f"{topic} has {n} publishers" for topic, n in extra.items())
+    if extra and getattr(node, "_qpicar_extra_publishers", "") != text:
+        node.get_logger().error(f"{text}: another graph in this ROS domain? (ROS_DOMAIN_ID, namespace)")
+    node._qpicar_extra_publishers = text
+    return diagnostic_status(f"{node.get_name()}: inputs", ERROR if extra else OK,
+                             f"more than one publisher: {text}" if extra else "one publisher per input",
+                             counts)
 
 
 def diagnostic_status(name: str, level, message: str, values: dict, hardware_id: str = "") -> DiagnosticStatus:

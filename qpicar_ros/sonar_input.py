@@ -47,15 +47,26 @@ class SonarSet:
         self._fresh: set[str] = set()
         self._taken = False
 
-    def update(self, name: str, distance: float, stamp) -> None:
-        if self._join(stamp):
-            self.latest[name] = distance
-            self._fresh.add(name)
+    def update(self, name: str, distance: float, stamp) -> bool:
+        """Use a valid reading; False when it arrived too late for its set (not used)."""
+        if not self._join(stamp):
+            return False
+        self.latest[name] = distance
+        self._fresh.add(name)
+        return True
 
     def arrived(self, name: str, stamp) -> None:
         """`name` reported an invalid reading: it counts toward its set, its last valid reading stands."""
         if self._join(stamp):
             self._fresh.add(name)
+
+    def collecting(self, name: str) -> bool:
+        """Whether a reading of `name` would complete the set being collected rather than start the next one."""
+        return self.stamp is not None and not self._taken and name not in self._fresh
+
+    def restart(self) -> None:
+        """Forget the set being collected: the next reading starts one, whatever its stamp."""
+        self.stamp, self._fresh, self._taken = None, set(), False
 
     def _join(self, stamp) -> bool:
         if self.stamp is None or stamp > self.stamp:
@@ -74,12 +85,23 @@ class SonarSet:
         return dict(self.latest), self.stamp
 
 
+ULTRASOUND = 0  # sensor_msgs/Range.ULTRASOUND (this module is ROS-free)
+STAMP_TOLERANCE = 5.0  # s: a stamp further than this from the receiver's clock is not trusted
+NO_ECHO_TIMEOUT = 30.0  # s: a sonar reading only +inf for longer than this is flagged
+
+
 @dataclass
 class SensorHealth:
-    valid: int = 0  # valid readings received
+    valid: int = 0  # valid readings used (or, for a sensor outside the set, received)
     invalid: int = 0  # NaN, negative or out-of-[min, max] readings received (REP 117), not used
+    bad_stamps: int = 0  # readings stamped further than the tolerance from the clock, not used
+    unstamped: int = 0  # readings stamped 0, dated by their receive time (used)
+    late: int = 0  # valid readings older than the set being collected, not used
+    refused: int = 0  # readings from another frame or of another radiation type, not used
+    last_refusal: str = ""  # why the last one was refused
     last_value: float = math.nan  # last reading as received
     last_valid_time: float | None = None  # clock time (s) of the last valid reading
+    no_echo_since: float | None = None  # clock time (s) since which every valid reading was +inf
 
 
 class SonarInput:
@@ -90,9 +112,17 @@ class SonarInput:
     clock, else the input is stale and no set is handed out. A sensor never
     heard from counts from the first time the input is used, so a node that
     starts before its sensors goes stale after `stale_timeout`, not at once.
+
+    Stamps are integer nanoseconds on the caller's clock. A stamp further than
+    `stamp_tolerance` s from `now` (future or past) is an invalid reading: it
+    is counted and never reaches the set, so one bad stamp cannot hold the set
+    hostage. Stamp 0 (a driver that does not stamp) is dated by the receive
+    time, and counted. A clock at 0 (ROS time before the first /clock) knows no
+    time: stamps are then taken as they are. msg_notes/faults.md, "Stamps".
     """
 
-    def __init__(self, required: Iterable[str], monitored: Iterable[str], stale_timeout: float):
+    def __init__(self, required: Iterable[str], monitored: Iterable[str], stale_timeout: float,
+                 stamp_tolerance: float = STAMP_TOLERANCE, no_echo_timeout: float = NO_ECHO_TIMEOUT):
         self.sonars = SonarSet(required)
         self.health = {name: SensorHealth() for name in monitored}
         missing = set(self.sonars.required) - set(self.health)
@@ -101,24 +131,83 @@ class SonarInput:
         if not stale_timeout > 0.0:
             raise ValueError(f"stale_timeout must be > 0, got {stale_timeout}")
         self.stale_timeout = stale_timeout
+        self.stamp_tolerance_ns = round(stamp_tolerance * 1e9)
+        self.no_echo_timeout = no_echo_timeout
         self._started: float | None = None
 
     def reading(self, name: str, value: float, min_range: float, max_range: float, stamp, now: float) -> bool:
-        """Record one reading of `name` received at clock time `now`; False when it is invalid (not used)."""
+        """Record one reading of `name` received at clock time `now`; False when it is not used."""
         self._start(now)
         health = self.health[name]
         health.last_value = value
+        stamp = self._trusted_stamp(name, health, stamp, now)
+        if stamp is None:
+            return False
         distance = valid_range(value, min_range, max_range)
         if distance is None:
             health.invalid += 1
             if name in self.sonars.required:
                 self.sonars.arrived(name, stamp)
             return False
+        if name in self.sonars.required and not self.sonars.update(name, distance, stamp):
+            health.late += 1  # not used, so not counted valid: health says what the set uses
+            return False
         health.valid += 1
         health.last_valid_time = now
-        if name in self.sonars.required:
-            self.sonars.update(name, distance, stamp)
+        if distance != math.inf:
+            health.no_echo_since = None
+        elif health.no_echo_since is None:
+            health.no_echo_since = now
         return True
+
+    def refuse(self, name: str, reason: str, now: float) -> None:
+        """A reading of `name` that is not this sonar's (another frame or radiation type): counted, not used."""
+        self._start(now)
+        health = self.health[name]
+        health.refused += 1
+        health.last_refusal = reason
+
+    def _trusted_stamp(self, name: str, health: SensorHealth, stamp, now: float):
+        """The stamp to group the reading by, or None when the stamp is not to be trusted (counted)."""
+        now_ns = round(now * 1e9)
+        if stamp == 0:
+            health.unstamped += 1
+            sonars = self.sonars
+            if sonars.collecting(name):
+                return sonars.stamp  # completes the set being collected, as a stamped reading of its tick would
+            return now_ns if sonars.stamp is None else max(now_ns, sonars.stamp + 1)
+        if now_ns == 0:
+            return stamp  # no clock yet: nothing to compare with
+        if abs(stamp - now_ns) > self.stamp_tolerance_ns:
+            health.bad_stamps += 1
+            return None
+        if self.sonars.stamp is not None and self.sonars.stamp - now_ns > self.stamp_tolerance_ns:
+            self.sonars.restart()  # a set from the future (taken in before the clock ran, or the clock went back)
+        return stamp
+
+    def no_echo_for(self, name: str, now: float) -> float:
+        """Seconds `name` has read only +inf (no echo), 0 when its last valid reading was finite."""
+        since = self.health[name].no_echo_since
+        return 0.0 if since is None else max(0.0, now - since)
+
+    def condition(self, name: str, now: float, stale: bool) -> tuple[str, str]:
+        """("ok" | "warn" | "error", message) of `name`, for /diagnostics: what its readings did to the input."""
+        health = self.health[name]
+        if stale:
+            return "error", "stale: no valid reading"
+        problems = []
+        if health.bad_stamps:
+            problems.append(f"{health.bad_stamps} reading(s) stamped more than "
+                            f"{self.stamp_tolerance_ns * 1e-9:g} s from the clock, not used")
+        if health.refused:
+            problems.append(f"{health.refused} reading(s) refused ({health.last_refusal})")
+        if self.no_echo_for(name, now) > self.no_echo_timeout:
+            problems.append(f"stuck at no echo (+inf) for {self.no_echo_for(name, now):.0f} s")
+        if health.unstamped:
+            problems.append(f"unstamped: {health.unstamped} reading(s) stamped 0, dated by their receive time")
+        if health.invalid:
+            problems.append("invalid readings seen")
+        return ("warn", "; ".join(problems)) if problems else ("ok", "ok")
 
     def age(self, name: str, now: float) -> float:
         """Seconds since the last valid reading of `name` (since the first use if it never had one)."""

@@ -35,9 +35,9 @@ from qpicar_ros.sonar_input import SonarInput, valid_range
 class StateSide:
     """Readings of the six sonars in, one StateRecord (levels, crash flag, the set's stamp) per fresh set out."""
 
-    def __init__(self, thresholds: Thresholds, stale_timeout: float):
+    def __init__(self, thresholds: Thresholds, stale_timeout: float, **trust):
         self.thresholds = thresholds  # the discretiser changes them at run time
-        self.input = SonarInput(STATE_SENSORS, SONAR_NAMES, stale_timeout)
+        self.input = SonarInput(STATE_SENSORS, SONAR_NAMES, stale_timeout, **trust)  # trust: stamp_tolerance, ...
 
     def take(self, now: float) -> tuple[StateRecord, dict[str, float]] | None:
         """The state of a fresh complete set (and its ranges), or None (incomplete, already taken, or stale)."""
@@ -61,10 +61,11 @@ class RecoveryTick:
 class RecoverySide:
     """Readings of front, diagonals and rear in, one RecoveryController tick per fresh set out."""
 
-    def __init__(self, controller: RecoveryController, stale_timeout: float, writer: CrashLogWriter | None = None):
+    def __init__(self, controller: RecoveryController, stale_timeout: float, writer: CrashLogWriter | None = None,
+                 **trust):
         self.controller = controller
         self.writer = writer
-        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout)
+        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout, **trust)
         self.announced_active = False
         self.log_failures = 0
         self.last_log_error: OSError | None = None

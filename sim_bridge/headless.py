@@ -91,7 +91,7 @@ class HeadlessRun:
         if self.control.recovery_side.last_log_error is not None:  # a run whose log misses rows is worthless
             raise self.control.recovery_side.last_log_error
         # Without a fresh set (a sensor stale or not seen yet) the command is the discretiser's stop: the lockstep
-        # sim would wait for its timeout and then advance holding the last command, a stop here.
+        # sim would wait for its timeout and then advance with a zero command, the same stop.
         self.result = self.world.step(*command)
     def run_until(self, t_end: float, progress: Callable[[float, int, float], None] | None = None,
                   every_ticks: int = 500) -> None:

@@ -4,7 +4,8 @@ Publishes /clock, the six sonar Ranges, sim/odom and sim/contact once per
 control period; drives the car from cmd_vel. Modes:
   realtime  (default) a wall-clock timer steps the world every control_period / real_time_factor
   lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
-            without a command for lockstep_timeout wall seconds the world advances holding the last one.
+            without a command for lockstep_timeout wall seconds the world advances with a zero command (the
+            commander is silent: a dead agent must not keep the car driving) and /diagnostics says so.
             With use_stamped_cmd_vel, only the first TwistStamped stamped with the current tick's time
             advances it (qpicar_ros/cmd_vel.py): a late or second command for a tick is dropped and counted.
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
@@ -25,7 +26,7 @@ from std_srvs.srv import Trigger
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
+from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status, publishers_status
 from sim_bridge.sim_params import SimParams
 from sim_bridge.world import StepResult, World, WorldConfig
 
@@ -65,11 +66,14 @@ class SimNode(Node):
         self.command_time = 0.0  # world time of the last cmd_vel
         self.bad_commands = 0
         self.stale_commands = 0  # lockstep, stamped: commands not stamped with the current tick
-        self.timeout_ticks = 0  # lockstep: ticks advanced by the timeout, holding the last command
+        self.timeout_ticks = 0  # lockstep: ticks advanced by the timeout, with a zero command
+        self.silent_ticks = 0  # lockstep: timeout ticks since the last cmd_vel (the commander's silence)
+        self.timeout_stops = 0  # realtime: ticks stopped by cmd_timeout
         self.tick_ns = 0  # stamp of the last published tick
         self.ticks = 0
         # A steady wall clock: independent of use_sim_time and of anything on /clock.
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        wall = self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.command_wall_ns = wall.now().nanoseconds  # wall time of the last cmd_vel (or of the start)
         if self.mode == "lockstep":
             self.timer = self.create_timer(self.lockstep_timeout, self._on_lockstep_timeout, clock=wall)
         else:
@@ -110,27 +114,55 @@ class SimNode(Node):
             linear_x, angular_z = 0.0, 0.0
         self.command = (linear_x, angular_z)
         self.command_time = self.world.time
+        self.command_wall_ns = self.wall.now().nanoseconds
+        self.silent_ticks = 0
         if self.mode == "lockstep":
             self.timer.reset()
             self.publish(self.world.step(*self.command))
 
     def _on_lockstep_timeout(self) -> None:
+        # Nobody answered the tick: the commander is silent (dead, or slower than the timeout). The car holds
+        # still, as the headless loop's tick without a command does (a stop), instead of driving on blind.
         self.timeout_ticks += 1
+        self.silent_ticks += 1
+        self.command = (0.0, 0.0)
         self.publish(self.world.step(*self.command))
+
+    def silence_s(self) -> float:
+        """Wall seconds since the last cmd_vel (or since the start)."""
+        return (self.wall.now().nanoseconds - self.command_wall_ns) * 1e-9
+
+    def commander_status(self):
+        """The sim's view of whoever commands the car: silent when the car moved on a timeout, not a command."""
+        silence = self.silence_s()
+        if self.mode == "lockstep" and self.silent_ticks >= 2:  # one late answer is not silence
+            return ERROR, (f"silent commander: no cmd_vel for {self.silent_ticks} ticks ({silence:.1f} s), "
+                           "advancing with a zero command")
+        if self.mode == "realtime" and self.cmd_timeout > 0.0 and self.command == (0.0, 0.0) \
+                and self.world.time - self.command_time > self.cmd_timeout:
+            return ERROR, (f"silent commander: no cmd_vel for {self.world.time - self.command_time:.1f} s "
+                           f"(sim time, > cmd_timeout {self.cmd_timeout} s), car stopped")
+        if self.bad_commands:
+            return WARN, f"{self.bad_commands} non-finite cmd_vel refused"
+        return OK, f"{self.mode}, t={self.world.time:.2f} s"
 
     def _publish_diagnostics(self) -> None:
         # Commands that came late or twice (stale_commands) and ticks nobody commanded in time (timeout_ticks)
         # are what slows a lockstep graph down or would break it: visible here, not only in a debug log.
-        ok = self.bad_commands == 0
+        level, message = self.commander_status()
         self.diagnostics.publish([diagnostic_status(
-            f"{self.get_name()}: world", OK if ok else WARN, f"{self.mode}, t={self.world.time:.2f} s", {
+            f"{self.get_name()}: world", level, message, {
                 "sim_time_s": round(self.world.time, 3), "ticks": self.ticks, "timeout_ticks": self.timeout_ticks,
-                "stale_commands": self.stale_commands, "bad_commands": self.bad_commands,
-                "contact": self.last_result.contact})])
+                "silent_ticks": self.silent_ticks, "silence_s": round(self.silence_s(), 3),
+                "timeout_stops": self.timeout_stops, "stale_commands": self.stale_commands,
+                "bad_commands": self.bad_commands, "contact": self.last_result.contact}),
+            # Two sims (two graphs in one ROS domain): /clock jumps and commands cross; named, not guessed at.
+            publishers_status(self, ["/clock", *(s.topic for s in SONARS)])])
 
     def _on_realtime_tick(self) -> None:
         if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:
             self.command = (0.0, 0.0)  # like the hardware driver: no fresh command, no motion
+            self.timeout_stops += 1
         self.publish(self.world.step(*self.command))
 
     def _on_reset(self, request, response):

@@ -177,9 +177,9 @@ def test_sonar_input_goes_stale_and_recovers():
 
 def test_a_sensor_never_heard_from_goes_stale_from_the_first_use():
     sonar_input = SonarInput(("front",), ("front", "rear"), stale_timeout=0.5)
-    feed(sonar_input, now=100.0, stamp=0, names=("front",))
+    feed(sonar_input, now=100.0, stamp=100_000_000_000, names=("front",))
     assert sonar_input.stale(100.4) == ()
-    feed(sonar_input, now=100.4, stamp=1, names=("front",))
+    feed(sonar_input, now=100.4, stamp=100_400_000_000, names=("front",))
     assert sonar_input.stale(100.6) == ("rear",)
     with pytest.raises(ValueError):
         SonarInput(("front",), ("rear",), stale_timeout=0.5)

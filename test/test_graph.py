@@ -31,7 +31,7 @@ def test_agent_drives_crashes_recovers_and_restarts(ros_context, executor, spin_
     agent = AgentNode(context=ros_context, parameter_overrides=sim_time + params(
         algorithm=algorithm, input=agent_input, checkpoint=str(ckpt), autosave_every=1, seed=1))
     nodes = [
-        SimNode(context=ros_context, parameter_overrides=params(mode="lockstep", lockstep_timeout=0.05, seed=1)),
+        SimNode(context=ros_context, parameter_overrides=params(mode="lockstep", lockstep_timeout=1.0, seed=1)),
         DiscretiserNode(context=ros_context, parameter_overrides=sim_time),
         RecoveryNode(context=ros_context, parameter_overrides=sim_time + params(crash_log=str(log), seed=1)),
         agent,

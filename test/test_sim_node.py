@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -132,13 +133,20 @@ def test_lockstep_advances_exactly_one_period_per_command(graph, spin_until, exe
     assert len(probe.ranges["front"]) == len(probe.clocks)
 
 
-def test_lockstep_timeout_advances_holding_the_last_command(graph, spin_until):
-    sim, probe = graph(mode="lockstep", lockstep_timeout=0.02, sonar_noise_std=0.0)
+def test_lockstep_timeout_advances_with_a_zero_command_and_reports_a_silent_commander(graph, spin_until):
+    sim, probe = graph(mode="lockstep", lockstep_timeout=0.05, sonar_noise_std=0.0)
     sim.world.set_pose(0.0, 0.0, 0.0)
+    assert spin_until(lambda: probe.cmd_pub.get_subscription_count() > 0)
     probe.send(0.2, 0.0)
-    assert spin_until(lambda: sim.ticks >= 6)
-    # Every tick, commanded or timed out, moved the car 0.2 m/s for one period.
-    assert sim.last_result.pose[0] == pytest.approx(0.2 * sim.world.time, abs=1e-9)
+    assert spin_until(lambda: sim.last_result.pose[0] > 0.0 and sim.silent_ticks >= 3)
+    # Exactly one tick was commanded (0.2 m/s for one period); every timed-out tick, before or after it, held
+    # the car still instead of driving on with the last command (issue 13, 3), however many fired under load.
+    assert sim.last_result.pose[0] == pytest.approx(0.2 * sim.world.config.control_period, abs=1e-9)
+    assert sim.command == (0.0, 0.0) and sim.timeout_ticks >= 3
+    level, message = sim.commander_status()
+    assert level == DiagnosticStatus.ERROR and "silent commander" in message and f"{sim.silent_ticks} ticks" in message
+    probe.send(0.0, 0.0)  # a command ends the silence
+    assert spin_until(lambda: sim.silent_ticks < 2 and sim.commander_status()[0] == DiagnosticStatus.OK)
 
 
 def test_twist_stamped_is_selectable(graph, spin_until):
