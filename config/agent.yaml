@@ -37,3 +37,4 @@ agent:
     reverse_speed: 0.25         # m/s (magnitude), the recovery reverse
     ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
     diagnostics_period: 1.0
+    recovery_timeout: 8.0      # a recovery without recovery/end for longer (sensor s) is silent: stop the car

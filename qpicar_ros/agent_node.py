@@ -87,7 +87,7 @@ class AgentNode(Node):
         self.save_failures = 0
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
         # Which states get a command, and the command: qpicar_ros.tick (the stamp rules of msg_notes/topics.md).
-        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window)
+        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window, node.recovery_timeout)
         self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
 
@@ -102,6 +102,7 @@ class AgentNode(Node):
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
         self.create_timer(diagnostics_period, self._publish_diagnostics)
         self.recovery_stops = 0
+        self._silence_logged = 0  # gate.recoveries_lost already logged
         self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
@@ -156,9 +157,11 @@ class AgentNode(Node):
             return
         if not self.gate.recovery_silent and self.count_publishers(RECOVERY_ACTIVE_TOPIC) == 0:
             self.gate.on_recovery_gone()
-            self.get_logger().error("recovery silent: recovery/active has no publisher while recovering; stopping "
-                                    "the car until recovery/end (or a restarted recovery node)")
         if self.gate.recovery_silent:
+            if self._silence_logged != self.gate.recoveries_lost:
+                self._silence_logged = self.gate.recoveries_lost
+                self.get_logger().error(f"recovery silent ({self.gate.silent_reason}): stopping the car until "
+                                        "recovery/end (or a restarted recovery node)")
             self.recovery_stops += 1
             self.commands.stop(self.get_clock().now().nanoseconds)
 
@@ -229,7 +232,7 @@ class AgentNode(Node):
         level = ERROR if self.gate.recovery_silent else (OK if ok else WARN)
         message = "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating")
         if self.gate.recovery_silent:
-            message = "recovery silent: the recovery node is gone mid-recovery, car stopped"
+            message = f"recovery silent ({self.gate.silent_reason}): car stopped"
         return [diagnostic_status(
             f"{self.get_name()}: learning", level, message, {
                 "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),

@@ -68,4 +68,7 @@ class AgentNodeParams:
                                         "older than the state's stamp, s", low=0.0, high=1.0)
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0,
                                              read_only=False)
+    recovery_timeout: float = params.field(8.0, "a recovery without recovery/end for longer than this (s of sensor "
+                                           "time; a whole one takes 3.5 s) is silent: the agent stops the car",
+                                           low=1.0, high=600.0)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)

@@ -12,9 +12,11 @@ state with no `recovery/active=true` (no recovery node running), or after
 `recovery/active=false` with no `recovery/end` (a recovery node restarted
 mid-recovery), the agent resumes after `grace` states and counts it.
 
-A recovery node that is gone while recovering (`on_recovery_gone`: the node sees no publisher of
-`recovery/active` any more; killed, or its process died) leaves the car with nobody to command it:
-the gate stays recovering and `recovery_silent` says so, so the node stops the car and reports it.
+A recovery node that is gone while recovering leaves the car with nobody to command it: either the node
+sees no publisher of `recovery/active` any more (`on_recovery_gone`; stopped, or DDS dropped a dead
+process), or states keep coming for longer than `silence_ns` after recovery began without recovery/end
+(a kill -9 that DDS has not noticed yet). The gate stays recovering and `recovery_silent` says so, so the
+node stops the car and reports it.
 It clears on the next recovery/end, or on `recovery/active=false` from a restarted recovery node
 followed by the grace count.
 """
@@ -22,8 +24,11 @@ from collections import deque
 
 
 class RecoveryGate:
-    def __init__(self, grace: int = 8):
+    def __init__(self, grace: int = 8, silence_ns: int | None = None):
         self.grace = grace
+        self.silence_ns = silence_ns  # sensor time a confirmed recovery may take before it is silent (None: any)
+        self.silent_reason = ""
+        self._recovery_since_ns: int | None = None  # stamp of the first state of the confirmed recovery
         self.recovering = False
         self.confirmed = False  # recovery/active=true seen for this recovery
         self.answered_until_ns: int | None = None
@@ -40,18 +45,19 @@ class RecoveryGate:
         if not self.confirmed and self._waiting is None:
             self._waiting = 0
 
-    def on_recovery_gone(self) -> bool:
-        """Nobody publishes recovery/active any more; True when that leaves a recovery without its node (new)."""
+    def on_recovery_gone(self, reason: str = "recovery/active has no publisher") -> bool:
+        """The recovery node is gone or silent; True when that leaves a recovery without its node (new)."""
         if not self.recovering or self.recovery_silent:
             return False
         self.trail.append("recovery gone")
-        self.recovery_silent = True
+        self.recovery_silent, self.silent_reason = True, reason
         self.recoveries_lost += 1
         return True
 
     def on_active(self, active: bool) -> None:
         self.trail.append(f"active={active}")
         self.recovery_silent = False
+        self._recovery_since_ns = None
         if active:
             self.recovering = self.confirmed = True
             self._waiting = None
@@ -61,7 +67,7 @@ class RecoveryGate:
     def on_end(self, stamp_ns: int) -> None:
         self.trail.append(f"end@{stamp_ns * 1e-9:.2f}")
         self.recovering = self.confirmed = self.recovery_silent = False
-        self._waiting = None
+        self._waiting = self._recovery_since_ns = None
         self.answered_until_ns = stamp_ns
 
     def answered(self, stamp_ns: int) -> bool:
@@ -76,6 +82,12 @@ class RecoveryGate:
                 self.states_answered_by_recovery += 1
                 return True
             self.answered_until_ns = None  # the first state after the end: the rule is done
+        if self.recovering and self.confirmed and self.silence_ns is not None:
+            if self._recovery_since_ns is None:
+                self._recovery_since_ns = stamp_ns
+            elif stamp_ns - self._recovery_since_ns > self.silence_ns:
+                self.on_recovery_gone(f"no recovery/end {(stamp_ns - self._recovery_since_ns) * 1e-9:.1f} s "
+                                      "into the recovery")
         if self.recovering and self._waiting is not None:
             self._waiting += 1
             if self._waiting > self.grace:

@@ -114,9 +114,11 @@ class AgentSide:
     """Which states the agent answers, and with what: the RecoveryGate's stamp rules, the held state of
     input=ranges and the early state answered at recovery/end, around an AgentCore."""
 
-    def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05):
+    def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05,
+                 recovery_timeout: float | None = None):
         self.core, self.car, self.out, self.clock = core, car, out, clock
-        self.gate = RecoveryGate()
+        # recovery_timeout: a recovery without recovery/end for this long (sensor s) is silent (msg_notes/faults.md)
+        self.gate = RecoveryGate(silence_ns=None if recovery_timeout is None else round(recovery_timeout * 1e9))
         self.lineup = RangeLineup(ranges_window) if core.config.input == "ranges" else None
         self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self._held = None  # (record, received) of a state waiting for its ranges

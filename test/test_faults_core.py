@@ -240,3 +240,18 @@ def test_two_sims_in_one_domain_are_reported(ros_context, executor, spin_until):
     assert s.level == DiagnosticStatus.ERROR and "/clock has 2 publishers" in s.message
     s = publishers_status(disc, ["sonar/front"])
     assert s.level == DiagnosticStatus.ERROR and "sonar/front has 2 publishers" in s.message
+
+
+def test_a_recovery_that_never_ends_is_silent_after_its_timeout():  # hole 4, a kill -9 DDS has not noticed yet
+    from qpicar_ros.recovery_gate import RecoveryGate
+    gate = RecoveryGate(silence_ns=8_000_000_000)
+    gate.on_crash_state()
+    gate.on_active(True)
+    t = 10_000_000_000
+    while not gate.recovery_silent:
+        assert not gate.answered(t)
+        t += 100_000_000
+    assert gate.recovering and "no recovery/end 8.1 s into the recovery" in gate.silent_reason
+    assert t - 10_000_000_000 == 8_200_000_000  # the first state 8.1 s after the recovery's first one
+    gate.on_end(t)  # the next recovery/end clears it
+    assert not gate.recovering and not gate.recovery_silent and gate.recoveries_lost == 1

@@ -210,3 +210,28 @@ def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tm
     assert "Traceback" not in text and "sending SIGTERM" not in text, text
     assert elapsed < 3.0, f"{elapsed:.2f} s from SIGINT to the last node's exit\n{text}"
     assert (data / "agent.pt").is_file()  # the agent saved on the way out
+
+
+# --- 10: two graphs (two ROS domains) on one default data directory ------------------------------------------
+def test_a_second_graph_on_the_default_data_dir_refuses_in_one_line_naming_file_and_holder(tmp_path):
+    env = node_env(tmp_path)
+    first = subprocess.Popen([*launcher.executable_command("recovery")], env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    lock = tmp_path / "data" / "crash_log.csv.lock"
+    try:
+        t0 = time.monotonic()
+        while not (lock.is_file() and f"pid {first.pid}" in lock.read_text()):
+            assert first.poll() is None and time.monotonic() - t0 < 60, "the first recovery node did not come up"
+            time.sleep(0.1)
+        rows_before = (tmp_path / "data" / "crash_log.csv").read_bytes()
+        other_domain = dict(env, ROS_DOMAIN_ID=str((int(env.get("ROS_DOMAIN_ID", "0")) + 1) % 100))
+        second = subprocess.run([*launcher.executable_command("recovery")], env=other_domain, capture_output=True,
+                                text=True, timeout=60)
+        line = assert_one_line_refusal(second, str(tmp_path / "data" / "crash_log.csv"), f"recovery pid {first.pid}",
+                                       "in use by another graph")
+        assert "ROS_DOMAIN_ID" in line
+        assert (tmp_path / "data" / "crash_log.csv").read_bytes() == rows_before  # the owner's log is untouched
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.wait(timeout=20)
+    assert first.returncode == 0
