@@ -7,7 +7,7 @@ sim:
   ros__parameters:
     mode: realtime              # realtime (wall-clock timer) | lockstep (one control period per cmd_vel)
     real_time_factor: 1.0       # realtime: simulated s per wall s
-    lockstep_timeout: 0.5       # lockstep: wall s without cmd_vel before advancing with the last command
+    lockstep_timeout: 0.5       # lockstep: wall s without cmd_vel before advancing with a zero command (silent commander)
     cmd_timeout: 0.5            # realtime: sim s without cmd_vel before the car stops (0: hold forever)
     use_stamped_cmd_vel: false  # true: cmd_vel is geometry_msgs/TwistStamped
     seed: 0                     # start pose, sensor noise, resets

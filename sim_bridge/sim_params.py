@@ -16,8 +16,8 @@ class SimParams:
     mode: str = params.field("realtime", "realtime: wall-clock timer; lockstep: one period per cmd_vel",
                              choices=("realtime", "lockstep"))
     real_time_factor: float = params.field(1.0, "realtime mode: simulated s per wall s", low=0.01, high=1000.0)
-    lockstep_timeout: float = params.field(0.5, "lockstep mode: wall s without cmd_vel before advancing with the "
-                                           "last one", low=0.001, high=60.0)
+    lockstep_timeout: float = params.field(0.5, "lockstep mode: wall s without cmd_vel before advancing with a "
+                                           "zero command (a silent commander)", low=0.001, high=60.0)
     cmd_timeout: float = params.field(0.5, "realtime mode: sim s without cmd_vel before the car stops (0: hold "
                                       "forever)", low=0.0, high=3600.0)
     seed: int = params.field(0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1)

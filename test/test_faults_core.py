@@ -157,6 +157,10 @@ def test_recovery_diagnostics_report_pending_rows_and_failures(graph, spin_until
     disc, rec, rig = graph
     log = tmp_path / "crash_log.csv"
     assert rec.crash_log_status().level == DiagnosticStatus.OK
+    # The recovery node publishes /diagnostics (wall timer): the crash log, its sonars, its inputs.
+    assert spin_until(lambda: any(s.name == "recovery: crash log" for a in rig.diagnostics for s in a.status))
+    names = {s.name for a in rig.diagnostics for s in a.status if s.name.startswith("recovery")}
+    assert {"recovery: crash log", "recovery: sonar/front", "recovery: sonar/rear", "recovery: inputs"} <= names
     t = 5.0
     tick(rig, spin_until, disc, t)
     saved = log.read_bytes()
