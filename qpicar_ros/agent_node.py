@@ -22,6 +22,7 @@ from qpicar_ros.layout import (
     PROGRESS_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
     RECOVERY_END_TOPIC,
+    SONAR_BY_NAME,
     STATE_SENSORS,
     STATE_TOPIC,
 )
@@ -52,6 +53,7 @@ from qpicar_ros.ros_wiring import (
     Diagnostics,
     declare_params,
     diagnostic_status,
+    metadata_problem,
     publishers_status,
     sonar_subscriptions,
 )
@@ -128,7 +130,13 @@ class AgentNode(Node):
         self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
-        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg))
+        problem = metadata_problem(name, msg)
+        if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
+            self._bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
+            return
+        # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it.
+        self.tick.range(name, msg.range, msg.min_range, msg.max_range,
+                        stamp_ns(msg) or self.get_clock().now().nanoseconds)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))

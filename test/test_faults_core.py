@@ -259,3 +259,16 @@ def test_a_recovery_that_never_ends_is_silent_after_its_timeout():  # hole 4, a 
     assert t - 10_000_000_000 == 8_200_000_000  # the first state 8.1 s after the recovery's first one
     gate.on_end(t)  # the next recovery/end clears it
     assert not gate.recovering and not gate.recovery_silent and gate.recoveries_lost == 1
+
+
+def test_the_agents_ranges_input_refuses_a_foreign_reading_and_stops(ros_context, executor, spin_until, tmp_path):
+    agent = AgentNode(context=ros_context, parameter_overrides=SIM_TIME + [
+        Parameter("checkpoint", value=str(tmp_path / "agent.pt")), Parameter("algorithm", value="dqn"),
+        Parameter("input", value="ranges")])
+    rig = SonarRig(ros_context)
+    for node in (agent, rig):
+        executor.add_node(node)
+    assert spin_until(lambda: rig.connected(CMD_VEL_TOPIC, sonars=("front",)))
+    reading(rig, "front", 0.10, 5.0, frame_id="base_link")  # hole 5, the agent's own sonar input
+    assert spin_until(lambda: agent.bad_messages == 1 and rig.cmds)
+    assert rig.cmds[-1].linear.x == 0.0 and agent.lineup.latest.get("front") is None

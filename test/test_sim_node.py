@@ -149,6 +149,21 @@ def test_lockstep_timeout_advances_with_a_zero_command_and_reports_a_silent_comm
     assert spin_until(lambda: sim.silent_ticks < 2 and sim.commander_status()[0] == DiagnosticStatus.OK)
 
 
+def test_realtime_cmd_timeout_stops_the_car_and_reports_a_silent_commander(graph, spin_until):
+    sim, probe = graph(mode="realtime", real_time_factor=20.0, cmd_timeout=0.5, sonar_noise_std=0.0)
+    sim.world.set_pose(0.0, 0.0, 0.0)
+    probe.send(0.2, 0.0)
+    assert spin_until(lambda: sim.command == (0.2, 0.0))
+    assert spin_until(lambda: sim.timeout_stops > 0)
+    # The first tick past cmd_timeout (sim s) without a command is a stop, and the diagnostic says why.
+    assert sim.command == (0.0, 0.0) and sim.world.time - sim.command_time > 0.5
+    x = sim.last_result.pose[0]
+    assert spin_until(lambda: sim.timeout_stops > 3)
+    assert sim.last_result.pose[0] == pytest.approx(x, abs=0.01)  # only the wheels' run-out, no driving on
+    level, message = sim.commander_status()
+    assert level == DiagnosticStatus.ERROR and "silent commander" in message and "car stopped" in message
+
+
 def test_twist_stamped_is_selectable(graph, spin_until):
     sim, probe = graph(stamped=True, mode="lockstep", lockstep_timeout=30.0, use_stamped_cmd_vel=True)
     before = sim.world.pose
