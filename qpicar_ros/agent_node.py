@@ -161,7 +161,7 @@ class AgentNode(Node):
 
     def _check_recovery(self) -> None:
         """While recovering, the recovery node must still be there: else stop the car (it has no commander)."""
-        if not self.gate.recovering:
+        if not (self.gate.recovering or self.gate.recovery_silent):
             return
         if not self.gate.recovery_silent and self.count_publishers(RECOVERY_ACTIVE_TOPIC) == 0:
             self.gate.on_recovery_gone()

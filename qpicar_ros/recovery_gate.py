@@ -45,9 +45,9 @@ class RecoveryGate:
         if not self.confirmed and self._waiting is None:
             self._waiting = 0
 
-    def on_recovery_gone(self, reason: str = "recovery/active has no publisher") -> bool:
-        """The recovery node is gone or silent; True when that leaves a recovery without its node (new)."""
-        if not self.recovering or self.recovery_silent:
+    def on_recovery_gone(self, reason: str = "recovery/active has no publisher", crashed: bool = False) -> bool:
+        """The recovery node is gone or silent; True when that leaves a recovery (or a crashed car) without it."""
+        if not (self.recovering or crashed) or self.recovery_silent:
             return False
         self.trail.append("recovery gone")
         self.recovery_silent, self.silent_reason = True, reason
@@ -70,8 +70,8 @@ class RecoveryGate:
         self._waiting = self._recovery_since_ns = None
         self.answered_until_ns = stamp_ns
 
-    def answered(self, stamp_ns: int) -> bool:
-        """Whether recovery already commanded the tick of this state; call once per state, crash or not.
+    def answered(self, stamp_ns: int, crash: bool = False) -> bool:
+        """Whether recovery already commanded the tick of this state (`crash`: its flag); call once per state.
 
         A crash state sensed during the recovery that has ended, read late by a busy agent, is such a
         state too: it must neither start a new recovery nor end an episode.
@@ -82,16 +82,19 @@ class RecoveryGate:
                 self.states_answered_by_recovery += 1
                 return True
             self.answered_until_ns = None  # the first state after the end: the rule is done
-        if self.recovering and self.confirmed and self.silence_ns is not None:
+        if self.recovering or crash:  # the car waits for recovery (grace fallbacks between crash states included)
             if self._recovery_since_ns is None:
                 self._recovery_since_ns = stamp_ns
-            elif stamp_ns - self._recovery_since_ns > self.silence_ns:
+            elif self.silence_ns is not None and stamp_ns - self._recovery_since_ns > self.silence_ns:
                 self.on_recovery_gone(f"no recovery/end {(stamp_ns - self._recovery_since_ns) * 1e-9:.1f} s "
-                                      "into the recovery")
+                                      "into the recovery", crashed=crash)
+        else:  # a free car the agent drives again: nobody is waiting for recovery
+            self._recovery_since_ns = None
+            self.recovery_silent = False
         if self.recovering and self._waiting is not None:
             self._waiting += 1
             if self._waiting > self.grace:
-                self.recovering = self.confirmed = self.recovery_silent = False
+                self.recovering = self.confirmed = False  # recovery_silent stays until the car is free
                 self._waiting = None
                 self.fallbacks += 1
         return False

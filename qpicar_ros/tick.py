@@ -125,7 +125,7 @@ class AgentSide:
         self._early = None  # (record, received) of the newest state seen while recovering
 
     def state(self, record: StateRecord, received: float = 0.0) -> None:
-        if self._answered_by_recovery(record.stamp_ns):
+        if self._answered_by_recovery(record.stamp_ns, record.crash):
             return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
         if record.crash:
             self.gate.on_crash_state()
@@ -162,9 +162,9 @@ class AgentSide:
         if early is not None and early[0].stamp_ns > end.stamp_ns:
             self.state(*early)
 
-    def _answered_by_recovery(self, stamp_ns: int) -> bool:
+    def _answered_by_recovery(self, stamp_ns: int, crash: bool) -> bool:
         fallbacks = self.gate.fallbacks
-        answered = self.gate.answered(stamp_ns)
+        answered = self.gate.answered(stamp_ns, crash)
         if self.gate.fallbacks != fallbacks:
             self.out.warn("a crash or recovery/active=false without the rest of the recovery messages: driving "
                           f"again after {self.gate.grace} states (latest: {', '.join(self.gate.trail)})", False)

@@ -191,7 +191,7 @@ def test_ranges_input_waits_for_the_ranges_of_the_state(harness):
     harness.send(OPEN, stamp=stamp, expect_cmd=False)  # ranges not there yet: the state is held
     for name, pub in harness.range_pubs.items():
         msg = Range(range=1.0 if name == "front" else math.inf, min_range=0.02, max_range=2.55)
-        msg.header.stamp = _time_msg(stamp)
+        msg.header.stamp, msg.header.frame_id = _time_msg(stamp), SONAR_BY_NAME[name].frame_id
         pub.publish(msg)
     assert harness.spin_until(lambda: harness.cmds), "the held state was not decided once its ranges arrived"
 
@@ -206,9 +206,9 @@ def _time_msg(t):
 @pytest.mark.parametrize("harness", [{"algorithm": "dqn", "input": "ranges"}], indirect=True)
 def test_ranges_input_state_without_its_ranges_is_dropped_not_doubled(harness):
     def ranges_at(stamp, value=1.0):
-        for pub in harness.range_pubs.values():
+        for name, pub in harness.range_pubs.items():
             msg = Range(range=value, min_range=0.02, max_range=2.55)
-            msg.header.stamp = _time_msg(stamp)
+            msg.header.stamp, msg.header.frame_id = _time_msg(stamp), SONAR_BY_NAME[name].frame_id
             pub.publish(msg)
 
     ranges_at(1.0)

@@ -272,3 +272,20 @@ def test_the_agents_ranges_input_refuses_a_foreign_reading_and_stops(ros_context
     reading(rig, "front", 0.10, 5.0, frame_id="base_link")  # hole 5, the agent's own sonar input
     assert spin_until(lambda: agent.bad_messages == 1 and rig.cmds)
     assert rig.cmds[-1].linear.x == 0.0 and agent.lineup.latest.get("front") is None
+
+
+def test_crash_states_with_no_recovery_message_at_all_are_silent_after_the_timeout_too():  # hole 4
+    # recovery/active=true never reached the agent (the node died while sending it): the grace fallbacks
+    # between crash states must not hide that nobody frees the car.
+    from qpicar_ros.recovery_gate import RecoveryGate
+    gate = RecoveryGate(silence_ns=4_000_000_000)
+    t = 0
+    while not gate.recovery_silent:
+        gate.answered(t, crash=True)
+        gate.on_crash_state()
+        t += 250_000_000
+    assert gate.fallbacks >= 1 and t == 4_500_000_000
+    gate.answered(t, crash=True)  # a grace fallback in between keeps it silent while the car is crashed
+    assert gate.recovery_silent
+    gate.answered(t + 250_000_000, crash=False)  # a free car the agent drives: silence over
+    assert not gate.recovery_silent

@@ -235,3 +235,76 @@ def test_a_second_graph_on_the_default_data_dir_refuses_in_one_line_naming_file_
         first.send_signal(signal.SIGINT)
         first.wait(timeout=20)
     assert first.returncode == 0
+
+
+# --- 4: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------------------
+def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from geometry_msgs.msg import TwistStamped
+    from std_msgs.msg import Bool
+
+    from qpicar_ros.crashlog import read_crash_log
+    from qpicar_ros.ros_wiring import LATCHED
+
+    log = tmp_path / "crash_log.csv"
+    # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
+    # agent's recovery_timeout (4 s) is above a whole recovery, so only a dead one trips it.
+    overrides = {"sim": {"mode": "realtime", "real_time_factor": 4.0},
+                 "agent": {"checkpoint": str(tmp_path / "agent.npz"), "recovery_timeout": 4.0},
+                 "recovery": {"crash_log": str(log)}}
+    procs = {}
+    for spec in graphs.graph("sim"):
+        params_file = tmp_path / f"{spec.name}.yaml"
+        params_file.write_text(launcher.params_yaml(spec, graphs.node_parameters(spec, overrides.get(spec.name))))
+        procs[spec.name] = subprocess.Popen(launcher.node_command(spec, params_file), env=node_env(tmp_path),
+                                            stdout=open(tmp_path / f"{spec.name}.log", "w"), stderr=subprocess.STDOUT)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    watcher = rclpy.create_node("watcher", context=context)
+    active, cmds, silent = [], [], []
+    watcher.create_subscription(Bool, "recovery/active", lambda m: active.append(m.data), LATCHED)
+    watcher.create_subscription(TwistStamped, "cmd_vel", lambda m: cmds.append((time.monotonic(), m.twist)), 10)
+    watcher.create_subscription(DiagnosticArray, "/diagnostics", lambda a: silent.extend(
+        (time.monotonic(), s) for s in a.status if "recovery silent" in s.message), 10)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+
+    def spin_until(predicate, timeout):
+        end = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    try:
+        assert spin_until(lambda: True in active, 90), "no recovery started"
+        procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
+        procs["recovery"].kill()  # ... and gone, as kill -9
+        procs["recovery"].wait()
+        killed = time.monotonic()
+        rows = read_crash_log(log)
+        assert spin_until(lambda: silent, 40), "the agent never reported 'recovery silent'"
+        t_diag = silent[0][0] - killed
+        assert silent[0][1].level == DiagnosticStatus.ERROR
+        assert spin_until(lambda: any(t > silent[0][0] - 1.0 for t, _ in cmds), 5)
+        after = [tw for t, tw in cmds if t > killed]
+        assert after and all(tw.linear.x == 0.0 and tw.angular.z == 0.0 for tw in after)  # nothing but stops
+        print(f"kill -9 of recovery: 'recovery silent' ({silent[0][1].message}) on /diagnostics after {t_diag:.1f} s, "
+              f"{len(after)} zero commands since, crash rows {len(rows)} before / {len(read_crash_log(log))} after")
+        assert read_crash_log(log) == rows  # no row lost or changed
+        assert all(p.poll() is None for name, p in procs.items() if name != "recovery")  # no node died
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        codes = {}
+        for name, p in procs.items():
+            try:
+                codes[name] = p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                codes[name] = "killed"
+        executor.shutdown()
+        watcher.destroy_node()
+        rclpy.shutdown(context=context)
+    assert {n: c for n, c in codes.items() if n != "recovery"} == {"sim": 0, "discretiser": 0, "agent": 0}, codes
