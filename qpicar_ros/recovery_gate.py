@@ -17,8 +17,8 @@ sees no publisher of `recovery/active` any more (`on_recovery_gone`; stopped, or
 process), or states keep coming for longer than `silence_ns` after recovery began without recovery/end
 (a kill -9 that DDS has not noticed yet). The gate stays recovering and `recovery_silent` says so, so the
 node stops the car and reports it.
-It clears on the next recovery/end, or on `recovery/active=false` from a restarted recovery node
-followed by the grace count.
+It clears only on a message from a recovery node: the next recovery/end, or `recovery/active` from a
+restarted one (false, then the grace count). Until then the agent answers no state.
 """
 from collections import deque
 
@@ -88,13 +88,12 @@ class RecoveryGate:
             elif self.silence_ns is not None and stamp_ns - self._recovery_since_ns > self.silence_ns:
                 self.on_recovery_gone(f"no recovery/end {(stamp_ns - self._recovery_since_ns) * 1e-9:.1f} s "
                                       "into the recovery", crashed=crash)
-        else:  # a free car the agent drives again: nobody is waiting for recovery
+        elif not self.recovery_silent:  # a free car the agent drives again: nobody is waiting for recovery
             self._recovery_since_ns = None
-            self.recovery_silent = False
         if self.recovering and self._waiting is not None:
             self._waiting += 1
             if self._waiting > self.grace:
-                self.recovering = self.confirmed = False  # recovery_silent stays until the car is free
+                self.recovering = self.confirmed = False  # recovery_silent stays: only recovery's messages end it
                 self._waiting = None
                 self.fallbacks += 1
         return False

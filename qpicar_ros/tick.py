@@ -127,6 +127,8 @@ class AgentSide:
     def state(self, record: StateRecord, received: float = 0.0) -> None:
         if self._answered_by_recovery(record.stamp_ns, record.crash):
             return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
+        if self.gate.recovery_silent:
+            return  # the recovery node is gone mid-recovery: the node stops the car until recovery speaks again
         if record.crash:
             self.gate.on_crash_state()
         self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest

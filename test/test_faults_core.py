@@ -287,5 +287,7 @@ def test_crash_states_with_no_recovery_message_at_all_are_silent_after_the_timeo
     assert gate.fallbacks >= 1 and t == 4_500_000_000
     gate.answered(t, crash=True)  # a grace fallback in between keeps it silent while the car is crashed
     assert gate.recovery_silent
-    gate.answered(t + 250_000_000, crash=False)  # a free car the agent drives: silence over
+    gate.answered(t + 250_000_000, crash=False)  # not even a free car ends it: only a recovery node's message
+    assert gate.recovery_silent
+    gate.on_active(False)  # a restarted recovery node
     assert not gate.recovery_silent

@@ -286,8 +286,10 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
         assert spin_until(lambda: silent, 40), "the agent never reported 'recovery silent'"
         t_diag = silent[0][0] - killed
         assert silent[0][1].level == DiagnosticStatus.ERROR
-        assert spin_until(lambda: any(t > silent[0][0] - 1.0 for t, _ in cmds), 5)
-        after = [tw for t, tw in cmds if t > killed]
+        # Before detection the gate's grace fallback may drive a car that reads free; from the report on (the
+        # agent detected it at most one diagnostics period earlier) the car gets nothing but stops.
+        assert spin_until(lambda: any(t > silent[0][0] for t, _ in cmds), 5)
+        after = [tw for t, tw in cmds if t > silent[0][0]]
         assert after and all(tw.linear.x == 0.0 and tw.angular.z == 0.0 for tw in after)  # nothing but stops
         print(f"kill -9 of recovery: 'recovery silent' ({silent[0][1].message}) on /diagnostics after {t_diag:.1f} s, "
               f"{len(after)} zero commands since, crash rows {len(rows)} before / {len(read_crash_log(log))} after")
@@ -307,4 +309,6 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
         executor.shutdown()
         watcher.destroy_node()
         rclpy.shutdown(context=context)
-    assert {n: c for n, c in codes.items() if n != "recovery"} == {"sim": 0, "discretiser": 0, "agent": 0}, codes
+    logs = {name: (tmp_path / f"{name}.log").read_text()[-3000:] for name in codes}
+    assert {n: c for n, c in codes.items() if n != "recovery"} == {"sim": 0, "discretiser": 0, "agent": 0}, (
+        codes, logs)
