@@ -10,16 +10,19 @@ import time
 from collections import deque
 
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
 from qpicar_ros.cmd_vel import CommandPublisher
+from qpicar_ros.file_lock import FileLock
 from qpicar_ros.layout import (
     CRASH_TOPIC,
     PROGRESS_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
     RECOVERY_END_TOPIC,
+    SONAR_BY_NAME,
     STATE_SENSORS,
     STATE_TOPIC,
 )
@@ -42,6 +45,7 @@ from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import in_data_dir
 from qpicar_ros.ros_wiring import (
+    ERROR,
     LATCHED,
     LOG_THROTTLE_SEC,
     OK,
@@ -49,11 +53,14 @@ from qpicar_ros.ros_wiring import (
     Diagnostics,
     declare_params,
     diagnostic_status,
+    metadata_problem,
+    publishers_status,
     sonar_subscriptions,
 )
 from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
+RECOVERY_CHECK_PERIOD = 0.1  # wall s between checks that the recovery node is still there while recovering
 
 
 class AgentNode(Node):
@@ -69,7 +76,12 @@ class AgentNode(Node):
 
         self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
         self.overwrite = overwrite
-        self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
+        self.lock = FileLock(self.checkpoint, "agent")  # one graph per checkpoint: FileInUseError refuses the start
+        try:
+            self.core, loaded = load_or_create(self.checkpoint, config, overwrite)  # CheckpointError: refuse to start
+        except BaseException:
+            self.lock.release()
+            raise
         self.config = config
         self.bad_messages = 0
         self.crash_events = 0
@@ -77,7 +89,7 @@ class AgentNode(Node):
         self.save_failures = 0
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
         # Which states get a command, and the command: qpicar_ros.tick (the stamp rules of msg_notes/topics.md).
-        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window)
+        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window, node.recovery_timeout)
         self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
 
@@ -91,6 +103,9 @@ class AgentNode(Node):
         if self.lineup is not None:
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
         self.create_timer(diagnostics_period, self._publish_diagnostics)
+        self.recovery_stops = 0
+        self._silence_logged = 0  # gate.recoveries_lost already logged
+        self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
         learner = config.algorithm
@@ -115,7 +130,13 @@ class AgentNode(Node):
         self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
-        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg))
+        problem = metadata_problem(name, msg)
+        if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
+            self._bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
+            return
+        # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it.
+        self.tick.range(name, msg.range, msg.min_range, msg.max_range,
+                        stamp_ns(msg) or self.get_clock().now().nanoseconds)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))
@@ -137,6 +158,20 @@ class AgentNode(Node):
             self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return
         self.crash_events += 1
+
+    def _check_recovery(self) -> None:
+        """While recovering, the recovery node must still be there: else stop the car (it has no commander)."""
+        if not (self.gate.recovering or self.gate.recovery_silent):
+            return
+        if not self.gate.recovery_silent and self.count_publishers(RECOVERY_ACTIVE_TOPIC) == 0:
+            self.gate.on_recovery_gone()
+        if self.gate.recovery_silent:
+            if self._silence_logged != self.gate.recoveries_lost:
+                self._silence_logged = self.gate.recoveries_lost
+                self.get_logger().error(f"recovery silent ({self.gate.silent_reason}): stopping the car until "
+                                        "recovery/end (or a restarted recovery node)")
+            self.recovery_stops += 1
+            self.commands.stop(self.get_clock().now().nanoseconds)
 
     # --- the tick's outputs (qpicar_ros.tick.AgentSide's `out`) -----------------------------------------------
 
@@ -196,22 +231,29 @@ class AgentNode(Node):
         return float(median), float(p99)
 
     def _publish_diagnostics(self) -> None:
+        self.diagnostics.publish(self.diagnostic_statuses())
+
+    def diagnostic_statuses(self) -> list:
         s = self.core.stats()
         median, p99 = self.latency_ms()
         ok = self.save_failures == 0 and self.bad_messages == 0
-        self.diagnostics.publish([diagnostic_status(
-            f"{self.get_name()}: learning", OK if ok else WARN,
-            "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating"), {
+        level = ERROR if self.gate.recovery_silent else (OK if ok else WARN)
+        message = "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating")
+        if self.gate.recovery_silent:
+            message = f"recovery silent ({self.gate.silent_reason}): car stopped"
+        return [diagnostic_status(
+            f"{self.get_name()}: learning", level, message, {
                 "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),
                 "steps": s.steps, "last_duration_s": s.duration, "mean_duration_s": s.mean_duration,
                 "loss": s.loss, "latency_median_ms": round(median, 3), "latency_p99_ms": round(p99, 3),
                 "bad_messages": self.bad_messages, "dropped_states": self.core.dropped_states,
                 "misaligned_states": self.misaligned_states,
                 "states_answered_by_recovery": self.gate.states_answered_by_recovery,
-                "recovery_fallbacks": self.gate.fallbacks,
+                "recovery_fallbacks": self.gate.fallbacks, "recoveries_lost": self.gate.recoveries_lost,
+                "recovery_stops": self.recovery_stops,
                 "truncated_episodes": self.core.truncated_episodes, "crash_events": self.crash_events,
                 "checkpoint": self.checkpoint, "saves": self.saves, "save_failures": self.save_failures,
-            })])
+            }), publishers_status(self, [STATE_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC])]
 
     def destroy_node(self):
         # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.
@@ -219,6 +261,7 @@ class AgentNode(Node):
             self._destroyed = True
             if self.config.learn and self.core.steps:
                 self.save()
+            self.lock.release()
         super().destroy_node()
 
 

@@ -35,9 +35,9 @@ from qpicar_ros.sonar_input import SonarInput, valid_range
 class StateSide:
     """Readings of the six sonars in, one StateRecord (levels, crash flag, the set's stamp) per fresh set out."""
 
-    def __init__(self, thresholds: Thresholds, stale_timeout: float):
+    def __init__(self, thresholds: Thresholds, stale_timeout: float, **trust):
         self.thresholds = thresholds  # the discretiser changes them at run time
-        self.input = SonarInput(STATE_SENSORS, SONAR_NAMES, stale_timeout)
+        self.input = SonarInput(STATE_SENSORS, SONAR_NAMES, stale_timeout, **trust)  # trust: stamp_tolerance, ...
 
     def take(self, now: float) -> tuple[StateRecord, dict[str, float]] | None:
         """The state of a fresh complete set (and its ranges), or None (incomplete, already taken, or stale)."""
@@ -61,10 +61,11 @@ class RecoveryTick:
 class RecoverySide:
     """Readings of front, diagonals and rear in, one RecoveryController tick per fresh set out."""
 
-    def __init__(self, controller: RecoveryController, stale_timeout: float, writer: CrashLogWriter | None = None):
+    def __init__(self, controller: RecoveryController, stale_timeout: float, writer: CrashLogWriter | None = None,
+                 **trust):
         self.controller = controller
         self.writer = writer
-        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout)
+        self.input = SonarInput(RECOVERY_SENSORS, RECOVERY_SENSORS, stale_timeout, **trust)
         self.announced_active = False
         self.log_failures = 0
         self.last_log_error: OSError | None = None
@@ -113,17 +114,21 @@ class AgentSide:
     """Which states the agent answers, and with what: the RecoveryGate's stamp rules, the held state of
     input=ranges and the early state answered at recovery/end, around an AgentCore."""
 
-    def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05):
+    def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05,
+                 recovery_timeout: float | None = None):
         self.core, self.car, self.out, self.clock = core, car, out, clock
-        self.gate = RecoveryGate()
+        # recovery_timeout: a recovery without recovery/end for this long (sensor s) is silent (msg_notes/faults.md)
+        self.gate = RecoveryGate(silence_ns=None if recovery_timeout is None else round(recovery_timeout * 1e9))
         self.lineup = RangeLineup(ranges_window) if core.config.input == "ranges" else None
         self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self._held = None  # (record, received) of a state waiting for its ranges
         self._early = None  # (record, received) of the newest state seen while recovering
 
     def state(self, record: StateRecord, received: float = 0.0) -> None:
-        if self._answered_by_recovery(record.stamp_ns):
+        if self._answered_by_recovery(record.stamp_ns, record.crash):
             return  # sensed before recovery ended (a slow agent may read it late): recovery owned that tick
+        if self.gate.recovery_silent:
+            return  # the recovery node is gone mid-recovery: the node stops the car until recovery speaks again
         if record.crash:
             self.gate.on_crash_state()
         self.core.set_recovering(self.gate.recovering)  # while recovering, the core learns crashes, drops the rest
@@ -159,9 +164,9 @@ class AgentSide:
         if early is not None and early[0].stamp_ns > end.stamp_ns:
             self.state(*early)
 
-    def _answered_by_recovery(self, stamp_ns: int) -> bool:
+    def _answered_by_recovery(self, stamp_ns: int, crash: bool) -> bool:
         fallbacks = self.gate.fallbacks
-        answered = self.gate.answered(stamp_ns)
+        answered = self.gate.answered(stamp_ns, crash)
         if self.gate.fallbacks != fallbacks:
             self.out.warn("a crash or recovery/active=false without the rest of the recovery messages: driving "
                           f"again after {self.gate.grace} states (latest: {', '.join(self.gate.trail)})", False)
