@@ -6,6 +6,8 @@ agent:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
     algorithm: qlearning        # qlearning | dqn
+    policy: learner             # learner | random | full_left | reactive (a fixed baseline, never learns)
+    reward: report_text         # report_text | original (msg_notes/agent.md: why report_text)
     learn: true                 # false: greedy evaluation of the loaded policy (no updates, no saves)
     seed: 0
     checkpoint: ""              # empty: <user data dir>/agent_<algorithm>.npz|.pt; loaded if present

@@ -93,11 +93,11 @@ class AgentNode(Node):
         self.create_timer(diagnostics_period, self._publish_diagnostics)
 
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
-        learner = config.algorithm
-        if config.algorithm == "dqn":
+        learner = config.algorithm if config.policy == "learner" else f"baseline {config.policy}"
+        if config.algorithm == "dqn" and config.policy == "learner":
             learner += f" ({config.dqn_mode}, {config.activation}, input {config.input})"
         self.get_logger().info(f"{learner}, learn={config.learn}, checkpoint {self.checkpoint}: {run}")
-        if not config.learn and not loaded:
+        if not config.learn and not loaded and config.policy == "learner":
             self.get_logger().warning("learn=false without a checkpoint: evaluating an untrained policy")
 
     def _now(self) -> float:
@@ -174,7 +174,7 @@ class AgentNode(Node):
             f"episode {s.episode}: {s.duration:.2f} s crash-free (mean of last {self.core.stats_count}: "
             f"{s.mean_duration:.2f} s), epsilon {s.epsilon:.3f}, loss {s.loss:.4g}, {s.steps} steps"
         )
-        if self.config.learn and self.autosave_every and s.episode % self.autosave_every == 0:
+        if self.core.learning and self.autosave_every and s.episode % self.autosave_every == 0:
             self.save()
 
     def save(self) -> bool:
@@ -217,7 +217,7 @@ class AgentNode(Node):
         # Ctrl-C and SIGTERM end here (node_runner.spin): keep what was learned.
         if not self._destroyed:
             self._destroyed = True
-            if self.config.learn and self.core.steps:
+            if self.core.learning and self.core.steps:
                 self.save()
         super().destroy_node()
 

@@ -9,7 +9,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from qpicar_ros.layout import ACTION_FORWARD
+from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
 
 COVERAGE_CELL = 0.05  # m, side of the square cells counted for coverage
 
@@ -48,3 +48,40 @@ def arena_cells(arena_radius: float) -> int:
     n = math.ceil(arena_radius / COVERAGE_CELL)
     return sum(1 for i in range(-n, n) for j in range(-n, n)
                if math.hypot((i + 0.5) * COVERAGE_CELL, (j + 0.5) * COVERAGE_CELL) < arena_radius)
+
+
+def action_of_command(linear_x: float, angular_z: float) -> int | None:
+    """The learning action behind a cmd_vel, or None for a stop or recovery's reverse (not a driving tick).
+
+    Every learning action drives forward (CarModel.action_twist): straight is ACTION_FORWARD, a positive yaw rate
+    left, a negative one right. The headless runner and the experiment's ROS monitor both classify with this.
+    """
+    if not linear_x > 0.0:
+        return None
+    return ACTION_FORWARD if angular_z == 0.0 else (ACTION_LEFT if angular_z > 0.0 else ACTION_RIGHT)
+
+
+class DrivingLog:
+    """A run's poses (t, x, y, yaw), the actions of its driving ticks and its crash points (t, x, y)."""
+
+    def __init__(self):
+        self.poses: list[tuple[float, float, float, float]] = []
+        self.actions: list[int] = []
+        self.crashes: list[tuple[float, float, float]] = []
+
+    def pose(self, t: float, x: float, y: float, yaw: float) -> None:
+        self.poses.append((t, x, y, yaw))
+
+    def command(self, linear_x: float, angular_z: float) -> None:
+        action = action_of_command(linear_x, angular_z)
+        if action is not None:
+            self.actions.append(action)
+
+    def crash(self, t: float) -> None:
+        """A crash at time t, placed at the latest pose (the car stands there when the crash rule fires)."""
+        x, y = self.poses[-1][1:3] if self.poses else (math.nan, math.nan)
+        self.crashes.append((t, x, y))
+
+    def metrics(self, arena_radius: float, t_end: float = math.inf) -> DrivingMetrics:
+        """The metrics of the poses up to t_end and of the actions (all of them: a ROS run stops ticks after it)."""
+        return driving_metrics([p[1:] for p in self.poses if p[0] <= t_end], self.actions, arena_radius)

@@ -77,10 +77,22 @@ def table1_markdown(runs: list[dict], evals: list[dict] | None = None) -> str:
                                                      if r["crashes"] else math.nan, 1),
         lambda c: fmt(c.minutes * 60.0 / c.crashes, 1))
     if evals:
-        clean = {e["name"]: str(e["clean_runs"]) for e in evals}
+        clean = {(e["name"], e.get("profile")): str(e["clean_runs"]) for e in evals}
         row(f"greedy evaluation: {evals[0]['minutes']:g}-minute runs without a crash (of {evals[0]['runs']})",
-            lambda r: clean.get(r["name"], "-"), lambda c: "")
+            lambda r: clean.get((r["name"], r.get("profile")), "-"), lambda c: "")
     return "\n".join(lines) + "\n"
+
+
+def by_profile(items: list[dict]) -> dict:
+    """{profile: its items} in first-seen order (profile None: the sim's default, a run without --profiles)."""
+    groups: dict = {}
+    for item in items:
+        groups.setdefault(item.get("profile"), []).append(item)
+    return groups
+
+
+def profile_title(profile) -> str:
+    return f", `{profile}` profile" if profile else ""
 
 
 def beats(run: dict) -> str:
@@ -95,14 +107,37 @@ def beats(run: dict) -> str:
         else f"no: {mean:.2f} <= {target.mean_duration}"
 
 
-def eval_markdown(evals: list[dict]) -> str:
-    lines = ["| policy (greedy) | runs x sim min | runs without a crash | crashes (total) | "
-             "mean crash-free time to the first crash (s) |",
-             "|---|---|---|---|---|"]
+DRIVING_COLUMNS = (("forward_share", "forward share", 2), ("laps", "laps", 1), ("coverage", "coverage", 2),
+                   ("mean_wall_distance", "wall distance (m)", 3))  # qpicar_ros.driving_metrics, means over runs
+
+
+def driving_cells(driving: dict | None) -> list[str]:
+    return [fmt((driving or {}).get(key, math.nan), digits) for key, _, digits in DRIVING_COLUMNS]
+
+
+def eval_markdown(evals: list[dict], link_prefix: str = "") -> str:
+    """The greedy-evaluation table; picture links are relative to the results folder, prefixed by `link_prefix`."""
+    head = ["policy (greedy)", "profile", "runs x sim min", "runs without a crash", "crashes (total)",
+            "mean crash-free time to the first crash (s)", *(title for _, title, _ in DRIVING_COLUMNS), "pictures"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in evals:
         first = e["first_crash"]
-        lines.append(f"| {e['label']} | {e['runs']} x {fmt(e['minutes'], 1)} | {e['clean_runs']}/{e['runs']} | "
-                     f"{sum(e['crashes'])} | {fmt(sum(first) / len(first) if first else math.nan, 1)} |")
+        pictures = ", ".join(f"[{kind}]({link_prefix}{p})" for kind, p in e.get("pictures", {}).items()) or "-"
+        cells = [e["label"], e.get("profile") or "default", f"{e['runs']} x {fmt(e['minutes'], 1)}",
+                 f"{e['clean_runs']}/{e['runs']}", str(sum(e["crashes"])),
+                 fmt(sum(first) / len(first) if first else math.nan, 1), *driving_cells(e.get("driving_mean")),
+                 pictures]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def training_driving_markdown(runs: list[dict]) -> str:
+    """The driving metrics of each training run (epsilon-greedy, recovery included in the poses)."""
+    head = ["row", "profile", *(title for _, title, _ in DRIVING_COLUMNS)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        lines.append("| " + " | ".join([r["label"], r.get("profile") or "default",
+                                        *driving_cells(r.get("driving"))]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -116,7 +151,8 @@ def runs_markdown(runs: list[dict]) -> str:
         lockstep = r["lockstep"]
         health = " / ".join(str(lockstep.get(k, "?")) for k in ("ticks", "timeout_ticks", "stale_commands")) \
             if lockstep else "-"
-        lines.append(f"| {r['label']} | {r['path']} | {seeds} | {fmt(r['sim_time_s'] / 60.0)} | "
+        label = r["label"] + (f" [{r['profile']}]" if r.get("profile") else "")
+        lines.append(f"| {label} | {r['path']} | {seeds} | {fmt(r['sim_time_s'] / 60.0)} | "
                      f"{fmt(r['wall_time_s'], 1)} | {fmt(r['speedup'], 1)}x | {fmt(r['peak_rss_mb'], 0)} / "
                      f"{fmt(r['graph_rss_mb'], 0)} | {health} |")
     return "\n".join(lines) + "\n"
@@ -128,11 +164,19 @@ def results_markdown(record: dict) -> str:
     text = [f"# qpicar_ros experiment, {record['date']}", "",
             f"Command: `{record['command']}`", "",
             f"Machine: {record['machine']}; total wall time {record['total_wall_s']:.1f} s.", "",
-            "## Training (Table 1 of the report: the real car, wall-clock s; ours: simulated s)", "",
-            table1_markdown(runs), "", "## Runs", "", runs_markdown(runs)]
+            ]
+    for profile, group in by_profile(runs).items():
+        text += [f"## Training{profile_title(profile)} (Table 1 of the report: the real car, wall-clock s; ours: "
+                 "simulated s)", "", table1_markdown(group), ""]
+    text += ["## Driving during training (qpicar_ros/driving_metrics.py)", "", training_driving_markdown(runs), "",
+             "## Runs", "", runs_markdown(runs)]
     if evals:
-        text += ["", f"## Greedy evaluation (learn=false, fixed seeds, {evals[0]['path']} path)", "",
-                 eval_markdown(evals)]
+        text += ["", f"## Greedy evaluation (learn=false, fixed seeds, {evals[0]['path']} path; learners and "
+                 "baselines alike)", "", eval_markdown(evals),
+                 "Driving metrics (qpicar_ros/driving_metrics.py), means over the runs: share of forward actions "
+                 "among the driving ticks, net laps around the arena centre, share of the arena's 5 cm cells "
+                 "visited, mean distance of the car's centre from the wall. Pictures: run 0's path (crashes "
+                 "marked) and its animation."]
     if record["figures"]:
         text += ["", "## Figures", ""] + [f"![{Path(p).stem}]({p})" for p in record["figures"]]
     return "\n".join(text) + "\n"

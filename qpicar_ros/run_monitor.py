@@ -1,4 +1,5 @@
-"""A listener the experiment puts into a training graph's domain: sim clock, crashes, progress.
+"""A listener the experiment puts into a training graph's domain: sim clock, crashes, progress, and the driving
+(sim/odom poses, cmd_vel actions: qpicar_ros.driving_metrics.DrivingLog) for the metrics and pictures.
 
 It only subscribes, so it never takes part in the lockstep tick protocol
 (msg_notes/topics.md); the experiment reads its fields between spins.
@@ -6,12 +7,15 @@ It only subscribes, so it never takes part in the lockstep tick protocol
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, PROGRESS_TOPIC, SONAR_BY_NAME, STATE_TOPIC
+from qpicar_ros.driving_metrics import DrivingLog
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_BY_NAME, STATE_TOPIC
 from qpicar_ros.messages import CrashEvent, Progress, decode_record
 
 
@@ -27,6 +31,10 @@ class RunMonitorNode(Node):
         self.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(depth=1))
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
         self.create_subscription(Float64MultiArray, PROGRESS_TOPIC, self._on_progress, 10)
+        self.driving = DrivingLog()
+        # The sim graph's commands are stamped (use_stamped_cmd_vel); a late one the sim drops is counted here too.
+        self.create_subscription(Odometry, ODOM_TOPIC, self._on_odom, 100)
+        self.create_subscription(TwistStamped, CMD_VEL_TOPIC, self._on_cmd_vel, 100)
 
     @property
     def mean_duration(self) -> float:
@@ -58,9 +66,18 @@ class RunMonitorNode(Node):
                 values = {kv.key: kv.value for kv in status.values}
                 self.lockstep = {k: int(values[k]) for k in ("ticks", "timeout_ticks", "stale_commands") if k in values}
 
+    def _on_odom(self, msg: Odometry) -> None:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.driving.pose(t, p.x, p.y, 2.0 * math.atan2(q.z, q.w))
+
+    def _on_cmd_vel(self, msg: TwistStamped) -> None:
+        self.driving.command(msg.twist.linear.x, msg.twist.angular.z)
+
     def _on_crash(self, msg: Float64MultiArray) -> None:
         try:
             self.crashes.append(decode_record(CrashEvent, msg))
+            self.driving.crash(self.crashes[-1].crash_time)
         except ValueError as err:
             self._bad(err)
 

@@ -6,7 +6,8 @@
 
 One step is one control period of the World with the action's Twist (CarModel.action_twist). The observation
 is what the agent node's learner sees: the five levels (-1..2) or the five ranges scaled by the sonar's max
-range to [0, 1] (qpicar_ros.learning.observation). The reward is the report's (qpicar_ros.learning.reward).
+range to [0, 1] (qpicar_ros.learning.observation). The reward is the agent parameter `reward`'s
+(qpicar_ros.learning.reward.REWARDS, from `parameters` as for the agent node: {"agent": {"reward": "original"}}).
 The World's readings go through the nodes' own tick path (qpicar_ros.tick.ControlTick: the same SonarInputs,
 crash rule and RecoveryController as the discretiser and recovery nodes; the agent's part is the caller's).
 An episode terminates on the report's crash rule (discretise.is_crash, decided by the same RecoveryController
@@ -25,7 +26,7 @@ from gymnasium import spaces
 from qpicar_ros.discretise import Thresholds
 from qpicar_ros.layout import STATE_SENSORS
 from qpicar_ros.learning.observation import INPUTS, level_vector, range_vector
-from qpicar_ros.learning.reward import reward
+from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
 from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
 from sim_bridge.headless import GraphConfig
@@ -53,6 +54,8 @@ class QPiCarEnv(gym.Env):
         # The sim graph's parameters ({node: {parameter: value}} over config/*.yaml, as HeadlessRun takes them);
         # world_config, thresholds and recovery_config replace their parts.
         graph = GraphConfig.of(parameters)
+        self.reward_name = graph.agent.reward
+        self.reward = REWARDS[self.reward_name]
         self.world = World(world_config or graph.sim.world, seed=None)
         self.car = self.world.car
         self.thresholds = thresholds or graph.discretiser.thresholds
@@ -105,7 +108,8 @@ class QPiCarEnv(gym.Env):
         info = self._info()
         if self.crashed:
             info["crash_free_duration"] = crash.duration
-        return (self._observation(), reward(self.state.levels) * self.reward_scale, self.crashed, truncated, info)
+        reward = self.reward(int(action), self.state.levels) * self.reward_scale
+        return self._observation(), reward, self.crashed, truncated, info
 
     # -- the World, through the nodes' tick ------------------------------------------------------------------
     def _advance(self, command: tuple[float, float]) -> None:

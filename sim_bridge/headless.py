@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from qpicar_ros import graphs
 from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.driving_metrics import DrivingLog
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
 from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
 from qpicar_ros.params import build
@@ -73,6 +74,8 @@ class HeadlessRun:
                                    RecoverySide(self.recovery, c.recovery.stale_timeout, self.writer),
                                    self.agent, c.agent_node.car, c.agent_node.ranges_window)
         self.result = self.world.reset()
+        self.log = DrivingLog()  # poses, driving actions and crash points: the driving metrics and the pictures
+        self.log.pose(self.result.time, *self.result.pose)
 
     @property
     def sim_time(self) -> float:
@@ -87,12 +90,18 @@ class HeadlessRun:
     def tick(self) -> None:
         """One control period: the World's readings through the tick (qpicar_ros/tick.py), its command to the World."""
         cfg = self.world.config
+        crashes = self.control.crashes
         command = self.control.run(self.result.readings, cfg.sonar_min_range, cfg.sonar_max_range, self.result.time)
         if self.control.recovery_side.last_log_error is not None:  # a run whose log misses rows is worthless
             raise self.control.recovery_side.last_log_error
         # Without a fresh set (a sensor stale or not seen yet) the command is the discretiser's stop: the lockstep
         # sim would wait for its timeout and then advance holding the last command, a stop here.
+        if self.control.crashes != crashes:  # the crash rule fired on the readings taken where the car stands
+            self.log.crash(self.result.time)
         self.result = self.world.step(*command)
+        self.log.command(*command)
+        self.log.pose(self.result.time, *self.result.pose)
+
     def run_until(self, t_end: float, progress: Callable[[float, int, float], None] | None = None,
                   every_ticks: int = 500) -> None:
         """Tick until the simulated clock reaches t_end (s); progress(sim_time, crashes, mean_duration)."""

@@ -25,13 +25,16 @@ import numpy as np
 
 from qpicar_ros import params
 from qpicar_ros.learning import checkpoint
+from qpicar_ros.learning.baselines import BASELINES
 from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, DQNConfig, DQNLearner
 from qpicar_ros.learning.observation import INPUTS, STATE_ENCODING_VERSION, level_vector, range_vector, table_index
 from qpicar_ros.learning.qlearning import N_ACTIONS, QLearningConfig, QTableLearner
-from qpicar_ros.learning.reward import reward
+from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule
 
 ALGORITHMS = ("qlearning", "dqn")
+LEARNER = "learner"
+POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
 KIND_OF = {"qlearning": "qtable", "dqn": "dqn"}
 # A DQN checkpoint only fits a network of the same shape and optimiser.
 DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
@@ -45,6 +48,11 @@ class AgentConfig:
     """
 
     algorithm: str = params.field("qlearning", "qlearning (the report's 243 x 3 Q-table) or dqn", choices=ALGORITHMS)
+    policy: str = params.field(LEARNER, "what drives: learner (the algorithm's policy) or a fixed baseline of "
+                               "qpicar_ros.learning.baselines (random, full_left, reactive; never learns)",
+                               choices=POLICIES)
+    reward: str = params.field(DEFAULT_REWARD, "report_text (forward earns the most, turns the same, a wall "
+                               "penalty) or original (the original code's state-only reward)", choices=tuple(REWARDS))
     learn: bool = params.field(True, "true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, "
                                "no updates")
     seed: int = params.field(0, "seed of exploration, tie-breaking, network initialisation and replay sampling",
@@ -79,7 +87,7 @@ class AgentConfig:
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         for name, allowed in (("algorithm", ALGORITHMS), ("dqn_mode", MODES), ("activation", tuple(ACTIVATIONS)),
-                              ("input", INPUTS)):
+                              ("input", INPUTS), ("policy", POLICIES), ("reward", tuple(REWARDS))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if self.algorithm == "qlearning" and self.input != "levels":
@@ -129,6 +137,10 @@ class AgentCore:
             self.learner = DQNLearner(config.dqn_config(), config.seed, self.rng)
         else:
             self.learner = QTableLearner(config.qlearning_config(), self.rng)
+        # A baseline drives instead of the learner (its own Generator from the agent's seed) and learns nothing.
+        self.baseline = BASELINES[config.policy](config.seed) if config.policy != LEARNER else None
+        self.learning = config.learn and self.baseline is None
+        self.reward = REWARDS[config.reward]
         self.schedule = config.schedule()
         self.episode = 0
         self.steps = 0
@@ -145,7 +157,7 @@ class AgentCore:
 
     @property
     def epsilon(self) -> float:
-        return self.schedule.value(self.episode) if self.config.learn else 0.0
+        return self.schedule.value(self.episode) if self.learning else 0.0
 
     def observe(self, levels: Sequence[int], ranges: Mapping[str, float] | None = None):
         if self.config.algorithm == "qlearning":
@@ -174,7 +186,7 @@ class AgentCore:
             self._episode_start = now
         else:
             self._enqueue(levels, obs, terminal=False)
-        action = self._choose(obs)
+        action = self.baseline(levels) if self.baseline is not None else self._choose(obs)
         self._pending = (obs, action)
         return action
 
@@ -212,17 +224,17 @@ class AgentCore:
         return EpisodeStats(self.episode, self.epsilon, self.last_duration, mean, self.last_loss, self.steps)
 
     def _choose(self, obs) -> int:
-        if self.config.learn and self.rng.random() < self.epsilon:
+        if self.learning and self.rng.random() < self.epsilon:
             return int(self.rng.integers(N_ACTIONS))
         return self.learner.greedy(obs)
 
     def _enqueue(self, next_levels, next_obs, terminal: bool) -> None:
-        if not self.config.learn:
+        if not self.learning:
             return
         obs, action = self._pending
         if next_obs is None:  # terminal: the target ignores the next state
             next_obs = np.zeros_like(obs) if isinstance(obs, np.ndarray) else 0
-        self._queue.append((obs, action, reward(next_levels), next_obs, terminal))
+        self._queue.append((obs, action, self.reward(action, next_levels), next_obs, terminal))
 
     def _end_episode(self, now: float) -> None:
         self.last_duration = now - self._episode_start

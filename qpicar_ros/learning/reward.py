@@ -12,8 +12,8 @@ penalty per state sensor that grows as it nears the crash distance. Spinning in 
 step; driving forward earns FORWARD_REWARD (10), so a lap with forward steps that keeps every sonar at least at
 level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
 
-Every reward has the signature reward(action, next_levels) in REWARDS; wiring a choice into AgentCore and the
-gym env is the caller's (both call `reward(next_levels)` today, the original).
+Every reward has the signature reward(action, next_levels) in REWARDS. The agent parameter `reward` picks one for
+AgentCore, the headless runner and the gym env (default DEFAULT_REWARD; msg_notes/agent.md says why).
 """
 from collections.abc import Sequence
 
@@ -60,3 +60,4 @@ def report_text_reward(action: int, next_levels: Sequence[int]) -> float:
 
 
 REWARDS = {"original": original_reward, "report_text": report_text_reward}
+DEFAULT_REWARD = "report_text"  # spinning in place is not optimal under it (msg_notes/agent.md)

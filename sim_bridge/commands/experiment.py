@@ -34,6 +34,11 @@ def register(subparsers) -> None:
     p.add_argument("--eval-seed", type=int, default=1000, help="seed of the first evaluation run (1000)")
     p.add_argument("--eval-path", choices=("headless", "ros", "ros-single"), default="headless",
                    help="evaluate headless (default: fast), or through the ROS graph as processes or in one executor")
+    p.add_argument("--profiles", default=None, metavar="P1,P2",
+                   help="simulator profiles (sim parameter `profile`), comma-separated: train and evaluate every row "
+                   "and baseline on each, e.g. car,ideal (default: the sim's default profile only)")
+    p.add_argument("--no-baselines", action="store_true",
+                   help="leave out the baselines (random, constant full left, reactive) of the greedy evaluation")
     p.add_argument("--out", type=Path, default=None, help="results folder (default results/<date-time>)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
@@ -64,12 +69,14 @@ def run(args) -> int:
     command = "qpicar " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["experiment"] \
         else "qpicar experiment " + _describe(args)
     path = "headless" if args.headless else ("ros" if args.graph == "processes" else "ros-single")
+    profiles = tuple(p.strip() for p in args.profiles.split(",") if p.strip()) if args.profiles else ()
     bar = None if args.no_progress else ProgressBar()
     try:
         result = run_experiment(specs, out, command, path=path,
                                 eval_runs=eval_runs, eval_minutes=eval_minutes, eval_seed=args.eval_seed,
                                 eval_path=args.eval_path, figures=not args.no_figures,
-                                progress=bar.update if bar else None, on_eval=print_evaluation if bar else None)
+                                progress=bar.update if bar else None, on_eval=print_evaluation if bar else None,
+                                baselines=[] if args.no_baselines else None, profiles=profiles)
     except (FileExistsError, RuntimeError) as err:
         print(f"qpicar experiment: {err}", file=sys.stderr)
         return 1

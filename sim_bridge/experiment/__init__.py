@@ -10,8 +10,8 @@ The tables, results.json and figures are qpicar_ros/results_report.py's; progres
 (sim_bridge/commands/progress.py).
 """
 from sim_bridge.experiment.outcome import EvalOutcome, RunOutcome, RunProgress
-from sim_bridge.experiment.run import ExperimentResult, evaluate, run_experiment, train
-from sim_bridge.experiment.specs import PATHS, RunSpec, node_overrides, report_specs
+from sim_bridge.experiment.run import ExperimentResult, evaluate, evaluate_policy, run_experiment, train
+from sim_bridge.experiment.specs import PATHS, RunSpec, baseline_specs, node_overrides, report_specs
 
-__all__ = ["PATHS", "EvalOutcome", "ExperimentResult", "RunOutcome", "RunProgress", "RunSpec", "evaluate",
-           "node_overrides", "report_specs", "run_experiment", "train"]
+__all__ = ["PATHS", "EvalOutcome", "ExperimentResult", "RunOutcome", "RunProgress", "RunSpec", "baseline_specs",
+           "evaluate", "evaluate_policy", "node_overrides", "report_specs", "run_experiment", "train"]

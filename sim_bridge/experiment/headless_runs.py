@@ -7,7 +7,8 @@ from sim_bridge.experiment.specs import RunSpec
 
 
 def train_headless(spec: RunSpec, overrides: dict, progress: Callable[[float, int, float], None] | None = None):
-    """(simulated s, wall s, {"self": peak kB}); progress(sim_time, crashes, mean_duration) now and then."""
+    """(simulated s, wall s, {"self": peak kB}, the run's DrivingLog); progress(sim_time, crashes, mean_duration)
+    now and then."""
     from sim_bridge.headless import HeadlessRun
 
     run = HeadlessRun(overrides)
@@ -15,4 +16,4 @@ def train_headless(spec: RunSpec, overrides: dict, progress: Callable[[float, in
     run.run_until(spec.minutes * 60.0, progress)
     run.close()
     wall = time.monotonic() - started
-    return run.sim_time, wall, rusage_peak_kb()
+    return run.sim_time, wall, rusage_peak_kb(), run.log

@@ -5,6 +5,7 @@ from pathlib import Path
 
 from qpicar_ros.crash_stats import Summary, session_from_crash_rows, summarize
 from qpicar_ros.crashlog import read_crash_log
+from qpicar_ros.driving_metrics import DrivingLog, DrivingMetrics
 from sim_bridge.experiment.specs import RunSpec, checkpoint_name
 
 
@@ -32,6 +33,9 @@ class RunOutcome:
     graph_rss_mb: float  # the peaks of all of the run's processes added up
     summary: Summary = field(repr=False)
     lockstep: dict = field(default_factory=dict)  # ROS paths: the sim's ticks, timeout_ticks, stale_commands
+    driving: DrivingLog | None = field(default=None, repr=False)  # poses, driving actions, crash points
+    metrics: DrivingMetrics | None = None  # forward share, laps, coverage, wall distance (qpicar_ros.driving_metrics)
+    profile: str | None = None  # the simulator profile it ran on (None: the sim's default)
 
     @property
     def crash_log(self) -> Path:
@@ -53,7 +57,8 @@ class RunOutcome:
                 "wall_time_s": self.wall_time, "speedup": self.speedup, "peak_rss_mb": self.peak_rss_mb,
                 "graph_rss_mb": self.graph_rss_mb, "lockstep": self.lockstep,
                 "mean_duration_s": s.mean_duration, "crashes": s.crashes, "training_time_s": s.training_time,
-                "uncounted_time_s": s.uncounted_time,
+                "uncounted_time_s": s.uncounted_time, "profile": self.profile,
+                "driving": asdict(self.metrics) if self.metrics is not None else None,
                 "crash_log": str(self.crash_log.relative_to(out_dir)),
                 "checkpoint": str(self.checkpoint.relative_to(out_dir))}
 
@@ -67,13 +72,27 @@ class EvalOutcome:
     crashes: list[int]  # per run
     first_crash: list[float]  # per run: simulated s to the first crash, or the run length if none
     wall_time: float
+    driving: list[dict] = field(default_factory=list)  # per run: DrivingMetrics as a dict
+    profile: str | None = None  # the simulator profile of the runs (None: the sim's default)
+    baseline: bool = False  # a fixed policy of qpicar_ros.learning.baselines, not a trained learner
+    pictures: dict = field(default_factory=dict)  # {"trajectory": path, "animation": path} of run 0 (out-relative)
 
     @property
     def clean_runs(self) -> int:
         return sum(1 for c in self.crashes if c == 0)
 
+    def mean_driving(self) -> dict:
+        """Each driving metric's mean over the runs (NaN where no run has it)."""
+        keys = self.driving[0].keys() if self.driving else ()
+        return {k: _mean([d[k] for d in self.driving]) for k in keys}
+
     def record(self, path: str) -> dict:
-        return {**asdict(self), "clean_runs": self.clean_runs, "path": path}
+        return {**asdict(self), "clean_runs": self.clean_runs, "path": path, "driving_mean": self.mean_driving()}
+
+
+def _mean(values: list[float]) -> float:
+    values = [v for v in values if not math.isnan(v)]
+    return sum(values) / len(values) if values else math.nan
 
 
 def run_summary(crash_log: Path, t_end: float) -> Summary:

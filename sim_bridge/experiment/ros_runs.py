@@ -19,7 +19,8 @@ PEAK_SAMPLE_S = 1.0  # wall s between /proc memory samples
 
 def train_ros(spec: RunSpec, overrides: dict, progress: Callable[[float, int, float], None] | None = None,
               single: bool = False):
-    """(simulated s, wall s, {pid: peak kB}, the sim's lockstep counters); progress(sim_time, crashes, mean)."""
+    """(simulated s, wall s, {pid: peak kB}, the sim's lockstep counters, the monitor's DrivingLog);
+    progress(sim_time, crashes, mean)."""
     from qpicar_ros import graphs
 
     domain = claim_private_domain()
@@ -45,7 +46,7 @@ def train_ros(spec: RunSpec, overrides: dict, progress: Callable[[float, int, fl
         domain.close()
     if single or not peaks_kb:  # one process, or no /proc: what getrusage knows (the largest process so far)
         peaks_kb = rusage_peak_kb(children=not single)
-    return domain.monitor.sim_time, wall, peaks_kb, domain.monitor.lockstep
+    return domain.monitor.sim_time, wall, peaks_kb, domain.monitor.lockstep, domain.monitor.driving
 
 
 def _process_launcher():

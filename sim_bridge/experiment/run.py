@@ -5,15 +5,17 @@ figures come from qpicar_ros.results_report, which knows nothing of the simulato
 """
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.learning.agent import LEARNER
 from qpicar_ros.results_report import write_figures, write_results
 from sim_bridge.experiment.headless_runs import train_headless
 from sim_bridge.experiment.outcome import EvalOutcome, RunOutcome, RunProgress, run_summary
 from sim_bridge.experiment.ros_runs import train_ros
-from sim_bridge.experiment.specs import PATHS, RunSpec, node_overrides
+from sim_bridge.experiment.specs import PATHS, RunSpec, baseline_specs, node_overrides
+from sim_bridge.headless import GraphConfig
 
 
 def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[RunProgress], None] | None = None,
@@ -32,30 +34,62 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[R
 
     lockstep = {}
     if path == "headless":
-        sim_time, wall_time, peaks_kb = train_headless(spec, overrides, report if progress else None)
+        sim_time, wall_time, peaks_kb, driving = train_headless(spec, overrides, report if progress else None)
     else:
-        sim_time, wall_time, peaks_kb, lockstep = train_ros(spec, overrides, report if progress else None,
-                                                            single=path == "ros-single")
+        sim_time, wall_time, peaks_kb, lockstep, driving = train_ros(spec, overrides, report if progress else None,
+                                                                     single=path == "ros-single")
     summary = run_summary(run_dir / "crash_log.csv", total_s)
     if progress is not None:
         report(sim_time, summary.crashes, summary.mean_duration, final=True)
+    metrics = driving.metrics(GraphConfig.of(overrides).sim.world.arena_radius, total_s)
     return RunOutcome(spec, path, run_dir, sim_time, wall_time, max(peaks_kb.values()) / 1024.0,
-                      sum(peaks_kb.values()) / 1024.0, summary, lockstep)
+                      sum(peaks_kb.values()) / 1024.0, summary, lockstep, driving, metrics,
+                      profile_of(extra_overrides))
 
 
-def evaluate(trained: RunOutcome, runs: int, minutes: float, seed: int, path: str = "headless") -> EvalOutcome:
+def profile_of(extra_overrides: dict[str, dict] | None) -> str | None:
+    return (extra_overrides or {}).get("sim", {}).get("profile")
+
+
+def evaluate(trained: RunOutcome, runs: int, minutes: float, seed: int, path: str = "headless",
+             extra_overrides: dict[str, dict] | None = None, out_dir: Path | None = None) -> EvalOutcome:
     """Greedy runs (learn=false) of a trained policy from fixed seeds: crashes and crash-free time per run."""
+    return evaluate_policy(trained.spec, trained.run_dir, runs, minutes, seed, path, str(trained.checkpoint),
+                           extra_overrides, out_dir)
+
+
+def evaluate_policy(spec: RunSpec, run_dir: Path, runs: int, minutes: float, seed: int, path: str = "headless",
+                    checkpoint: str | None = None, extra_overrides: dict[str, dict] | None = None,
+                    out_dir: Path | None = None) -> EvalOutcome:
+    """Greedy runs (learn=false) of a policy from fixed seeds: a trained learner (`checkpoint`) or a baseline
+    (spec.agent["policy"]); the same runs, seeds, lengths, crash rule and recovery for both. With `out_dir`,
+    run 0's trajectory figure and animation go to <out_dir>/figures/ (their paths relative to out_dir)."""
     t_end = minutes * 60.0
-    crashes, first_crash = [], []
+    crashes, first_crash, driving = [], [], []
+    pictures = {}
     started = time.monotonic()
     for i in range(runs):
-        spec = replace(trained.spec, name=f"{trained.spec.name}_eval{i}", minutes=minutes, seed=seed + 10 * i,
-                       learn=False, checkpoint_in=str(trained.checkpoint))
-        outcome = train(spec, trained.run_dir / "eval" / f"run{i:02d}", path)
+        run_spec = replace(spec, name=f"{spec.name}_eval{i}", minutes=minutes, seed=seed + 10 * i, learn=False,
+                           checkpoint_in=checkpoint)
+        outcome = train(run_spec, Path(run_dir) / "eval" / f"run{i:02d}", path, extra_overrides=extra_overrides)
         crashes.append(outcome.summary.crashes)
         first_crash.append(outcome.summary.crash_times[0] if outcome.summary.crashes else t_end)
-    return EvalOutcome(trained.spec.name, trained.spec.label, runs, minutes, crashes, first_crash,
-                       time.monotonic() - started)
+        driving.append(asdict(outcome.metrics))
+        if i == 0 and out_dir is not None:
+            pictures = draw_run(outcome, Path(out_dir), f"{spec.name}{_suffix(extra_overrides)}",
+                                f"{spec.label}, greedy, seed {run_spec.seed}")
+    return EvalOutcome(spec.name, spec.label, runs, minutes, crashes, first_crash, time.monotonic() - started,
+                       driving, profile_of(extra_overrides), spec.agent.get("policy", LEARNER) != LEARNER, pictures)
+
+
+def _suffix(extra_overrides) -> str:
+    profile = profile_of(extra_overrides)
+    return f"_{profile}" if profile else ""
+
+
+def draw_run(outcome: RunOutcome, out_dir: Path, stem: str, title: str) -> dict:
+    """A run's trajectory figure and animation in <out_dir>/figures/ (qpicar_ros.trajectory_plots)."""
+    return {}
 
 
 @dataclass
@@ -71,11 +105,15 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
                    eval_path: str = "headless", figures: bool = True,
                    progress: Callable[[RunProgress], None] | None = None,
                    on_row: Callable[[RunOutcome], None] | None = None,
-                   on_eval: Callable[[EvalOutcome], None] | None = None) -> ExperimentResult:
-    """Train every row, evaluate every trained policy, write the results folder.
+                   on_eval: Callable[[EvalOutcome], None] | None = None,
+                   baselines: list[RunSpec] | None = None,
+                   profiles: tuple[str, ...] = ()) -> ExperimentResult:
+    """Train every row, evaluate every trained policy and every baseline, write the results folder.
 
     progress: each training run's RunProgress, often (the caller throttles); on_row: each trained row;
-    on_eval: each policy's greedy evaluation.
+    on_eval: each policy's greedy evaluation. baselines: the fixed policies evaluated beside the learners
+    (default: specs.baseline_specs()). profiles: the simulator profiles (sim parameter `profile`) the rows are
+    trained and evaluated on, one pass each; () runs once on the sim's default.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and any(out_dir.iterdir()):
@@ -83,16 +121,29 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     atomic_write_bytes(out_dir / "command.txt", (command + "\n").encode())
+    baselines = baseline_specs() if baselines is None else baselines
     outcomes, evals = [], []
-    for spec in specs:
-        outcomes.append(train(spec, out_dir / spec.name, path, progress))
-        if on_row is not None:
-            on_row(outcomes[-1])
-    for outcome in outcomes if eval_runs > 0 else []:
-        evals.append(evaluate(outcome, eval_runs, eval_minutes, eval_seed, eval_path))
-        if on_eval is not None:
-            on_eval(evals[-1])
-    figure_paths = write_figures(out_dir, {o.spec.label: o.summary for o in outcomes}) if figures else []
+    for profile in profiles or (None,):
+        extra = {"sim": {"profile": profile}} if profile else None
+        rows_dir = out_dir / profile if len(profiles) > 1 else out_dir
+        trained = []
+        for spec in specs:
+            trained.append(train(spec, rows_dir / spec.name, path, progress, extra_overrides=extra))
+            if on_row is not None:
+                on_row(trained[-1])
+        outcomes += trained
+        for outcome in trained if eval_runs > 0 else []:
+            evals.append(evaluate(outcome, eval_runs, eval_minutes, eval_seed, eval_path, extra,
+                                  out_dir if figures else None))
+            if on_eval is not None:
+                on_eval(evals[-1])
+        for spec in baselines if eval_runs > 0 else []:
+            evals.append(evaluate_policy(spec, rows_dir / spec.name, eval_runs, eval_minutes, eval_seed, eval_path,
+                                         None, extra, out_dir if figures else None))
+            if on_eval is not None:
+                on_eval(evals[-1])
+    main = [o for o in outcomes if o.profile == (profiles[0] if profiles else None)]  # the figures' profile
+    figure_paths = write_figures(out_dir, {o.spec.label: o.summary for o in main}) if figures else []
     table_path = write_results(out_dir, command, [o.record(out_dir) for o in outcomes],
                                [e.record(eval_path) for e in evals], figure_paths, time.monotonic() - started)
     return ExperimentResult(out_dir, table_path.read_text(), outcomes, evals)

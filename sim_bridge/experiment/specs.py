@@ -35,12 +35,15 @@ class RunSpec:
 def report_specs(minutes_q: float = 120.0, minutes_dqn: float = 75.0, seed: int = 0,
                  modern: bool = True, only: tuple[str, ...] | None = None) -> list[RunSpec]:
     """The report's three rows (its hyperparameters are config/agent.yaml's defaults), plus DQN modern."""
+    # The report's rows keep the original code's reward, so Table 1 compares like with like; DQN modern (not in
+    # the report) learns the default reward (report_text: spinning in place is not optimal, msg_notes/agent.md).
     specs = [
-        RunSpec("qtable", "Q-table", minutes_q, {"algorithm": "qlearning"}, seed),
+        RunSpec("qtable", "Q-table", minutes_q, {"algorithm": "qlearning", "reward": "original"}, seed),
         RunSpec("dqn_relu", "DQN (ReLU)", minutes_dqn,
-                {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "relu"}, seed + 100),
+                {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "relu", "reward": "original"}, seed + 100),
         RunSpec("dqn_softplus", "DQN (Softplus)", minutes_dqn,
-                {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus"}, seed + 200),
+                {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus", "reward": "original"},
+                seed + 200),
     ]
     if modern:
         specs.append(RunSpec("dqn_modern", "DQN modern (ReLU)", minutes_dqn,
@@ -51,6 +54,17 @@ def report_specs(minutes_q: float = 120.0, minutes_dqn: float = 75.0, seed: int 
             raise ValueError(f"unknown rows {sorted(unknown)}; known: {[s.name for s in specs]}")
         specs = [s for s in specs if s.name in only]
     return specs
+
+
+BASELINE_LABELS = {"random": "random (baseline)", "full_left": "constant full left (baseline, sensorless)",
+                   "reactive": "reactive controller (baseline)"}
+
+
+def baseline_specs(seed: int = 0) -> list[RunSpec]:
+    """The fixed policies evaluated beside the learners (qpicar_ros.learning.baselines), driven by the agent
+    (`policy` parameter) through the same path; nothing to train (minutes 0). Evaluation seeds are the learners'."""
+    return [RunSpec(name, label, 0.0, {"algorithm": "qlearning", "policy": name}, seed + 400 + 100 * i, learn=False)
+            for i, (name, label) in enumerate(BASELINE_LABELS.items())]
 
 
 def checkpoint_name(spec: RunSpec) -> str:
