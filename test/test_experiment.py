@@ -17,7 +17,8 @@ def test_the_rows_are_the_reports_three_plus_modern_with_their_own_seeds():
     specs = report_specs(120, 75, seed=5)
     assert [s.name for s in specs] == ["qtable", "dqn_relu", "dqn_softplus", "dqn_modern"]
     assert [s.minutes for s in specs] == [120, 75, 75, 75]
-    assert specs[2].agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus"}
+    assert specs[2].agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus",
+                              "reward": "original"}
     assert len({seed for s in specs for seed in s.seeds.values()}) == 3 * len(specs)
     assert [s.name for s in report_specs(1, 1, only=("dqn_relu",))] == ["dqn_relu"]
     with pytest.raises(ValueError, match="unknown rows"):
@@ -35,7 +36,10 @@ def assert_results_folder(out, rows, eval_runs):
         assert run["crashes"] == len([r for r in read_crash_log(out / run["crash_log"])
                                       if r.end_time <= run["minutes"] * 60])
         assert run["sim_time_s"] >= run["minutes"] * 60 - 0.05 and run["peak_rss_mb"] > 0
-    assert [len(e["crashes"]) for e in record["evaluation"]] == [eval_runs] * len(rows)
+    learners = [e for e in record["evaluation"] if not e["baseline"]]
+    assert [e["name"] for e in learners] == list(rows)
+    assert [len(e["crashes"]) for e in learners] == [eval_runs] * len(rows)
+    assert [e["name"] for e in record["evaluation"] if e["baseline"]] == ["random", "full_left", "reactive"]
     table = (out / "table.md").read_text()
     assert f"| {REPORT_TABLE1['qtable'].mean_duration}" in table.replace(": report", "")
     assert "DQN (ReLU): report" in table and "DQN (ReLU): ours" in table and "Greedy evaluation" in table

@@ -30,7 +30,7 @@ def drive_forward_until_crash(env, max_steps=200):
 
 
 def test_straight_drive_crashes_into_the_wall_and_is_terminated():
-    env = QPiCarEnv(time_limit=600.0)
+    env = QPiCarEnv(time_limit=600.0, parameters={"agent": {"reward": "original"}})  # reward() below is the original
     obs, info = env.reset(seed=3)
     assert not is_crash(info["ranges"], Thresholds())
     steps, obs, r, terminated, truncated, info = drive_forward_until_crash(env)

@@ -45,7 +45,7 @@ def greedy_core(**kwargs) -> AgentCore:
 
 
 def test_core_learns_each_transition_and_the_crash_as_terminal():
-    core = greedy_core()
+    core = greedy_core(reward="original")  # reward(next_levels) below is the original code's
     q = core.learner.q
     a0 = core.act(OPEN, False, now=0.0)
     assert a0 is not None and q.sum() == 0  # nothing learned before an outcome is seen
