@@ -7,7 +7,7 @@
 """
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
 
@@ -68,6 +68,9 @@ class DrivingLog:
         self.poses: list[tuple[float, float, float, float]] = []
         self.actions: list[int] = []
         self.crashes: list[tuple[float, float, float]] = []
+        # {reward name: mean per step} of the agent's transitions, where the runner can see the agent's core
+        # (headless: AgentCore.reward_per_step; the ROS graph's agent is in another process: left empty).
+        self.rewards: dict[str, float] = {}
 
     def pose(self, t: float, x: float, y: float, yaw: float) -> None:
         self.poses.append((t, x, y, yaw))
@@ -85,3 +88,8 @@ class DrivingLog:
     def metrics(self, arena_radius: float, t_end: float = math.inf) -> DrivingMetrics:
         """The metrics of the poses up to t_end and of the actions (all of them: a ROS run stops ticks after it)."""
         return driving_metrics([p[1:] for p in self.poses if p[0] <= t_end], self.actions, arena_radius)
+
+    def record(self, arena_radius: float, t_end: float = math.inf) -> dict:
+        """The metrics and the per-step rewards (`reward_<name>`) as one plain dict (results.json)."""
+        return {**asdict(self.metrics(arena_radius, t_end)),
+                **{f"reward_{name}": value for name, value in self.rewards.items()}}

@@ -108,7 +108,9 @@ def beats(run: dict) -> str:
 
 
 DRIVING_COLUMNS = (("forward_share", "forward share", 2), ("laps", "laps", 1), ("coverage", "coverage", 2),
-                   ("mean_wall_distance", "wall distance (m)", 3))  # qpicar_ros.driving_metrics, means over runs
+                   ("mean_wall_distance", "wall distance (m)", 3),
+                   ("reward_report_text", "reward/step report_text", 1),
+                   ("reward_original", "reward/step original", 1))  # driving_metrics.DrivingLog.record
 
 
 def driving_cells(driving: dict | None) -> list[str]:
@@ -175,8 +177,9 @@ def results_markdown(record: dict) -> str:
                  "baselines alike)", "", eval_markdown(evals),
                  "Driving metrics (qpicar_ros/driving_metrics.py), means over the runs: share of forward actions "
                  "among the driving ticks, net laps around the arena centre, share of the arena's 5 cm cells "
-                 "visited, mean distance of the car's centre from the wall. Pictures: run 0's path (crashes "
-                 "marked) and its animation."]
+                 "visited, mean distance of the car's centre from the wall; the mean reward per agent step under "
+                 "each reward of qpicar_ros/learning/reward.py (headless path only: '-' through ROS). Pictures: "
+                 "run 0's path (crashes marked) and its animation."]
     if record["figures"]:
         text += ["", "## Figures", ""] + [f"![{Path(p).stem}]({p})" for p in record["figures"]]
     return "\n".join(text) + "\n"

@@ -10,7 +10,7 @@ from sim_bridge.experiment import baseline_specs, evaluate_policy, report_specs,
 from sim_bridge.headless import HeadlessRun
 
 BASELINES = {s.name: s for s in baseline_specs()}
-METRICS = {"forward_share", "laps", "coverage", "mean_wall_distance"}
+METRICS = {"forward_share", "laps", "coverage", "mean_wall_distance", "reward_original", "reward_report_text"}
 
 
 def test_the_reward_parameter_reaches_the_core_and_the_headless_runner(tmp_path):
@@ -53,6 +53,8 @@ def test_baselines_run_through_the_evaluation_path_headless(tmp_path):
         assert e.baseline and len(e.driving) == 2 and set(e.driving[0]) == METRICS
     # Sensorless full lock never drives straight and circles; random drives forward about a third of the time.
     assert all(d["forward_share"] == 0.0 for d in runs["full_left"].driving)
+    # Turning earns nothing under report_text, only its wall penalties: circling never earns more than 0 per step.
+    assert all(d["reward_report_text"] <= 0.0 < d["reward_original"] <= 125.0 for d in runs["full_left"].driving)
     assert all(0.2 < d["forward_share"] < 0.5 for d in runs["random"].driving)
     assert sum(runs["random"].crashes) > sum(runs["reactive"].crashes)
     assert all(0.0 < d["coverage"] <= 1.0 and 0.0 < d["mean_wall_distance"] < 0.725 for e in runs.values()

@@ -123,7 +123,7 @@ def test_the_core_reports_progress_through_callbacks_and_the_cli_draws_it(tmp_pa
     reports, evals = [], []
     specs = report_specs(5.0, 5.0, seed=3, only=("qtable",))  # headless reports every 500 ticks (125 s)
     run_experiment(specs, tmp_path / "results", "test", path="headless", eval_runs=1, eval_minutes=0.25,
-                   figures=False, progress=reports.append, on_eval=evals.append)
+                   figures=False, progress=reports.append, on_eval=evals.append, baselines=[])
     assert {r.label for r in reports} == {"Q-table"} and [r.final for r in reports].count(True) == 1
     assert reports[-1].final and reports[-1].sim_time >= 300.0 - 0.05 and reports[-1].total_s == 300.0
     assert [r.sim_time for r in reports] == sorted(r.sim_time for r in reports) and len(reports) > 2

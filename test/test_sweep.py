@@ -130,8 +130,8 @@ grid:
         "dqn_softplus_dqn_gamma=0.3", "dqn_softplus_dqn_gamma=0.9"]
     assert [c.minutes for c in spec.configurations] == [10, 75, 75, 75, 75]
     relu = spec.configurations[2].spec(seed=3)
-    assert relu.agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "relu", "reward_scale": 0.02,
-                          "dqn_gamma": 0.9}
+    assert relu.agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "relu", "reward": "original",
+                          "reward_scale": 0.02, "dqn_gamma": 0.9}
     assert relu.seeds == {"sim": 103, "recovery": 104, "agent": 105}  # the experiment's row seeds for seed 3
     assert spec.configurations[0].node_extra() == {"sim": {"sonar_noise_std": 0.02}}
     assert len(spec.runs()) == 15

@@ -141,6 +141,10 @@ class AgentCore:
         self.baseline = BASELINES[config.policy](config.seed) if config.policy != LEARNER else None
         self.learning = config.learn and self.baseline is None
         self.reward = REWARDS[config.reward]
+        # Every reward of every completed transition, learning or not: what a greedy run's behaviour earns per step
+        # under each reward (msg_notes/agent.md compares spinning, a wall lap and the learned policies with it).
+        self.reward_sums = dict.fromkeys(REWARDS, 0.0)
+        self.scored_steps = 0
         self.schedule = config.schedule()
         self.episode = 0
         self.steps = 0
@@ -174,6 +178,7 @@ class AgentCore:
         self.learn_pending()
         if crash:
             if self._pending is not None:
+                self._score(levels)
                 self._enqueue(levels, None, terminal=True)
                 self.learn_pending()  # before the episode closes, so its loss counts for it
                 self._end_episode(now)
@@ -185,6 +190,7 @@ class AgentCore:
         if self._pending is None:
             self._episode_start = now
         else:
+            self._score(levels)
             self._enqueue(levels, obs, terminal=False)
         action = self.baseline(levels) if self.baseline is not None else self._choose(obs)
         self._pending = (obs, action)
@@ -227,6 +233,17 @@ class AgentCore:
         if self.learning and self.rng.random() < self.epsilon:
             return int(self.rng.integers(N_ACTIONS))
         return self.learner.greedy(obs)
+
+    def reward_per_step(self) -> dict[str, float]:
+        """{reward name: mean reward per completed transition so far} (NaN before the first)."""
+        return {name: total / self.scored_steps if self.scored_steps else math.nan
+                for name, total in self.reward_sums.items()}
+
+    def _score(self, next_levels) -> None:
+        action = self._pending[1]
+        for name, reward in REWARDS.items():
+            self.reward_sums[name] += reward(action, next_levels)
+        self.scored_steps += 1
 
     def _enqueue(self, next_levels, next_obs, terminal: bool) -> None:
         if not self.learning:

@@ -15,5 +15,6 @@ def train_headless(spec: RunSpec, overrides: dict, progress: Callable[[float, in
     started = time.monotonic()
     run.run_until(spec.minutes * 60.0, progress)
     run.close()
+    run.log.rewards = run.agent.reward_per_step()
     wall = time.monotonic() - started
     return run.sim_time, wall, rusage_peak_kb(), run.log

@@ -5,7 +5,7 @@ from pathlib import Path
 
 from qpicar_ros.crash_stats import Summary, session_from_crash_rows, summarize
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.driving_metrics import DrivingLog, DrivingMetrics
+from qpicar_ros.driving_metrics import DrivingLog
 from sim_bridge.experiment.specs import RunSpec, checkpoint_name
 
 
@@ -34,7 +34,7 @@ class RunOutcome:
     summary: Summary = field(repr=False)
     lockstep: dict = field(default_factory=dict)  # ROS paths: the sim's ticks, timeout_ticks, stale_commands
     driving: DrivingLog | None = field(default=None, repr=False)  # poses, driving actions, crash points
-    metrics: DrivingMetrics | None = None  # forward share, laps, coverage, wall distance (qpicar_ros.driving_metrics)
+    metrics: dict | None = None  # DrivingLog.record: forward share, laps, coverage, wall distance, rewards per step
     profile: str | None = None  # the simulator profile it ran on (None: the sim's default)
 
     @property
@@ -58,7 +58,7 @@ class RunOutcome:
                 "graph_rss_mb": self.graph_rss_mb, "lockstep": self.lockstep,
                 "mean_duration_s": s.mean_duration, "crashes": s.crashes, "training_time_s": s.training_time,
                 "uncounted_time_s": s.uncounted_time, "profile": self.profile,
-                "driving": asdict(self.metrics) if self.metrics is not None else None,
+                "driving": self.metrics,
                 "crash_log": str(self.crash_log.relative_to(out_dir)),
                 "checkpoint": str(self.checkpoint.relative_to(out_dir))}
 
@@ -72,7 +72,7 @@ class EvalOutcome:
     crashes: list[int]  # per run
     first_crash: list[float]  # per run: simulated s to the first crash, or the run length if none
     wall_time: float
-    driving: list[dict] = field(default_factory=list)  # per run: DrivingMetrics as a dict
+    driving: list[dict] = field(default_factory=list)  # per run: DrivingLog.record
     profile: str | None = None  # the simulator profile of the runs (None: the sim's default)
     baseline: bool = False  # a fixed policy of qpicar_ros.learning.baselines, not a trained learner
     pictures: dict = field(default_factory=dict)  # {"trajectory": path, "animation": path} of run 0 (out-relative)
@@ -83,8 +83,8 @@ class EvalOutcome:
 
     def mean_driving(self) -> dict:
         """Each driving metric's mean over the runs (NaN where no run has it)."""
-        keys = self.driving[0].keys() if self.driving else ()
-        return {k: _mean([d[k] for d in self.driving]) for k in keys}
+        keys = dict.fromkeys(k for d in self.driving for k in d)
+        return {k: _mean([d.get(k, math.nan) for d in self.driving]) for k in keys}
 
     def record(self, path: str) -> dict:
         return {**asdict(self), "clean_runs": self.clean_runs, "path": path, "driving_mean": self.mean_driving()}

@@ -5,7 +5,7 @@ figures come from qpicar_ros.results_report, which knows nothing of the simulato
 """
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from qpicar_ros.atomic_io import atomic_write_bytes
@@ -41,7 +41,7 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[R
     summary = run_summary(run_dir / "crash_log.csv", total_s)
     if progress is not None:
         report(sim_time, summary.crashes, summary.mean_duration, final=True)
-    metrics = driving.metrics(GraphConfig.of(overrides).sim.world.arena_radius, total_s)
+    metrics = driving.record(GraphConfig.of(overrides).sim.world.arena_radius, total_s)
     return RunOutcome(spec, path, run_dir, sim_time, wall_time, max(peaks_kb.values()) / 1024.0,
                       sum(peaks_kb.values()) / 1024.0, summary, lockstep, driving, metrics,
                       profile_of(extra_overrides))
@@ -74,7 +74,7 @@ def evaluate_policy(spec: RunSpec, run_dir: Path, runs: int, minutes: float, see
         outcome = train(run_spec, Path(run_dir) / "eval" / f"run{i:02d}", path, extra_overrides=extra_overrides)
         crashes.append(outcome.summary.crashes)
         first_crash.append(outcome.summary.crash_times[0] if outcome.summary.crashes else t_end)
-        driving.append(asdict(outcome.metrics))
+        driving.append(outcome.metrics)
         if i == 0 and out_dir is not None:
             pictures = draw_run(outcome, Path(out_dir), f"{spec.name}{_suffix(extra_overrides)}",
                                 f"{spec.label}, greedy, seed {run_spec.seed}")
