@@ -27,6 +27,7 @@ from qpicar_ros.messages import stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
 from sim_bridge.sim_params import SimParams
+from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -54,6 +55,7 @@ class SimNode(Node):
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
         self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
         self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
+        self.visualisation = SimVisualisation(self, self.world.config, config.markers_max_rate)  # sim/markers, /tf
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
         self.create_service(Trigger, "sim/reset", self._on_reset)
         if stamped:
@@ -157,6 +159,7 @@ class SimNode(Node):
             self.odom_pub.publish(self._odometry(result, clock.clock))
         if self.contact_pub.get_subscription_count():
             self.contact_pub.publish(Bool(data=result.contact))
+        self.visualisation.publish(result, clock.clock)  # only for a listener, too
 
     @staticmethod
     def _odometry(result: StepResult, stamp) -> Odometry:

@@ -22,3 +22,6 @@ class SimParams:
                                       "forever)", low=0.0, high=3600.0)
     seed: int = params.field(0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    # A full marker array costs about as much as a tick to build and serialise: a lockstep sim draws at most this.
+    markers_max_rate: float = params.field(10.0, "sim/markers: most arrays per wall second (0: one every tick)",
+                                           low=0.0, high=10000.0)
