@@ -87,3 +87,21 @@ def test_the_metrics_are_in_results_json_and_table_md(tmp_path):
     full_left = next(e for e in record["evaluation"] if e["name"] == "full_left")
     assert f"| {full_left['label']} | default | 1 x 0.5 |" in table
     assert "| Q-table | default | " in table  # the training run's metrics
+
+
+def test_every_greedy_evaluation_draws_a_trajectory_and_an_animation_linked_from_the_table(tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "results"
+    specs = report_specs(0.25, 0.25, seed=3, only=("qtable",))
+    run_experiment(specs, out, "test", path="headless", eval_runs=1, eval_minutes=0.1,
+                   baselines=[BASELINES["full_left"]])
+    record = json.loads((out / "results.json").read_text())
+    table = (out / "table.md").read_text()
+    for e in record["evaluation"]:
+        assert set(e["pictures"]) == {"trajectory", "animation"}
+        with Image.open(out / e["pictures"]["trajectory"]) as image:
+            assert image.format == "PNG"
+        with Image.open(out / e["pictures"]["animation"]) as image:
+            assert image.format == "GIF" and image.n_frames > 10
+        assert f"[trajectory]({e['pictures']['trajectory']})" in table

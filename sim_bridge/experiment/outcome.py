@@ -36,6 +36,7 @@ class RunOutcome:
     driving: DrivingLog | None = field(default=None, repr=False)  # poses, driving actions, crash points
     metrics: dict | None = None  # DrivingLog.record: forward share, laps, coverage, wall distance, rewards per step
     profile: str | None = None  # the simulator profile it ran on (None: the sim's default)
+    world_config: object = field(default=None, repr=False)  # sim_bridge.world.WorldConfig of the run
 
     @property
     def crash_log(self) -> Path:

@@ -17,6 +17,12 @@ from sim_bridge.experiment.ros_runs import train_ros
 from sim_bridge.experiment.specs import PATHS, RunSpec, baseline_specs, node_overrides
 from sim_bridge.headless import GraphConfig
 
+# The animation shows the first minute of evaluation run 0 at 10x (a frame per simulated second): a GIF frame costs
+# about 0.1 s to draw, so a whole 10-minute run at 4 Hz would cost minutes per policy.
+ANIMATION_S = 60.0
+ANIMATION_FRAMES = 60
+ANIMATION_FPS = 10
+
 
 def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[RunProgress], None] | None = None,
           extra_overrides: dict[str, dict] | None = None) -> RunOutcome:
@@ -41,10 +47,10 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[R
     summary = run_summary(run_dir / "crash_log.csv", total_s)
     if progress is not None:
         report(sim_time, summary.crashes, summary.mean_duration, final=True)
-    metrics = driving.record(GraphConfig.of(overrides).sim.world.arena_radius, total_s)
+    world = GraphConfig.of(overrides).sim.world
     return RunOutcome(spec, path, run_dir, sim_time, wall_time, max(peaks_kb.values()) / 1024.0,
-                      sum(peaks_kb.values()) / 1024.0, summary, lockstep, driving, metrics,
-                      profile_of(extra_overrides))
+                      sum(peaks_kb.values()) / 1024.0, summary, lockstep, driving,
+                      driving.record(world.arena_radius, total_s), profile_of(extra_overrides), world)
 
 
 def profile_of(extra_overrides: dict[str, dict] | None) -> str | None:
@@ -88,8 +94,27 @@ def _suffix(extra_overrides) -> str:
 
 
 def draw_run(outcome: RunOutcome, out_dir: Path, stem: str, title: str) -> dict:
-    """A run's trajectory figure and animation in <out_dir>/figures/ (qpicar_ros.trajectory_plots)."""
-    return {}
+    """A run's trajectory figure and animation in <out_dir>/figures/ (qpicar_ros.trajectory_plots, the arena of
+    the run's World config: sim_bridge.run_trace.arena_of); {"trajectory": path, "animation": path} relative to
+    out_dir. The poses are the World's (headless) or sim/odom's (ROS), the crash points the crash rule's."""
+    from qpicar_ros.trajectory_plots import write_trajectory_animation, write_trajectory_figure
+    from sim_bridge.run_trace import arena_of
+
+    log = outcome.driving
+    if not log.poses:
+        return {}
+    world = outcome.world_config
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    arena = arena_of(world)
+    figure = write_trajectory_figure(fig_dir / f"trajectory_{stem}.png", log.poses, arena, log.crashes, title)
+    start = log.poses[0][0]
+    shown = [p for p in log.poses if p[0] <= start + ANIMATION_S]
+    animation = write_trajectory_animation(fig_dir / f"run_{stem}.gif", shown, arena,
+                                           [c for c in log.crashes if c[0] <= start + ANIMATION_S],
+                                           fps=ANIMATION_FPS, max_frames=ANIMATION_FRAMES,
+                                           car_size=(world.car_length, world.car_width))
+    return {"trajectory": str(figure.relative_to(out_dir)), "animation": str(animation.relative_to(out_dir))}
 
 
 @dataclass
