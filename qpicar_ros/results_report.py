@@ -180,13 +180,14 @@ def results_markdown(record: dict) -> str:
                  "visited, mean distance of the car's centre from the wall; the mean reward per agent step under "
                  "each reward of qpicar_ros/learning/reward.py (headless path only: '-' through ROS). Pictures: "
                  "run 0's path (crashes marked) and its animation."]
+    text += [f"\n{note}" for note in record.get("notes", [])]
     if record["figures"]:
         text += ["", "## Figures", ""] + [f"![{Path(p).stem}]({p})" for p in record["figures"]]
     return "\n".join(text) + "\n"
 
 
 def write_results(out_dir: Path, command: str, runs: list[dict], evals: list[dict], figures: list[Path],
-                  total_wall: float) -> Path:
+                  total_wall: float, notes: tuple[str, ...] = ()) -> Path:
     """results.json (every number, for scripts) and table.md (rendered from it) in `out_dir`."""
     out_dir = Path(out_dir)
     for r in runs:
@@ -200,6 +201,7 @@ def write_results(out_dir: Path, command: str, runs: list[dict], evals: list[dic
         "runs": runs,
         "evaluation": evals,
         "figures": [str(Path(p).relative_to(out_dir)) for p in figures],
+        "notes": list(notes),  # what the experiment left out and why (e.g. the SB3 peer row)
     }
     atomic_write_bytes(out_dir / "results.json", json.dumps(record, indent=2, default=str).encode())
     atomic_write_bytes(out_dir / "table.md", results_markdown(record).encode())

@@ -105,3 +105,18 @@ def test_every_greedy_evaluation_draws_a_trajectory_and_an_animation_linked_from
         with Image.open(out / e["pictures"]["animation"]) as image:
             assert image.format == "GIF" and image.n_frames > 10
         assert f"[trajectory]({e['pictures']['trajectory']})" in table
+
+
+def test_profiles_run_every_row_and_baseline_once_per_profile(tmp_path):
+    out = tmp_path / "results"
+    specs = report_specs(0.25, 0.25, seed=3, only=("qtable",))
+    result = run_experiment(specs, out, "test", path="headless", eval_runs=1, eval_minutes=0.25, figures=False,
+                            baselines=[BASELINES["full_left"]], profiles=("car", "ideal"))
+    assert [(o.profile, o.world_config.profile) for o in result.outcomes] == [("car", "car"), ("ideal", "ideal")]
+    assert [(e.name, e.profile) for e in result.evals] == [("qtable", "car"), ("full_left", "car"),
+                                                           ("qtable", "ideal"), ("full_left", "ideal")]
+    record = json.loads((out / "results.json").read_text())
+    assert [r["crash_log"] for r in record["runs"]] == ["car/qtable/crash_log.csv", "ideal/qtable/crash_log.csv"]
+    table = (out / "table.md").read_text()
+    assert "## Training, `car` profile" in table and "## Training, `ideal` profile" in table
+    assert "| Q-table | ideal |" in table and "SB3 peer row: skipped" in table

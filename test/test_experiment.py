@@ -62,6 +62,8 @@ def test_the_command_refuses_bad_options_and_an_existing_results_folder(tmp_path
     assert cli.main(["experiment", "--minutes-q", "0"]) == 2
     assert cli.main(["experiment", "--eval-runs", "-1"]) == 2
     assert cli.main(["experiment", "--rows", "nope"]) == 2
+    assert cli.main(["experiment", "--profiles", "car,moon"]) == 2
+    assert cli.main(["experiment", "--profiles", "car,car"]) == 2
     (tmp_path / "old").mkdir()
     (tmp_path / "old" / "table.md").write_text("earlier results\n")
     assert cli.main(["experiment", "--headless", "--out", str(tmp_path / "old"), "--minutes-q", "0.1"]) == 1

@@ -70,6 +70,13 @@ def run(args) -> int:
         else "qpicar experiment " + _describe(args)
     path = "headless" if args.headless else ("ros" if args.graph == "processes" else "ros-single")
     profiles = tuple(p.strip() for p in args.profiles.split(",") if p.strip()) if args.profiles else ()
+    from sim_bridge.fidelity import PROFILES
+
+    unknown = [p for p in profiles if p not in PROFILES] + [p for i, p in enumerate(profiles) if p in profiles[:i]]
+    if unknown:
+        print(f"qpicar experiment: --profiles: unknown or repeated {', '.join(unknown)}; known: {', '.join(PROFILES)}",
+              file=sys.stderr)
+        return 2
     bar = None if args.no_progress else ProgressBar()
     try:
         result = run_experiment(specs, out, command, path=path,

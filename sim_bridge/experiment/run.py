@@ -117,6 +117,17 @@ def draw_run(outcome: RunOutcome, out_dir: Path, stem: str, title: str) -> dict:
     return {"trajectory": str(figure.relative_to(out_dir)), "animation": str(animation.relative_to(out_dir))}
 
 
+def sb3_note() -> str:
+    """Why the greedy-evaluation table has no Stable-Baselines3 row."""
+    import importlib.util
+
+    if importlib.util.find_spec("stable_baselines3") is None:
+        return ("SB3 peer row: skipped, stable_baselines3 is not installed (`pip install stable-baselines3`; "
+                "sim_bridge/sb3_peer.py trains and evaluates it on QPiCarEnv).")
+    return ("SB3 peer row: not in this table; stable_baselines3 is installed, run `python -m sim_bridge.sb3_peer` "
+            "(its own training and greedy runs on QPiCarEnv, not yet wired into `qpicar experiment`).")
+
+
 @dataclass
 class ExperimentResult:
     out_dir: Path
@@ -170,5 +181,6 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
     main = [o for o in outcomes if o.profile == (profiles[0] if profiles else None)]  # the figures' profile
     figure_paths = write_figures(out_dir, {o.spec.label: o.summary for o in main}) if figures else []
     table_path = write_results(out_dir, command, [o.record(out_dir) for o in outcomes],
-                               [e.record(eval_path) for e in evals], figure_paths, time.monotonic() - started)
+                               [e.record(eval_path) for e in evals], figure_paths, time.monotonic() - started,
+                               (sb3_note(),) if eval_runs > 0 else ())
     return ExperimentResult(out_dir, table_path.read_text(), outcomes, evals)
