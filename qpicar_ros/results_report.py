@@ -120,17 +120,26 @@ def driving_cells(driving: dict | None) -> list[str]:
 def eval_markdown(evals: list[dict], link_prefix: str = "") -> str:
     """The greedy-evaluation table; picture links are relative to the results folder, prefixed by `link_prefix`."""
     head = ["policy (greedy)", "profile", "runs x sim min", "runs without a crash", "crashes (total)",
-            "mean crash-free time to the first crash (s)", *(title for _, title, _ in DRIVING_COLUMNS), "pictures"]
+            "mean crash-free time to the first crash (s)", "simulated s per crash",
+            *(title for _, title, _ in DRIVING_COLUMNS), "pictures"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in evals:
         first = e["first_crash"]
         pictures = ", ".join(f"[{kind}]({link_prefix}{p})" for kind, p in e.get("pictures", {}).items()) or "-"
         cells = [e["label"], e.get("profile") or "default", f"{e['runs']} x {fmt(e['minutes'], 1)}",
                  f"{e['clean_runs']}/{e['runs']}", str(sum(e["crashes"])),
-                 fmt(sum(first) / len(first) if first else math.nan, 1), *driving_cells(e.get("driving_mean")),
+                 fmt(sum(first) / len(first) if first else math.nan, 1), per_crash(e),
+                 *driving_cells(e.get("driving_mean")),
                  pictures]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def per_crash(e: dict) -> str:
+    """Simulated time of all of a policy's greedy runs over their crashes: its crash-free time, every run counted."""
+    crashes = sum(e["crashes"])
+    total_s = e["runs"] * e["minutes"] * 60.0
+    return fmt(total_s / crashes, 1) if crashes else f"> {total_s:.0f} (no crash)"
 
 
 def training_driving_markdown(runs: list[dict]) -> str:

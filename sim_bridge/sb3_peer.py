@@ -29,7 +29,7 @@ SB3_DQN_DEFAULTS = {
     "exploration_final_eps": 0.02,
     "policy_kwargs": {"net_arch": [64, 64]},
 }
-REWARD_SCALE = 0.01  # the report's rewards (-100..125) scaled as the agent node does by default
+REWARD_SCALE = 0.01  # the agent parameter `reward` (default report_text) scaled as the agent node does by default
 
 
 def _sb3():
