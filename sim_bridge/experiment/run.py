@@ -17,10 +17,11 @@ from sim_bridge.experiment.ros_runs import train_ros
 from sim_bridge.experiment.specs import PATHS, RunSpec, baseline_specs, node_overrides
 from sim_bridge.headless import GraphConfig
 
-# The animation shows the first minute of evaluation run 0 at 10x (a frame per simulated second): a GIF frame costs
-# about 0.1 s to draw, so a whole 10-minute run at 4 Hz would cost minutes per policy.
-ANIMATION_S = 60.0
-ANIMATION_FRAMES = 60
+# The animation shows the first 40 simulated s of evaluation run 0 at 10x (a frame per simulated second): a GIF
+# frame costs 0.1-0.2 s to draw, so a whole 10-minute run at 4 Hz would cost minutes per policy (and --quick, 7
+# policies, must stay within about 3 minutes).
+ANIMATION_S = 40.0
+ANIMATION_FRAMES = 40
 ANIMATION_FPS = 10
 
 
