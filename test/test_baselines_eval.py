@@ -85,8 +85,8 @@ def test_the_metrics_are_in_results_json_and_table_md(tmp_path):
     table = (out / "table.md").read_text()
     assert "| forward share | laps | coverage | wall distance (m) |" in table
     full_left = next(e for e in record["evaluation"] if e["name"] == "full_left")
-    assert f"| {full_left['label']} | default | 1 x 0.5 |" in table
-    assert "| Q-table | default | " in table  # the training run's metrics
+    assert f"| {full_left['label']} | car | 1 x 0.5 |" in table  # the sim's default profile, named
+    assert "| Q-table | car | " in table  # the training run's metrics
 
 
 def test_every_greedy_evaluation_draws_a_trajectory_and_an_animation_linked_from_the_table(tmp_path):

@@ -35,7 +35,7 @@ class RunOutcome:
     lockstep: dict = field(default_factory=dict)  # ROS paths: the sim's ticks, timeout_ticks, stale_commands
     driving: DrivingLog | None = field(default=None, repr=False)  # poses, driving actions, crash points
     metrics: dict | None = None  # DrivingLog.record: forward share, laps, coverage, wall distance, rewards per step
-    profile: str | None = None  # the simulator profile it ran on (None: the sim's default)
+    profile: str | None = None  # the simulator profile it ran on (the World config's `profile`)
     world_config: object = field(default=None, repr=False)  # sim_bridge.world.WorldConfig of the run
 
     @property
@@ -74,7 +74,7 @@ class EvalOutcome:
     first_crash: list[float]  # per run: simulated s to the first crash, or the run length if none
     wall_time: float
     driving: list[dict] = field(default_factory=list)  # per run: DrivingLog.record
-    profile: str | None = None  # the simulator profile of the runs (None: the sim's default)
+    profile: str | None = None  # the simulator profile of the runs (their World config's `profile`)
     baseline: bool = False  # a fixed policy of qpicar_ros.learning.baselines, not a trained learner
     pictures: dict = field(default_factory=dict)  # {"trajectory": path, "animation": path} of run 0 (out-relative)
 

@@ -51,7 +51,7 @@ def train(spec: RunSpec, run_dir: Path, path: str = "ros", progress: Callable[[R
     world = GraphConfig.of(overrides).sim.world
     return RunOutcome(spec, path, run_dir, sim_time, wall_time, max(peaks_kb.values()) / 1024.0,
                       sum(peaks_kb.values()) / 1024.0, summary, lockstep, driving,
-                      driving.record(world.arena_radius, total_s), profile_of(extra_overrides), world)
+                      driving.record(world.arena_radius, total_s), world.profile, world)
 
 
 def profile_of(extra_overrides: dict[str, dict] | None) -> str | None:
@@ -73,7 +73,7 @@ def evaluate_policy(spec: RunSpec, run_dir: Path, runs: int, minutes: float, see
     run 0's trajectory figure and animation go to <out_dir>/figures/ (their paths relative to out_dir)."""
     t_end = minutes * 60.0
     crashes, first_crash, driving = [], [], []
-    pictures = {}
+    pictures, profile = {}, profile_of(extra_overrides)
     started = time.monotonic()
     for i in range(runs):
         run_spec = replace(spec, name=f"{spec.name}_eval{i}", minutes=minutes, seed=seed + 10 * i, learn=False,
@@ -82,11 +82,12 @@ def evaluate_policy(spec: RunSpec, run_dir: Path, runs: int, minutes: float, see
         crashes.append(outcome.summary.crashes)
         first_crash.append(outcome.summary.crash_times[0] if outcome.summary.crashes else t_end)
         driving.append(outcome.metrics)
+        profile = outcome.profile
         if i == 0 and out_dir is not None:
             pictures = draw_run(outcome, Path(out_dir), f"{spec.name}{_suffix(extra_overrides)}",
                                 f"{spec.label}, greedy, seed {run_spec.seed}")
     return EvalOutcome(spec.name, spec.label, runs, minutes, crashes, first_crash, time.monotonic() - started,
-                       driving, profile_of(extra_overrides), spec.agent.get("policy", LEARNER) != LEARNER, pictures)
+                       driving, profile, spec.agent.get("policy", LEARNER) != LEARNER, pictures)
 
 
 def _suffix(extra_overrides) -> str:
@@ -179,7 +180,7 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
                                          None, extra, out_dir if figures else None))
             if on_eval is not None:
                 on_eval(evals[-1])
-    main = [o for o in outcomes if o.profile == (profiles[0] if profiles else None)]  # the figures' profile
+    main = [o for o in outcomes if o.profile == outcomes[0].profile] if outcomes else []  # the figures' profile
     figure_paths = write_figures(out_dir, {o.spec.label: o.summary for o in main}) if figures else []
     table_path = write_results(out_dir, command, [o.record(out_dir) for o in outcomes],
                                [e.record(eval_path) for e in evals], figure_paths, time.monotonic() - started,
