@@ -17,7 +17,8 @@ def test_the_rows_are_the_reports_three_plus_modern_with_their_own_seeds():
     specs = report_specs(120, 75, seed=5)
     assert [s.name for s in specs] == ["qtable", "dqn_relu", "dqn_softplus", "dqn_modern"]
     assert [s.minutes for s in specs] == [120, 75, 75, 75]
-    assert specs[2].agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus"}
+    assert specs[2].agent == {"algorithm": "dqn", "dqn_mode": "thesis", "activation": "softplus",
+                              "reward": "original"}
     assert len({seed for s in specs for seed in s.seeds.values()}) == 3 * len(specs)
     assert [s.name for s in report_specs(1, 1, only=("dqn_relu",))] == ["dqn_relu"]
     with pytest.raises(ValueError, match="unknown rows"):
@@ -35,7 +36,10 @@ def assert_results_folder(out, rows, eval_runs):
         assert run["crashes"] == len([r for r in read_crash_log(out / run["crash_log"])
                                       if r.end_time <= run["minutes"] * 60])
         assert run["sim_time_s"] >= run["minutes"] * 60 - 0.05 and run["peak_rss_mb"] > 0
-    assert [len(e["crashes"]) for e in record["evaluation"]] == [eval_runs] * len(rows)
+    learners = [e for e in record["evaluation"] if not e["baseline"]]
+    assert [e["name"] for e in learners] == list(rows)
+    assert [len(e["crashes"]) for e in learners] == [eval_runs] * len(rows)
+    assert [e["name"] for e in record["evaluation"] if e["baseline"]] == ["random", "full_left", "reactive"]
     table = (out / "table.md").read_text()
     assert f"| {REPORT_TABLE1['qtable'].mean_duration}" in table.replace(": report", "")
     assert "DQN (ReLU): report" in table and "DQN (ReLU): ours" in table and "Greedy evaluation" in table
@@ -58,6 +62,8 @@ def test_the_command_refuses_bad_options_and_an_existing_results_folder(tmp_path
     assert cli.main(["experiment", "--minutes-q", "0"]) == 2
     assert cli.main(["experiment", "--eval-runs", "-1"]) == 2
     assert cli.main(["experiment", "--rows", "nope"]) == 2
+    assert cli.main(["experiment", "--profiles", "car,moon"]) == 2
+    assert cli.main(["experiment", "--profiles", "car,car"]) == 2
     (tmp_path / "old").mkdir()
     (tmp_path / "old" / "table.md").write_text("earlier results\n")
     assert cli.main(["experiment", "--headless", "--out", str(tmp_path / "old"), "--minutes-q", "0.1"]) == 1
@@ -119,7 +125,7 @@ def test_the_core_reports_progress_through_callbacks_and_the_cli_draws_it(tmp_pa
     reports, evals = [], []
     specs = report_specs(5.0, 5.0, seed=3, only=("qtable",))  # headless reports every 500 ticks (125 s)
     run_experiment(specs, tmp_path / "results", "test", path="headless", eval_runs=1, eval_minutes=0.25,
-                   figures=False, progress=reports.append, on_eval=evals.append)
+                   figures=False, progress=reports.append, on_eval=evals.append, baselines=[])
     assert {r.label for r in reports} == {"Q-table"} and [r.final for r in reports].count(True) == 1
     assert reports[-1].final and reports[-1].sim_time >= 300.0 - 0.05 and reports[-1].total_s == 300.0
     assert [r.sim_time for r in reports] == sorted(r.sim_time for r in reports) and len(reports) > 2
