@@ -5,7 +5,7 @@ For every algorithm the script measures, over N states (a crash every 40th, sile
   core     AgentCore.act alone and the learning step after it (no ROS), per state;
   node     inside the agent node: state callback entered -> Twist published (what /diagnostics reports);
   ros      round trip through DDS in one process: a driver publishes `state` and waits for `cmd_vel`.
-Usage: .venv/bin/python scripts/bench_agent.py [--states 3000]
+Usage: .venv/bin/python scripts/bench_agent.py [--states 3000] [--json FILE [--quick]]
 """
 import argparse
 import os
@@ -16,6 +16,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from bench_record import write_record  # noqa: E402
+
 from qpicar_ros.ros_env import claim_domain_id, localhost_only  # noqa: E402
 
 CONFIGS = {
@@ -33,9 +35,14 @@ def states(n: int, seed: int = 0):
         yield (levels[0], -1, *levels[2:]) if crash else levels, crash
 
 
-def ms(samples) -> str:
+def quantiles_ms(samples) -> dict:
     a = np.asarray(samples) * 1e3
-    return f"median {np.median(a):.3f} ms, p99 {np.percentile(a, 99):.3f} ms"
+    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)), "n": len(a)}
+
+
+def ms(samples) -> str:
+    q = quantiles_ms(samples)
+    return f"median {q['median_ms']:.3f} ms, p99 {q['p99_ms']:.3f} ms"
 
 
 def bench_core(overrides: dict, n: int) -> tuple[list, list]:
@@ -113,7 +120,10 @@ def bench_ros(overrides: dict, n: int, tmp: str) -> tuple[list, list]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--states", type=int, default=3000)
+    parser.add_argument("--json", help="also write the numbers, command, date, machine and commit here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
+    numbers = {"states": args.states, "algorithms": {}}
     localhost_only()
     os.environ["ROS_DOMAIN_ID"] = str(claim_domain_id())
     with tempfile.TemporaryDirectory() as tmp:
@@ -125,6 +135,10 @@ def main() -> None:
             print(f"  core learn step   {ms(learn)}   (after the command is out)")
             print(f"  node state->Twist {ms(in_node)}   (last {len(in_node)} states)")
             print(f"  ros round trip    {ms(round_trips)}   (n={len(round_trips)}, driver publish -> cmd_vel received)")
+            numbers["algorithms"][name] = {"core_act": quantiles_ms(act), "core_learn": quantiles_ms(learn),
+                                           "node_state_to_twist": quantiles_ms(in_node),
+                                           "ros_round_trip": quantiles_ms(round_trips)}
+    write_record(args.json, "agent", numbers, args.quick)
 
 
 if __name__ == "__main__":

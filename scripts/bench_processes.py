@@ -1,6 +1,6 @@
 """How long the sim graph's processes take to come up and to go away (msg_notes/faults.md, issue 13: 15, 21).
 
-    .venv/bin/python scripts/bench_processes.py [--algorithm dqn] [--runs 2]
+    .venv/bin/python scripts/bench_processes.py [--algorithm dqn] [--runs 2] [--json FILE [--quick]]
 
 Per run: the graph starts under the project's launcher (qpicar_ros.launcher.launch_graph, as
 `qpicar launch sim` does) in a private ROS domain and data directory; "first command" is the
@@ -16,7 +16,11 @@ import threading
 import time
 from pathlib import Path
 
-from qpicar_ros import launcher, ros_env
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench_record import write_record  # noqa: E402
+
+from qpicar_ros import launcher, ros_env  # noqa: E402
 
 
 def one_run(algorithm: str, settle: float) -> dict:
@@ -61,7 +65,10 @@ def main() -> int:
     parser.add_argument("--algorithm", default="dqn", choices=("dqn", "qlearning"))
     parser.add_argument("--runs", type=int, default=2)
     parser.add_argument("--settle", type=float, default=3.0, help="seconds of running after the first command")
+    parser.add_argument("--json", type=Path, help="also write the numbers, command, date, machine and commit here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
+    runs = []
     ros_env.localhost_only()
     os.environ["ROS_DOMAIN_ID"] = str(ros_env.claim_domain_id())
     for i in range(args.runs):
@@ -69,6 +76,10 @@ def main() -> int:
         stops = ", ".join(f"{n} {t:.2f} s (exit {c})" for n, (t, c) in r["stopped"].items())
         print(f"run {i + 1} {args.algorithm}: first command {r['first_command']:.2f} s after launch; "
               f"after SIGINT: {stops}; checkpoint saved: {r['saved']}", flush=True)
+        runs.append({"first_command_s": r["first_command"], "checkpoint_saved": r["saved"],
+                     "stopped": {n: {"exit_s": t, "returncode": c} for n, (t, c) in r["stopped"].items()}})
+    write_record(args.json, "processes", {"algorithm": args.algorithm, "settle_s": args.settle, "runs": runs},
+                 args.quick)
     return 0
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark the simulator: headless World steps/s, and lockstep closed-loop ticks/s through ROS.
 
-    .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0] [--headless-only]
+    .venv/bin/python scripts/bench_sim.py [--seconds 5] [--cpu 0] [--headless-only] [--json FILE [--quick]]
 
 Headless: the World on every fidelity profile (sim_bridge/fidelity.py: ideal and car) side by side, in
 interleaved one-second rounds so that the machine's load hits every profile alike.
@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench_record import write_record  # noqa: E402
 
 from qpicar_ros.ros_env import isolated_env  # noqa: E402
 
@@ -236,6 +238,8 @@ def main() -> None:
     parser.add_argument("--record", action="store_true", help="only: closed loop without / with recording")
     parser.add_argument("--rounds", type=int, default=5, help="--record: alternating rounds")
     parser.add_argument("--recorder-cpu", type=int, default=1, help="--record: pin the recorder here (-1: --cpu)")
+    parser.add_argument("--json", type=Path, help="also write the numbers, command, date, machine and commit here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
     os.environ.update(isolated_env())  # localhost only, a free ROS domain; inherited by the child process
     if args.cpu >= 0:
@@ -246,18 +250,24 @@ def main() -> None:
         without, with_recording = (statistics.median(r[i] for r in results) for i in (0, 1))
         print(f"median of {len(results)} rounds: without {without:,.0f} ticks/s, recording {with_recording:,.0f} "
               f"ticks/s ({with_recording / without - 1:+.1%})")
+        write_record(args.json, "sim_record", {
+            "seconds": args.seconds, "rounds": len(results), "recorder_cpu": args.recorder_cpu,
+            "rounds_ticks_per_s": [{"without": w, "recording": r} for w, r in results],
+            "median_without_ticks_per_s": without, "median_recording_ticks_per_s": with_recording}, args.quick)
         return
     rates = bench_headless_profiles(args.seconds)
     for name, rate in rates.items():
         print(f"headless World steps/s, {name} profile (six 5-ray cones, random actions): {rate:,.0f} "
               f"({rate / rates['ideal']:.2f} x ideal)", flush=True)
-    if args.headless_only:
-        return
-    for kind in EXECUTORS:
+    loops = {}
+    for kind in () if args.headless_only else EXECUTORS:
         one = bench_one_process(args.seconds, kind)
         print(f"lockstep closed loop, {kind} executor, one process (sim + responder): {one:,.0f} ticks/s", flush=True)
         two = bench_two_processes(args.seconds, kind)
         print(f"lockstep closed loop, {kind} executor, two processes (sim | responder): {two:,.0f} ticks/s", flush=True)
+        loops[kind] = {"one_process": one, "two_processes": two}
+    write_record(args.json, "sim", {"seconds": args.seconds, "headless_steps_per_s": rates,
+                                    "closed_loop_ticks_per_s": loops}, args.quick)
 
 
 if __name__ == "__main__":

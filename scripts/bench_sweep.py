@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Benchmark `qpicar sweep`: one sweep of N headless runs on 1 and 2 local workers and on a local Ray.
 
-    .venv/bin/python scripts/bench_sweep.py [--runs 8] [--row dqn_relu] [--minutes 30] [--no-ray] [--json FILE]
+    .venv/bin/python scripts/bench_sweep.py [--runs 8] [--row dqn_relu] [--minutes 30] [--no-ray]
+        [--json FILE [--quick]]
 
 Each backend runs the same sweep (one configuration, N seeds, a greedy point only after training) into a
 fresh folder, timed from the call to the last saved record, start-up of the workers (or of Ray) included.
@@ -10,7 +11,6 @@ of 2 workers (1 worker's wall / (2 x 2 workers' wall)), and Ray's overhead per r
 (its start-up separately). The runs' results are checked to be identical on every backend.
 """
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench_record import write_record  # noqa: E402
 
 from sim_bridge.sweep.backends import LocalBackend, RayBackend  # noqa: E402
 from sim_bridge.sweep.grid import Configuration, SweepSpec  # noqa: E402
@@ -54,7 +56,8 @@ def main() -> int:
     parser.add_argument("--row", default="dqn_relu", help="experiment row (dqn_relu)")
     parser.add_argument("--minutes", type=float, default=30.0, help="simulated training minutes per run (30)")
     parser.add_argument("--no-ray", action="store_true", help="local workers only")
-    parser.add_argument("--json", type=Path, help="also write the numbers here")
+    parser.add_argument("--json", type=Path, help="also write the numbers, command, date, machine and commit here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
     spec = SweepSpec((Configuration(args.row, args.row, args.minutes),), tuple(range(args.runs)),
                      curve_every_min=0.0, eval_minutes=1.0)
@@ -94,8 +97,7 @@ def main() -> int:
               f"{(rows[2]['wall_s'] - two['wall_s'] - ray_start) / args.runs:+.2f} s per run without it)")
         out |= {"ray_overhead_per_run_s": overhead, "ray_startup_s": ray_start}
     print(f"Per-run results identical on every backend: {'yes' if same else 'NO'}")
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=1))
+    write_record(args.json, "sweep", out, args.quick)
     return 0 if same else 1
 
 
