@@ -14,6 +14,7 @@ from sim_bridge.experiment.outcome import run_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
+BENCH = ROOT / "docs" / "bench"
 # [text](target) and ![alt](target), with an optional "title"
 LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
 
@@ -59,6 +60,60 @@ def test_the_results_section_is_rewritten_between_its_markers_and_nowhere_else(t
     (tmp_path / "README.md").write_text("# no markers\n")
     assert readme_results.main(args) == 2
     assert (tmp_path / "README.md").read_text() == "# no markers\n"
+
+
+def committed_benchmarks() -> dict[str, dict]:
+    try:
+        return readme_results.load_bench(BENCH)
+    except FileNotFoundError as missing:  # the merger runs bash scripts/bench.sh and commits docs/bench
+        pytest.fail(str(missing))
+
+
+def test_the_readme_shows_the_committed_benchmarks():
+    readme = (ROOT / "README.md").read_text()
+    section = readme_results.bench_section(committed_benchmarks(), "docs/bench")
+    assert readme_results.with_results(readme, section, readme_results.BENCH_BEGIN, readme_results.BENCH_END) \
+        == readme, "run: bash scripts/bench.sh (or python -m qpicar_ros.readme_results --section bench README.md " \
+                   "docs/bench)"
+
+
+def test_every_committed_benchmark_names_the_command_date_machine_and_commit_that_produced_it():
+    readme = (ROOT / "README.md").read_text()
+    for name, record in committed_benchmarks().items():
+        assert record["bench"] == name
+        assert re.fullmatch(r"\.venv/bin/python scripts/bench_\w+\.py .*--json docs/bench/" + name + r"\.json.*",
+                            record["command"]), record["command"]
+        assert re.fullmatch(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", record["date"]), record["date"]
+        assert record["machine"]["nproc"] >= 1 and record["machine"]["cpu"]
+        assert re.fullmatch(r"[0-9a-f]{7,}(-dirty)?", record["commit"]), record["commit"]
+        assert ("--quick" in record["command"]) == record["quick"]
+        assert f"`{record['command']}`{' (quick)' if record['quick'] else ''}, {record['date']}" in readme
+
+
+def test_the_benchmark_section_is_rewritten_between_its_markers_and_nowhere_else(tmp_path, capsys):
+    readme, records = (ROOT / "README.md").read_text(), committed_benchmarks()
+    records["sim"]["numbers"]["headless_steps_per_s"]["ideal"] = 1234567.0
+    bench = tmp_path / "docs" / "bench"
+    bench.mkdir(parents=True)
+    for name, record in records.items():
+        (bench / f"{name}.json").write_text(json.dumps(record))
+    (tmp_path / "README.md").write_text(readme)
+    args = ["--section", "bench", str(tmp_path / "README.md"), str(bench)]
+    assert readme_results.main(["--check", *args]) == 1
+    assert readme_results.main(args) == 0
+    assert readme_results.main(["--check", *args]) == 0
+    updated = (tmp_path / "README.md").read_text()
+    assert "| 1,234,567 (1.00 x ideal) |" in updated
+    assert "[sim.json](docs/bench/sim.json)" in updated
+    before, after = readme.split(readme_results.BENCH_BEGIN), updated.split(readme_results.BENCH_BEGIN)
+    assert before[0] == after[0]
+    assert before[1].split(readme_results.BENCH_END)[1] == after[1].split(readme_results.BENCH_END)[1]
+    # A missing file: nothing is written, and the message names the command that writes it.
+    (bench / "agent.json").unlink()
+    capsys.readouterr()
+    assert readme_results.main(args) == 2
+    assert "agent.json is missing: run `bash scripts/bench.sh`" in capsys.readouterr().err
+    assert (tmp_path / "README.md").read_text() == updated
 
 
 def relative_links(markdown: str) -> list[str]:

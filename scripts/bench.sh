@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The benchmarks: every scripts/bench_*.py with settings that finish in about 5 minutes on 2 cores, each writing
+# its numbers, command line, date, machine and commit to docs/bench/*.json; then the README's benchmark section
+# is regenerated from those files (python -m qpicar_ros.readme_results --section bench README.md docs/bench).
+#   bash scripts/bench.sh           # the benchmark (run it on a machine that is otherwise quiet)
+#   bash scripts/bench.sh --quick   # every measurement shortened (~1 min), marked "quick" in the JSON and README
+# Side by side against an older tree: bash scripts/bench_compare.sh OLD_TREE NEW_TREE.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+quick=()
+if [ "${1:-}" = "--quick" ]; then
+  quick=(--quick)
+fi
+[ -x .venv/bin/python ] || bash scripts/bootstrap.sh requirements.txt
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST  # every script claims a free ROS_DOMAIN_ID of its own
+py=.venv/bin/python
+out=docs/bench
+mkdir -p "$out"
+if [ ${#quick[@]} -eq 0 ]; then
+  sim=(--seconds 5) record=(--seconds 4 --rounds 4) agent=(--states 3000)
+  sweep=(--runs 4 --minutes 5 --no-ray) processes=(--runs 2)
+else
+  sim=(--seconds 1) record=(--seconds 1 --rounds 1) agent=(--states 300)
+  sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1)
+fi
+$py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
+$py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"
+$py -u scripts/bench_agent.py "${agent[@]}" --json "$out/agent.json" "${quick[@]}"
+$py -u scripts/bench_sweep.py "${sweep[@]}" --json "$out/sweep.json" "${quick[@]}"
+$py -u scripts/bench_processes.py "${processes[@]}" --json "$out/processes.json" "${quick[@]}"
+$py -m qpicar_ros.readme_results --section bench README.md "$out"
+echo "$out and README.md updated: review, then git add $out README.md"
