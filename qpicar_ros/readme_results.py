@@ -122,7 +122,8 @@ def _run_line(record: dict, link: str) -> str:
 def _sim_lines(numbers: dict) -> list[str]:
     headless = numbers["headless_steps_per_s"]
     ideal = headless.get("ideal") or next(iter(headless.values()))
-    lines = ["| what | rate |", "|---|---|"]
+    lines = ["Targets: 5,000 headless steps/s, 200 closed-loop ticks/s; everything pinned to one CPU.", "",
+             "| what | rate |", "|---|---|"]
     lines += [f"| headless World steps/s, {name} profile (six 5-ray cone sonars, random actions) | {rate:,.0f} "
               f"({rate / ideal:.2f} x ideal) |" for name, rate in headless.items()]
     words = {"single": "SingleThreadedExecutor", "events": "rclpy's experimental EventsExecutor"}
@@ -137,7 +138,7 @@ def _record_lines(numbers: dict) -> list[str]:
     without, recording = numbers["median_without_ticks_per_s"], numbers["median_recording_ticks_per_s"]
     changes = [r["recording"] / r["without"] - 1 for r in numbers["rounds_ticks_per_s"]]
     return [f"The two-process closed loop without and with `qpicar record` of all topics (its own process, on CPU "
-            f"{numbers['recorder_cpu']}), alternating, {numbers['rounds']} rounds of {numbers['seconds']:g} s: "
+            f"{numbers['recorder_cpu']}), alternating, {numbers['rounds']} round(s) of {numbers['seconds']:g} s: "
             f"median {without:,.0f} ticks/s without, {recording:,.0f} with ({recording / without - 1:+.1%}; "
             f"target >= -10%); single rounds {_span(changes, '{:+.0%}')}."]
 
