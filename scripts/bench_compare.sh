@@ -5,4 +5,6 @@
 # e.g. an older commit: git worktree add /tmp/old COMMIT && (cd /tmp/old && bash scripts/test.sh test/test_shared.py)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-exec python3 "$here/bench_compare.py" "$@"
+python="$here/../.venv/bin/python"  # this tree's; the script itself needs only the standard library
+[ -x "$python" ] || python=python3
+exec "$python" "$here/bench_compare.py" "$@"

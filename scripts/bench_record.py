@@ -38,20 +38,22 @@ def git_commit() -> str:
     return commit + ("-dirty" if changed else "")
 
 
-def run_info(quick: bool = False) -> dict:
+def run_info(quick: bool = False, program: tuple[str, ...] = ()) -> dict:
+    """`program`: what the user typed in place of `.venv/bin/python SCRIPT` (bench_compare.sh)."""
     script = os.path.relpath(sys.argv[0], ROOT) if Path(sys.argv[0]).is_absolute() else sys.argv[0]
-    return {"command": shlex.join([".venv/bin/python", script, *sys.argv[1:]]),
+    return {"command": shlex.join([*(program or (".venv/bin/python", script)), *sys.argv[1:]]),
             "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": {"nproc": os.cpu_count(), "cpu": cpu_model(), "load_average": round(os.getloadavg()[0], 2)},
             "commit": git_commit(), "quick": quick}
 
 
-def write_record(path: Path | None, bench: str, numbers: dict, quick: bool = False) -> None:
+def write_record(path: Path | None, bench: str, numbers: dict, quick: bool = False,
+                 program: tuple[str, ...] = ()) -> None:
     """Write {bench, run info, numbers} to `path` atomically (nothing when `path` is None)."""
     if path is None:
         return
     sys.path.insert(0, str(ROOT))
     from qpicar_ros.atomic_io import atomic_write_bytes
 
-    record = {"bench": bench, **run_info(quick), "numbers": numbers}
+    record = {"bench": bench, **run_info(quick, program), "numbers": numbers}
     atomic_write_bytes(path, (json.dumps(record, indent=1) + "\n").encode())
