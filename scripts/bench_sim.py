@@ -154,13 +154,19 @@ def closed_loop_rate(seconds: float, kind: str, make_nodes, counter) -> float:
         rclpy.try_shutdown()
 
 
+# The closed loop measures the ROS plumbing per tick; what each profile's World costs is the headless line. On
+# the ideal profile the figure compares with older trees, whose only World that was (scripts/bench_compare.sh).
+CLOSED_LOOP_PROFILE = "ideal"
+
+
 def bench_one_process(seconds: float, kind: str) -> float:
     from rclpy.parameter import Parameter
 
     from sim_bridge.sim_node import SimNode
 
     def make_nodes():
-        lockstep = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.2)]
+        lockstep = [Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.2),
+                    Parameter("profile", value=CLOSED_LOOP_PROFILE)]
         return [SimNode(parameter_overrides=lockstep), make_responder()]
 
     return closed_loop_rate(seconds, kind, make_nodes, lambda nodes: nodes[0].ticks)
@@ -170,7 +176,7 @@ def bench_two_processes(seconds: float, kind: str) -> float:
     entry = ["-m", "sim_bridge.sim_node"] if kind == "single" else ["-c", SIM_ON_EVENTS_EXECUTOR]
     child = subprocess.Popen(
         [sys.executable, *entry, "--ros-args", "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
-         "--log-level", "warn"],
+         "-p", f"profile:={CLOSED_LOOP_PROFILE}", "--log-level", "warn"],
         cwd=Path(__file__).resolve().parent.parent, env=os.environ.copy(),
     )
     try:
