@@ -92,7 +92,9 @@ def _agent_and_driver(context, executor, overrides: dict, tmp: str):
     from qpicar_ros.agent_node import AgentNode
 
     params = [Parameter(k, value=v) for k, v in overrides.items()]
-    params.append(Parameter("checkpoint", value=os.path.join(tmp, f"bench_{overrides['algorithm']}")))
+    # One file per learner: each agent node holds its checkpoint's lock until the process ends.
+    name = "_".join(str(overrides[k]) for k in ("algorithm", "dqn_mode") if k in overrides)
+    params.append(Parameter("checkpoint", value=os.path.join(tmp, f"bench_{name}")))
     params.append(Parameter("autosave_every", value=0))
     agent = AgentNode(context=context, parameter_overrides=params)
     driver = Node("bench_driver", context=context)
