@@ -142,22 +142,22 @@ class AgentNode(Node):
         self.tick.active(bool(msg.data))
 
     def _on_recovery_end(self, msg: Float64MultiArray) -> None:
-        try:
-            end = decode_record(RecoveryEnd, msg)
-        except ValueError as err:
-            self.bad_messages += 1
-            self.get_logger().warning(f"recovery/end: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
-            return
-        self.tick.end(end)
+        end = self._record(RecoveryEnd, msg, RECOVERY_END_TOPIC)
+        if end is not None:
+            self.tick.end(end)
 
     def _on_crash(self, msg: Float64MultiArray) -> None:
+        if self._record(CrashEvent, msg, CRASH_TOPIC) is not None:
+            self.crash_events += 1
+
+    def _record(self, cls, msg: Float64MultiArray, topic: str):
+        """The record `cls` in `msg`, or None for a bad message (counted and logged, never raised)."""
         try:
-            decode_record(CrashEvent, msg)
+            return decode_record(cls, msg)
         except ValueError as err:
             self.bad_messages += 1
-            self.get_logger().warning(f"crash: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
-            return
-        self.crash_events += 1
+            self.get_logger().warning(f"{topic}: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
+            return None
 
     def _check_recovery(self) -> None:
         """While recovering, the recovery node must still be there: else stop the car (it has no commander)."""

@@ -146,3 +146,15 @@ def test_every_relative_link_in_the_readme_and_notes_points_to_a_tracked_file():
             if rel not in tracked and rel not in folders:
                 broken.append(f"{page.relative_to(ROOT)}: {target}")
     assert not broken, "links to files git does not track: " + ", ".join(broken)
+
+
+def test_the_readme_shows_the_committed_sweep():
+    from sim_bridge.sweep import summary
+
+    readme = (ROOT / "README.md").read_text()
+    res = json.loads((RESULTS / "sweep" / "results.json").read_text())
+    section = summary.readme_section(res, "docs/results/sweep")
+    assert readme_results.with_results(readme, section, summary.README_BEGIN, summary.README_END) == readme, \
+        "run: python -m sim_bridge.sweep.summary docs/results/sweep/results.json README.md"
+    table = (RESULTS / "sweep" / "table.md").read_text()
+    assert summary.markdown(res) in table, "table.md is rendered from results.json"
