@@ -4,9 +4,11 @@ Thin wiring of the discretiser's part of the tick (qpicar_ros.tick.StateSide):
 SonarInput validates (REP 117), counts and watches for stale sensors;
 qpicar_ros.discretise's levels/is_crash make the state. While any
 sonar is stale the node publishes no state and a zero Twist every
-`stale_check_period`, so the car never drives blind.
+`stale_check_period`, so the car never drives blind. While a sonar topic has
+more than one publisher (two graphs in one ROS domain) it does the same.
 """
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
@@ -31,6 +33,9 @@ from qpicar_ros.tick import StateSide
 
 # Thresholds change at run time (the crash rule of a running car); every other parameter is read-only.
 THRESHOLD_PARAMETERS = tuple(spec.name for spec in params.specs(Thresholds))
+# Wall s between checks for a second publisher of a sonar topic: on the steady clock, since the readings of
+# two sims mixed on one topic can stall the ROS clock too; well inside one control period (0.25 s).
+CROSSTALK_CHECK_PERIOD = 0.2
 
 
 class DiscretiserNode(Node):
@@ -54,6 +59,9 @@ class DiscretiserNode(Node):
         self._subs = sonar_subscriptions(self, SONAR_NAMES, self._on_range)
         self.create_timer(config.stale_check_period, self._check_stale)
         self.create_timer(config.diagnostics_period, self._publish_diagnostics)
+        self.crosstalk = ""  # sonar topics with more than one publisher: no states, the car stopped
+        self.crosstalk_stops = 0
+        self.create_timer(CROSSTALK_CHECK_PERIOD, self._check_crosstalk, clock=Clock(clock_type=ClockType.STEADY_TIME))
         th = self.thresholds
         self.get_logger().info(f"levels at {th.crash}/{th.near}/{th.far} m, corner margin {th.corner_margin} m, "
                                f"stale after {stale_timeout} s")
@@ -65,7 +73,7 @@ class DiscretiserNode(Node):
         now = self._now()
         take_range(self, self.input, name, msg, now)
         state = self.tick.take(now)
-        if state is None:
+        if state is None or self.crosstalk:  # readings of two graphs mixed: no state from them
             return
         self.state_pub.publish(encode_state(state[0]))
         self.states_published += 1
@@ -80,14 +88,26 @@ class DiscretiserNode(Node):
         self.get_logger().warning(f"stale sonars {', '.join(stale)}: no state, stopping the car",
                                   throttle_duration_sec=LOG_THROTTLE_SEC)
 
+    def _check_crosstalk(self) -> None:
+        """Two publishers on a sonar topic (two graphs in one ROS domain): no states, and the car stopped."""
+        self.crosstalk = ", ".join(topic for topic in (SONAR_BY_NAME[name].topic for name in SONAR_NAMES)
+                                   if self.count_publishers(topic) > 1)
+        if self.crosstalk:
+            self.commands.stop(self.get_clock().now().nanoseconds)
+            self.crosstalk_stops += 1
+            self.get_logger().error(f"more than one publisher on {self.crosstalk}: no state, stopping the car",
+                                    throttle_duration_sec=LOG_THROTTLE_SEC)
+
     def _publish_diagnostics(self) -> None:
         now = self._now()
         stale = self.input.stale(now)
         statuses = sonar_statuses(self, self.input, now)
         statuses.append(diagnostic_status(
-            f"{self.get_name()}: state", ros_wiring.ERROR if stale else ros_wiring.OK,
-            "stale sonars: stopping the car" if stale else "publishing states",
-            {"states_published": self.states_published, "stale_stops": self.stale_stops}))
+            f"{self.get_name()}: state", ros_wiring.ERROR if stale or self.crosstalk else ros_wiring.OK,
+            "stale sonars: stopping the car" if stale else
+            f"two publishers on {self.crosstalk}: stopping the car" if self.crosstalk else "publishing states",
+            {"states_published": self.states_published, "stale_stops": self.stale_stops,
+             "crosstalk_stops": self.crosstalk_stops}))
         statuses.append(ros_wiring.publishers_status(self, [SONAR_BY_NAME[name].topic for name in SONAR_NAMES]))
         self.diagnostics.publish(statuses)
 

@@ -14,6 +14,7 @@ import ctypes
 import os
 import signal
 import sys
+import time
 import traceback
 
 import rclpy
@@ -24,6 +25,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from qpicar_ros import crashlog, unsaved
 
 SHUTDOWN_DEADLINE = 5  # s from the stop request to the end of the process, whatever hangs
+SHUTDOWN_RACE_S = 0.5  # s an executor error may precede the context shutdown of the signal that caused it
 # What a node raises when its files or parameters cannot be used: the message says which (start-up refusal).
 REFUSALS = (ValueError, OSError, ParameterException)
 
@@ -74,8 +76,9 @@ def _run(node_class, args=None) -> int:
     except (_rclpy.RCLError, RuntimeError):
         # A signal can shut the context down between the executor's context check and its wait set (an
         # RCLError), or while it takes a message ("Unable to convert call argument '0' to Python object"):
-        # both are the same clean shutdown. While the context is up they are real errors.
-        if rclpy.ok():
+        # both are the same clean shutdown. The take can fail a moment before the signal handler has shut the
+        # context down, so wait briefly for that; a context that stays up means a real error.
+        if not _context_ends(SHUTDOWN_RACE_S):
             raise
     finally:
         signal.alarm(SHUTDOWN_DEADLINE)
@@ -83,6 +86,16 @@ def _run(node_class, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _context_ends(within_s: float) -> bool:
+    """True when rclpy's context is shut down now or within `within_s` seconds."""
+    deadline = time.monotonic() + within_s
+    while rclpy.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def _unsaved_files(name: str) -> int:

@@ -18,7 +18,7 @@ out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
   sim=(--seconds 5) record=(--seconds 4 --rounds 4) agent=(--states 3000)
-  sweep=(--runs 4 --minutes 30 --no-ray) processes=(--runs 2)
+  sweep=(--runs 8 --minutes 30) processes=(--runs 2)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) agent=(--states 300)
   sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1)

@@ -8,6 +8,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Range
@@ -244,6 +245,15 @@ def test_two_sims_in_one_domain_are_reported(ros_context, executor, spin_until):
     assert s.level == DiagnosticStatus.ERROR and "/clock has 2 publishers" in s.message
     s = publishers_status(disc, ["sonar/front"])
     assert s.level == DiagnosticStatus.ERROR and "sonar/front has 2 publishers" in s.message
+    # The safe action: no state from the mixed readings, and the car stopped, within one check period.
+    stops = []
+    watcher.create_subscription(Twist, CMD_VEL_TOPIC, stops.append, 10)
+    assert spin_until(lambda: "sonar/front" in disc.crosstalk and stops)
+    published = disc.states_published
+    assert all(m.linear.x == 0.0 and m.angular.z == 0.0 for m in stops)
+    for sim in sims:  # more readings from both sims: still no state
+        sim.publish(sim.world.step(0.0, 0.0))
+    assert spin_until(lambda: len(stops) >= 2) and disc.states_published == published
 
 
 def test_a_recovery_that_never_ends_is_silent_after_its_timeout():  # hole 4, a kill -9 DDS has not noticed yet
