@@ -8,14 +8,17 @@ The file is complete (index, summary, its final name) once the node is destroyed
 """
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from qpicar_ros.node_params import RecorderParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import user_data_dir
 from qpicar_ros.recording import McapRecording
-from qpicar_ros.ros_wiring import declare_params
+from qpicar_ros.ros_wiring import OK, Diagnostics, declare_params, diagnostic_status
 from qpicar_ros.topic_recorder import TopicRecorder
+
+DIAGNOSTICS_PERIOD = 1.0  # wall s
 
 
 class RecorderNode(Node):
@@ -30,6 +33,14 @@ class RecorderNode(Node):
         self.recorder = TopicRecorder(self, self.recording, topics or None,
                                       use_sim_time=self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording {', '.join(topics) or 'every topic'} to {path}")
+        self.diagnostics = Diagnostics(self)
+        # Wall time: a recorder on a stalled /clock must still say it is alive.
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _publish_diagnostics(self) -> None:
+        self.diagnostics.publish([diagnostic_status(
+            f"{self.get_name()}: recording", OK, f"recording to {self.recording.path}",
+            {"messages": self.recording.message_count, "topics": len(self.recorder.topics)})])
 
     def destroy_node(self):
         if not self.recording.closed:

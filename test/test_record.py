@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -170,6 +171,14 @@ def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spi
     assert spin_until(lambda: "/sonar/rear" in channels and recorder.recording.counts[channels["/sonar/rear"]] >= 5
                       and "/sim/odom" in channels, timeout=20.0)
     assert not path.exists()
+    # Its /diagnostics say what it records, with the count so far (issue 13: every node publishes them).
+    statuses = []
+    watcher = Node("diag_watcher", context=ros_context)
+    watcher.create_subscription(DiagnosticArray, "/diagnostics",
+                                lambda m: statuses.extend(s for s in m.status if s.name == "recorder: recording"), 10)
+    executor.add_node(watcher)
+    assert spin_until(lambda: statuses, timeout=10.0)
+    assert str(path) in statuses[-1].message and int(dict((v.key, v.value) for v in statuses[-1].values)["messages"]) > 0
     executor.remove_node(recorder)
     recorder.destroy_node()
     got = read_back(path)
