@@ -178,7 +178,8 @@ def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spi
                                 lambda m: statuses.extend(s for s in m.status if s.name == "recorder: recording"), 10)
     executor.add_node(watcher)
     assert spin_until(lambda: statuses, timeout=10.0)
-    assert str(path) in statuses[-1].message and int(dict((v.key, v.value) for v in statuses[-1].values)["messages"]) > 0
+    values = {v.key: v.value for v in statuses[-1].values}
+    assert str(path) in statuses[-1].message and int(values["messages"]) > 0
     executor.remove_node(recorder)
     recorder.destroy_node()
     got = read_back(path)
