@@ -140,7 +140,7 @@ class AgentCore:
         # A baseline drives instead of the learner (its own Generator from the agent's seed) and learns nothing.
         self.baseline = BASELINES[config.policy](config.seed) if config.policy != LEARNER else None
         self.learning = config.learn and self.baseline is None
-        self.reward = REWARDS[config.reward]
+        self.reward = REWARDS[config.reward]  # what the learner learns (scored with the others in _score)
         # Every reward of every completed transition, learning or not: what a greedy run's behaviour earns per step
         # under each reward (msg_notes/agent.md compares spinning, a wall lap and the learned policies with it).
         self.reward_sums = dict.fromkeys(REWARDS, 0.0)
@@ -178,8 +178,7 @@ class AgentCore:
         self.learn_pending()
         if crash:
             if self._pending is not None:
-                self._score(levels)
-                self._enqueue(levels, None, terminal=True)
+                self._enqueue(self._score(levels), None, terminal=True)
                 self.learn_pending()  # before the episode closes, so its loss counts for it
                 self._end_episode(now)
             return None
@@ -190,8 +189,7 @@ class AgentCore:
         if self._pending is None:
             self._episode_start = now
         else:
-            self._score(levels)
-            self._enqueue(levels, obs, terminal=False)
+            self._enqueue(self._score(levels), obs, terminal=False)
         action = self.baseline(levels) if self.baseline is not None else self._choose(obs)
         self._pending = (obs, action)
         return action
@@ -239,19 +237,22 @@ class AgentCore:
         return {name: total / self.scored_steps if self.scored_steps else math.nan
                 for name, total in self.reward_sums.items()}
 
-    def _score(self, next_levels) -> None:
+    def _score(self, next_levels) -> float:
+        """Add the pending transition's reward under every reward to the sums; return the configured one's."""
         action = self._pending[1]
-        for name, reward in REWARDS.items():
-            self.reward_sums[name] += reward(action, next_levels)
+        rewards = {name: reward(action, next_levels) for name, reward in REWARDS.items()}
+        for name, r in rewards.items():
+            self.reward_sums[name] += r
         self.scored_steps += 1
+        return rewards[self.config.reward]  # = self.reward(action, next_levels), computed once
 
-    def _enqueue(self, next_levels, next_obs, terminal: bool) -> None:
+    def _enqueue(self, r: float, next_obs, terminal: bool) -> None:
         if not self.learning:
             return
         obs, action = self._pending
         if next_obs is None:  # terminal: the target ignores the next state
             next_obs = np.zeros_like(obs) if isinstance(obs, np.ndarray) else 0
-        self._queue.append((obs, action, self.reward(action, next_levels), next_obs, terminal))
+        self._queue.append((obs, action, r, next_obs, terminal))
 
     def _end_episode(self, now: float) -> None:
         self.last_duration = now - self._episode_start
