@@ -36,6 +36,7 @@ THRESHOLD_PARAMETERS = tuple(spec.name for spec in params.specs(Thresholds))
 # Wall s between checks for a second publisher of a sonar topic: on the steady clock, since the readings of
 # two sims mixed on one topic can stall the ROS clock too; well inside one control period (0.25 s).
 CROSSTALK_CHECK_PERIOD = 0.2
+SONAR_TOPICS = tuple(SONAR_BY_NAME[name].topic for name in SONAR_NAMES)
 
 
 class DiscretiserNode(Node):
@@ -90,8 +91,8 @@ class DiscretiserNode(Node):
 
     def _check_crosstalk(self) -> None:
         """Two publishers on a sonar topic (two graphs in one ROS domain): no states, and the car stopped."""
-        self.crosstalk = ", ".join(topic for topic in (SONAR_BY_NAME[name].topic for name in SONAR_NAMES)
-                                   if self.count_publishers(topic) > 1)
+        self.crosstalk = ", ".join(ros_wiring.extra_publishers(
+            {topic: self.count_publishers(topic) for topic in SONAR_TOPICS}))
         if self.crosstalk:
             self.commands.stop(self.get_clock().now().nanoseconds)
             self.crosstalk_stops += 1
@@ -108,7 +109,7 @@ class DiscretiserNode(Node):
             f"two publishers on {self.crosstalk}: stopping the car" if self.crosstalk else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops,
              "crosstalk_stops": self.crosstalk_stops}))
-        statuses.append(ros_wiring.publishers_status(self, [SONAR_BY_NAME[name].topic for name in SONAR_NAMES]))
+        statuses.append(ros_wiring.publishers_status(self, SONAR_TOPICS))
         self.diagnostics.publish(statuses)
 
     @property

@@ -161,13 +161,18 @@ def sonar_statuses(node, sonar_input, now: float) -> list[DiagnosticStatus]:
     return statuses
 
 
+def extra_publishers(counts: dict[str, int]) -> dict[str, int]:
+    """The topics of {topic: publisher count} that have more than the one publisher they must have."""
+    return {topic: n for topic, n in counts.items() if n > 1}
+
+
 def publishers_status(node, topics) -> DiagnosticStatus:
     """ERROR when an input that must have one publisher has more (two graphs in one ROS domain, two sims).
 
     Logged once per change, so the cross-talk is named in the log as well as on /diagnostics.
     """
     counts = {topic: node.count_publishers(topic) for topic in topics}
-    extra = {topic: n for topic, n in counts.items() if n > 1}
+    extra = extra_publishers(counts)
     text = ", ".join(f"{topic} has {n} publishers" for topic, n in extra.items())
     if extra and getattr(node, "_qpicar_extra_publishers", "") != text:
         node.get_logger().error(f"{text}: another graph in this ROS domain? (ROS_DOMAIN_ID, namespace)")
