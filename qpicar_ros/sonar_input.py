@@ -117,7 +117,8 @@ class SonarInput:
     `stamp_tolerance` s from `now` (future or past) is an invalid reading: it
     is counted and never reaches the set, so one bad stamp cannot hold the set
     hostage. Stamp 0 (a driver that does not stamp) is dated by the receive
-    time, and counted. A clock at 0 (ROS time before the first /clock) knows no
+    time, and counted, unless the clock is itself within `stamp_tolerance` of 0
+    (the simulator's first tick is stamped 0 on /clock time). A clock at 0 (ROS time before the first /clock) knows no
     time: stamps are then taken as they are. msg_notes/faults.md, "Stamps".
     """
 
@@ -170,7 +171,7 @@ class SonarInput:
     def _trusted_stamp(self, name: str, health: SensorHealth, stamp, now: float):
         """The stamp to group the reading by, or None when the stamp is not to be trusted (counted)."""
         now_ns = round(now * 1e9)
-        if stamp == 0:
+        if stamp == 0 and now_ns > self.stamp_tolerance_ns:  # near clock 0, stamp 0 is simulated time's first tick
             health.unstamped += 1
             sonars = self.sonars
             if sonars.collecting(name):

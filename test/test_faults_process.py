@@ -189,14 +189,13 @@ def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tm
     def read():
         for line in proc.stdout:
             lines.append(line)
-            if line.startswith("[agent]") and "checkpoint" in line:
+            if line.startswith("[agent]") and "episode 1:" in line:  # steps taken: there is something to save
                 up.set()
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     try:
-        assert up.wait(60), "".join(lines)
-        time.sleep(2.0)  # a few hundred lockstep ticks
+        assert up.wait(90), "".join(lines)
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
