@@ -13,7 +13,7 @@ report's crash rule and three-step random reverse (qpicar_ros.recovery), 75 simu
     python -m sim_bridge.calibration dqn [--profile car] [--seeds 5] [--minutes 75] [--log crash_log_dqn_relu.txt]
 
 and the acceptance checks of issue 11 (constant full left without epsilon: crashes per minute; random policy:
-mean crash-free time; 10 seeds each):
+mean crash-free time; 10 seeds each), with the false crashes of a car standing still (spurious echoes only):
 
     python -m sim_bridge.calibration checks [--profile car] [--seeds 10] [--minutes 10]
 """
@@ -124,11 +124,25 @@ def print_dqn_table(report: dict, real_name: str, out=sys.stdout) -> None:
           f"{', '.join(f'{d:.3f}' for d in report['ks_per_seed'])}", file=out)
 
 
+STANDING_SPEED = 1e-9  # m/s: far below the motor's dead band, so on the car profile the car never moves
+
+
+def standing_config(config: WorldConfig) -> WorldConfig:
+    """`config` with a car that stands where it starts (driving and recovery speeds ~0): every crash is false."""
+    car = dataclasses.replace(config.car, forward_speed=STANDING_SPEED, reverse_speed=STANDING_SPEED)
+    return dataclasses.replace(config, car=car)
+
+
 def acceptance_checks(config: WorldConfig, seeds: int = 10, minutes: float = 10.0) -> dict:
-    """Issue 11's acceptance numbers: the constant full-left car's crashes per minute, a random policy's mean."""
+    """Issue 11's acceptance numbers: the constant full-left car's crashes per minute, a random policy's mean;
+    and the false crashes per minute of a car standing at the start pose (spurious echoes: no policy avoids them)."""
     left = [drive(config, baseline_policy("full_left", seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
     rand = [drive(config, baseline_policy("random", seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
+    still = standing_config(config)
+    standing = [drive(still, baseline_policy("full_left", seed + 2), minutes * 60.0, seed) for seed in range(seeds)]
     return {
+        "standing_crashes_per_minute": statistics.fmean(r["episodes"] / minutes for r in standing),
+        "standing_per_seed": [r["episodes"] for r in standing],
         "full_left_crashes_per_minute": statistics.fmean(r["episodes"] / minutes for r in left),
         "full_left_per_seed": [r["episodes"] for r in left],
         "random_mean_duration": statistics.fmean(d for r in rand for d in r["durations"]),
@@ -236,6 +250,8 @@ def _run_checks(args, config: WorldConfig) -> None:
           f"(crashes per seed {c['full_left_per_seed']})")
     print(f"random policy: mean crash-free time {c['random_mean_duration']:.2f} s (per seed "
           f"{', '.join(f'{m:.2f}' for m in c['random_per_seed'])})")
+    print(f"car standing still: {c['standing_crashes_per_minute']:.2f} false crashes per simulated minute "
+          f"(per seed {c['standing_per_seed']})")
 
 
 def _run_random(args, config: WorldConfig) -> None:

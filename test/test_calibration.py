@@ -12,6 +12,7 @@ from sim_bridge.calibration import (
     floor_mean,
     main,
     original_dqn_policy,
+    standing_config,
     with_settings,
 )
 from sim_bridge.fidelity import CAR
@@ -63,3 +64,12 @@ def test_checks_command_prints_the_acceptance_numbers(capsys):
     main(["checks", "--profile", "car", "--seeds", "1", "--minutes", "1"])
     out = capsys.readouterr().out
     assert "crashes per simulated minute" in out and "random policy: mean crash-free time" in out
+    assert "car standing still" in out and "false crashes per simulated minute" in out
+
+
+def test_a_standing_car_crashes_only_by_spurious_echoes():
+    def standing(crosstalk):
+        return standing_config(WorldConfig(fidelity=with_settings(CAR, [f"sensing.crosstalk_probability={crosstalk}"])))
+    quiet, loud = standing(0), standing(0.05)
+    assert drive(quiet, baseline_policy("full_left", 5), 120.0, seed=3)["episodes"] == 0  # it never reaches a wall
+    assert drive(loud, baseline_policy("full_left", 5), 120.0, seed=3)["episodes"] >= 5  # 5 % of pings read short

@@ -88,3 +88,22 @@ def test_random_policy_stays_below_threshold():
 def test_learner_beats_threshold_random_policy_does_not(config):
     # The report's defaults everywhere (the DQN with its reward_scale 0.01: with 1.0, SGD diverges here).
     assert train_and_evaluate(config, train_steps=1500) >= THRESHOLD
+
+
+def test_a_crash_on_the_first_state_after_a_recovery_is_an_episode_and_repeated_crash_states_are_not():
+    core = AgentCore(AgentConfig(algorithm="qlearning", seed=0))
+    clear, crashed = [2, 2, 2, 2, 2], [0, 2, 2, 2, 2]
+    assert core.act(clear, crash=False, now=0.0) is not None
+    core.act(crashed, crash=True, now=1.0)  # a crash after a decision: the usual terminal step
+    core.set_recovering(True)
+    core.act(crashed, crash=True, now=1.25)  # still the same crash (the car is at the wall)
+    assert core.episode == 1
+    core.set_recovering(False)
+    core.act(crashed, crash=True, now=3.0)  # the recovery ended at the wall: crashed before any decision
+    assert core.episode == 2 and core.last_duration == 0.0
+    core.act(crashed, crash=True, now=3.25)  # the same crash again, before the next recovery
+    assert core.episode == 2
+    before = core.epsilon
+    core.set_recovering(True)
+    core.set_recovering(False)
+    assert core.act(clear, crash=False, now=6.0) is not None and core.epsilon == before

@@ -154,6 +154,7 @@ class AgentCore:
         self._pending = None  # (obs, action) of the last command, awaiting its next state
         self._queue = []  # transitions waiting for learn_pending()
         self._episode_start = None
+        self._no_state_yet = True  # the episode has seen no state: a crash now still ends it (see act)
         self._episode_losses = []
         self._durations = deque(maxlen=config.stats_window)
         self.last_duration = math.nan
@@ -181,11 +182,17 @@ class AgentCore:
                 self._enqueue(self._score(levels), None, terminal=True)
                 self.learn_pending()  # before the episode closes, so its loss counts for it
                 self._end_episode(now)
+            elif self._no_state_yet:
+                # Crashed on the episode's first state (the recovery left the car at a wall): an episode without a
+                # decision, counted as the crash log and the original code count it (epsilon decays per crash).
+                self._episode_start = now
+                self._end_episode(now)
             return None
         if self.recovering:
             self.dropped_states += 1
             return None
         obs = self.observe(levels, ranges)
+        self._no_state_yet = False
         if self._pending is None:
             self._episode_start = now
         else:
@@ -205,8 +212,10 @@ class AgentCore:
 
     def set_recovering(self, active: bool) -> None:
         """recovery/active. An episode still open when recovery ends saw no crash state: it is truncated."""
-        if self.recovering and not active and self._pending is not None:
-            self.truncate()
+        if self.recovering and not active:
+            if self._pending is not None:
+                self.truncate()
+            self._no_state_yet = True  # the next episode starts
         self.recovering = active
 
     def truncate(self) -> None:
@@ -216,6 +225,7 @@ class AgentCore:
             self.truncated_episodes += 1
         self._pending = None
         self._episode_start = None
+        self._no_state_yet = True
         self._episode_losses = []
 
     @property
@@ -261,6 +271,7 @@ class AgentCore:
         self.episode += 1
         self._pending = None
         self._episode_start = None
+        self._no_state_yet = False  # until the recovery ends: further crash states are this crash's
         self._episode_losses = []
 
     # --- checkpoints -------------------------------------------------------------------------------------------
