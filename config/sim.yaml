@@ -47,7 +47,7 @@ sim:
     sensing_dropout: []         # per ping, NaN (car: 0.02)
     sensing_integer_cm: []      # truncate to whole cm (car: true)
     actuation_servo_slew_rate: []      # rad/s (car: 5.24, 60 deg per 0.2 s)
-    actuation_max_wheel_angle: []      # rad at the servo's full lock (car: 0.436-0.524, 25-30 deg; ideal: max_steering)
+    actuation_max_wheel_angle: []      # rad at the servo's full lock (car: 0.384-0.489, 22-28 deg; ideal: max_steering)
     actuation_motor_time_constant: []  # s (car: 0.15)
     actuation_forward_duty: []  # PWM duty of forward_speed (0.65)
     actuation_deadband_duty: [] # (car: 0.2)

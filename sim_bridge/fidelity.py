@@ -157,7 +157,7 @@ CAR = FidelityProfile(
     ),
     ActuationFidelity(
         servo_slew_rate=math.radians(60.0) / 0.2,
-        max_wheel_angle=(math.radians(25.0), math.radians(30.0)),
+        max_wheel_angle=(math.radians(22.0), math.radians(28.0)),
         motor_time_constant=0.15,
         deadband_duty=0.2,
         battery=(0.85, 1.05),

@@ -16,14 +16,18 @@ class Drivetrain:
     """Servo, linkage and motor state of one car, advanced substep by substep (the World moves the body)."""
 
     def __init__(self, actuation: ActuationFidelity, max_steering: float, forward_speed: float, wheelbase: float):
-        self.a = actuation  # sampled: plain numbers
         self.max_steering = max_steering
         self.forward_speed = forward_speed
         self.wheelbase = wheelbase
-        wheel = actuation.max_wheel_angle
-        self.linkage = 1.0 if wheel is None else wheel / max_steering  # wheel angle per servo angle
+        self.retune(actuation)
         self.servo = 0.0  # rad, servo angle from straight (positive = left)
         self.speed = 0.0  # m/s, the car's speed now
+
+    def retune(self, actuation: ActuationFidelity) -> None:
+        """Take a new episode's sampled values; the servo angle and the speed carry on."""
+        self.a = actuation  # sampled: plain numbers
+        wheel = actuation.max_wheel_angle
+        self.linkage = 1.0 if wheel is None else wheel / self.max_steering  # wheel angle per servo angle
 
     def stop(self) -> None:
         """Blocked by a wall or put somewhere by a reset: the wheels stand still."""
@@ -104,7 +108,17 @@ class Board:
         self.phase = phase  # s, start time of slot 0 (the board does not start with the World's clock)
         self.slot_of = [-1 << 62] * len(channels)  # slot index of each sonar's held reading
         self.held = [math.nan] * len(channels)
+        self.captured = [math.nan] * len(channels)  # s, capture time of each held reading
         self._reads = 0  # with ping_period 0 every read is a new ping of every channel
+
+    def retime(self, sensing: SensingFidelity, now: float) -> None:
+        """Take a new episode's sampled values at `now`: the slot sequence goes on at the new ping period (the
+        phase moves so that `now` falls at the same point of the same slot), the held readings keep their values
+        and capture times."""
+        old, new = self.s.ping_period, sensing.ping_period
+        if old > 0.0 and new > 0.0:
+            self.phase = now - (now - self.phase) / old * new
+        self.s = sensing
 
     @property
     def cycle(self) -> float:

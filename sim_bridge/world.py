@@ -65,8 +65,25 @@ class World:
             board = Board(profile.sensing, channels, 0.0)
             board.phase = float(self.rng.uniform(0.0, board.cycle)) if board.cycle > 0.0 else 0.0
             self._board = board
-            self._history = PoseHistory(board.cycle + board.s.ping_period + cfg.control_period)
+            self._history = PoseHistory(self._history_span())
             self._history.restart(self.time, self._pose)
+            self._min_cos = math.cos(profile.sensing.grazing_angle)
+        self._reversing = False  # the last moving command was a reverse (a recovery): see step()
+
+    def _history_span(self) -> float:
+        """s of poses the board's readings can need: a whole cycle, one slot and one control period."""
+        return self._board.cycle + self._board.s.ping_period + self.config.control_period
+
+    def _next_episode(self) -> None:
+        """The car drives forward again after a recovery's reverse: a new episode of the same run draws every range
+        of the profile anew (one call, as at a reset). The servo, the motor, the board's slots and held readings
+        and the pose history carry on: the car is where it is, only its parameters change."""
+        self.fidelity = profile = self.config.fidelity.sampled(self.rng)
+        if self._drivetrain is not None:
+            self._drivetrain.retune(profile.actuation)
+        if self._board is not None:
+            self._board.retime(profile.sensing, self.time)
+            self._history.span = max(self._history.span, self._history_span())
             self._min_cos = math.cos(profile.sensing.grazing_angle)
 
     def _add_walls(self) -> None:
@@ -126,6 +143,11 @@ class World:
         if not (math.isfinite(linear_x) and math.isfinite(angular_z)):
             linear_x, angular_z = 0.0, 0.0  # a NaN or infinite command stops the car
         speed = max(-cfg.max_speed, min(cfg.max_speed, float(linear_x)))
+        if speed < 0.0:
+            self._reversing = True
+        elif speed > 0.0 and self._reversing:
+            self._reversing = False
+            self._next_episode()  # the command stream decides, so every path redraws on the same tick
         steering = self.car.steering_from_twist(speed, float(angular_z))
         if self._drivetrain is not None:
             moved = self._drive_train(speed, steering)
@@ -287,8 +309,9 @@ class World:
             dropout = 1.0 - (1.0 - cfg.sonar_dropout) * (1.0 - board.s.dropout)
             for j, i in enumerate(new):
                 board.slot_of[i] = slots[i]
+                board.captured[i] = times[i]
                 board.held[i] = measure_ping(d[j], normals[j], u[j], u[m + j], u[2 * m + j], board.s, dropout,
                                              cfg.sonar_noise_std, cfg.sonar_min_range, cfg.sonar_max_range)
         names = self.sonars.names
         return StepResult(now, dict(zip(names, board.held, strict=True)), self._depth > 0.0, self._pose, moved,
-                          dict(zip(names, times, strict=True)))
+                          dict(zip(names, board.captured, strict=True)))

@@ -225,6 +225,35 @@ def test_ranges_are_sampled_once_per_episode_within_their_bounds():
     assert not any(isinstance(getattr(e.sensing, f), tuple) for e in episodes for f in ("ping_period", "grazing_angle"))
 
 
+def test_a_new_episode_after_a_recovery_draws_the_ranges_anew_and_the_car_carries_on():
+    w = World(WorldConfig(fidelity=CAR), seed=0)
+    first = w.fidelity
+    for speed in (SPEED, SPEED, 0.0, -SPEED, -SPEED, 0.0):  # driving, the crash's stop, the reverse, a pause
+        before = w.step(speed, 0.0)
+        assert w.fidelity is first  # no new draw until the car drives forward again
+    train, board = w._drivetrain, w._board
+    servo, motor, slots = train.servo, train.speed, board.slots(w.time)
+    w._next_episode()  # what the next forward command does first (step below), seen in isolation
+    assert w.fidelity != first and w.fidelity.actuation.battery != first.actuation.battery
+    assert train.a is w.fidelity.actuation and board.s is w.fidelity.sensing  # the new draws drive the car
+    assert (train.servo, train.speed) == (servo, motor)  # the servo and the motor carry on
+    assert board.slots(w.time) == slots  # the same slot at the same instant, at the new ping period
+    w = World(WorldConfig(fidelity=CAR), seed=0)  # the same run through step() alone
+    for speed in (SPEED, SPEED, 0.0, -SPEED, -SPEED, 0.0):
+        before = w.step(speed, 0.0)
+    after = w.step(SPEED, 0.0)
+    assert w.fidelity != first  # drawn on the first forward command after the reverse
+    held = [n for n, t in after.capture_times.items() if t == before.capture_times[n]]
+    assert 0 < len(held) < 6  # a 0.25 s step is about half a board cycle: some channels were pinged, some not
+    for name in held:  # a held reading keeps its value (and, above, its capture time) across the new draw
+        assert repr(after.readings[name]) == repr(before.readings[name])
+    for name in set(after.readings) - set(held):
+        assert before.capture_times[name] < after.capture_times[name] < after.time  # pinged since
+    second = w.fidelity
+    w.step(SPEED, 0.0)
+    assert w.fidelity is second  # one draw per episode
+
+
 def test_invalid_profiles_are_refused():
     with pytest.raises(ValueError, match="ping_period"):
         FidelityProfile(SensingFidelity(ping_period=-0.1))
