@@ -51,6 +51,7 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
+    SonarSetSubscription,
     declare_params,
     diagnostic_status,
     metadata_problem,
@@ -100,8 +101,9 @@ class AgentNode(Node):
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
-        if self.lineup is not None:
+        if self.lineup is not None:  # input=ranges: the state's own readings, matched by the tick's sonar/set
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
+            self.sets = SonarSetSubscription(self, lambda stamps: self.tick.sonar_set(stamps.tick_ns, stamps.captures))
         self.create_timer(diagnostics_period, self._publish_diagnostics)
         self.recovery_stops = 0
         self._silence_logged = 0  # gate.recoveries_lost already logged

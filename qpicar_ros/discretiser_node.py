@@ -16,18 +16,21 @@ from std_msgs.msg import Int32MultiArray
 from qpicar_ros import params, ros_wiring
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.discretise import Thresholds
-from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, STATE_TOPIC
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_NAMES, SONAR_SET_TOPIC, STATE_TOPIC
 from qpicar_ros.messages import encode_state
 from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
     LOG_THROTTLE_SEC,
     Diagnostics,
+    SonarSetSubscription,
     declare_params,
     diagnostic_status,
+    sonar_set_status,
     sonar_statuses,
     sonar_subscriptions,
     take_range,
+    take_sonar_set,
 )
 from qpicar_ros.tick import StateSide
 
@@ -36,7 +39,7 @@ THRESHOLD_PARAMETERS = tuple(spec.name for spec in params.specs(Thresholds))
 # Wall s between checks for a second publisher of a sonar topic: on the steady clock, since the readings of
 # two sims mixed on one topic can stall the ROS clock too; well inside one control period (0.25 s).
 CROSSTALK_CHECK_PERIOD = 0.2
-SONAR_TOPICS = tuple(SONAR_BY_NAME[name].topic for name in SONAR_NAMES)
+SONAR_TOPICS = (*(SONAR_BY_NAME[name].topic for name in SONAR_NAMES), SONAR_SET_TOPIC)
 
 
 class DiscretiserNode(Node):
@@ -58,6 +61,7 @@ class DiscretiserNode(Node):
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self.diagnostics = Diagnostics(self)
         self._subs = sonar_subscriptions(self, SONAR_NAMES, self._on_range)
+        self.sets = SonarSetSubscription(self, self._on_sonar_set)
         self.create_timer(config.stale_check_period, self._check_stale)
         self.create_timer(config.diagnostics_period, self._publish_diagnostics)
         self.crosstalk = ""  # sonar topics with more than one publisher: no states, the car stopped
@@ -73,6 +77,14 @@ class DiscretiserNode(Node):
     def _on_range(self, name: str, msg: Range) -> None:
         now = self._now()
         take_range(self, self.input, name, msg, now)
+        self._publish_fresh_state(now)
+
+    def _on_sonar_set(self, stamps) -> None:
+        now = self._now()
+        take_sonar_set(self, self.input, stamps, now)
+        self._publish_fresh_state(now)
+
+    def _publish_fresh_state(self, now: float) -> None:
         state = self.tick.take(now)
         if state is None or self.crosstalk:  # readings of two graphs mixed: no state from them
             return
@@ -109,6 +121,7 @@ class DiscretiserNode(Node):
             f"two publishers on {self.crosstalk}: stopping the car" if self.crosstalk else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops,
              "crosstalk_stops": self.crosstalk_stops}))
+        statuses.append(sonar_set_status(self, self.input, self.sets.malformed))
         statuses.append(ros_wiring.publishers_status(self, SONAR_TOPICS))
         self.diagnostics.publish(statuses)
 

@@ -1,12 +1,14 @@
 """`ros2 run qpicar_ros hardware`: the real car in place of the simulator (msg_notes/hardware.md).
 
-Six sensor_msgs/Range out (sonar/*), geometry_msgs/Twist in (cmd_vel), like the sim node.
+Six sensor_msgs/Range out (sonar/*), each stamped with the time its channel was read, and after each poll the
+poll's sonar/set (the poll's stamp and the six read stamps); geometry_msgs/Twist in (cmd_vel), like the sim node.
 Safety: motors stop when cmd_vel stays away longer than cmd_vel_timeout (steady clock),
 on the `hardware/emergency_stop` service (latched until released), when a callback
 fails, and on shutdown (Ctrl-C, SIGTERM), which also centres the steering.
 """
 import math
 import time
+from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
@@ -14,11 +16,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Range
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller
 from qpicar_ros.hardware.pca9685 import ChannelError
-from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONARS
+from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, SONARS
+from qpicar_ros.messages import SonarSetEncoder
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status
 
@@ -30,8 +34,10 @@ BAD_COMMAND_WARN_HOLD = 5.0  # s the drive diagnostic stays WARN after a non-fin
 class HardwareNode(Node):
     PARAMETERS = (HardwareConfig,)
 
-    def __init__(self, devices=None, **kwargs):
+    def __init__(self, devices=None, read_clock: Callable[[], int] | None = None, **kwargs):
         super().__init__("hardware", **kwargs)
+        # The stamps' clock, integer ns: the node's ROS clock (a test passes a fake one).
+        self.read_clock = read_clock or (lambda: self.get_clock().now().nanoseconds)
         self.config = declare_params(self, HardwareConfig)
         self.car = self.config.car()
         self.devices = devices if devices is not None else devices_for(self.config)
@@ -46,6 +52,8 @@ class HardwareNode(Node):
         self._bring_up_drive()
 
         self.range_pubs = {s.name: self.create_publisher(Range, s.topic, QOS) for s in SONARS}
+        self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, QOS)
+        self._set_encoder = SonarSetEncoder()
         self.diag = Diagnostics(self, QOS)
         self.create_subscription(Twist, CMD_VEL_TOPIC, self._on_cmd_vel, QOS)
         self.create_service(SetBool, "hardware/emergency_stop", self._on_emergency_stop)
@@ -60,16 +68,20 @@ class HardwareNode(Node):
 
     # --- sonars -------------------------------------------------------------------------------------------
     def _poll(self):
-        ranges = self.poller.poll(time.monotonic())
-        stamp = self.get_clock().now().to_msg()
+        # Each reading is stamped with the time its channel was read (the channels are read one after the other),
+        # the poll's sonar/set with the time after the last read: the tick the state and cmd_vel answer.
+        ranges = self.poller.poll(time.monotonic(), self.read_clock)
+        stamps = self.poller.read_stamps
         for name, distance in ranges.items():
             sonar = SONAR_BY_NAME[name]
             msg = Range(radiation_type=Range.ULTRASOUND, field_of_view=2.0 * self.config.sonar_half_angle,
                         min_range=self.poller.conversion.min_range, max_range=self.poller.conversion.max_range,
                         range=float(distance))
-            msg.header.stamp = stamp
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamps[name], 1_000_000_000)
             msg.header.frame_id = sonar.frame_id
             self.range_pubs[name].publish(msg)
+        if ranges:  # a sonar not read is not in the set (None): the set stays incomplete, as a missing reading did
+            self.set_pub.publish(self._set_encoder.encode(self.read_clock(), stamps))
         if len(ranges) < len(SONARS):
             self.get_logger().warn(f"sonars: {len(SONARS) - len(ranges)} of {len(SONARS)} not read "
                                    f"({self.poller.last_error})", throttle_duration_sec=2.0)

@@ -47,6 +47,7 @@ SONAR_MAX_RANGE = 2.55
 
 # Relative topic names, so a namespace moves the whole car.
 CMD_VEL_TOPIC = "cmd_vel"
+SONAR_SET_TOPIC = "sonar/set"  # per tick: the tick stamp and each sonar's capture stamp (msg_notes/topics.md)
 STATE_TOPIC = "state"
 CRASH_TOPIC = "crash"
 RECOVERY_ACTIVE_TOPIC = "recovery/active"

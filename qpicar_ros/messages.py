@@ -5,16 +5,18 @@ state, crash and progress records travel as std_msgs multi-arrays whose one
 dimension's label names the fields in order. Decoding checks that label, so
 a publisher of another layout is refused instead of misread.
 """
+import math
+from collections.abc import Mapping
 from dataclasses import astuple, fields
 
 from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
 # The records themselves live in qpicar_ros.records (no ROS); re-exported for callers of messages.
-from qpicar_ros.layout import STATE_SENSORS
-from qpicar_ros.records import CrashEvent, Progress, RecoveryEnd, StateRecord
+from qpicar_ros.layout import SONAR_NAMES, STATE_SENSORS
+from qpicar_ros.records import CrashEvent, Progress, RecoveryEnd, SonarSetStamps, StateRecord
 
-__all__ = ["CrashEvent", "Progress", "RecoveryEnd", "StateRecord", "decode_record", "decode_state", "encode_record",
-           "encode_state", "stamp_ns"]
+__all__ = ["CrashEvent", "Progress", "RecoveryEnd", "SonarSetStamps", "StateRecord", "SonarSetEncoder",
+           "decode_record", "decode_sonar_set", "decode_state", "encode_record", "encode_state", "stamp_ns"]
 
 
 def stamp_ns(msg) -> int:
@@ -40,6 +42,48 @@ def decode_state(msg: Int32MultiArray) -> StateRecord:
     if any(lv not in (-1, 0, 1, 2) for lv in d[:n]):
         raise ValueError(f"state levels must be -1..2, got {d[:n]}")
     return StateRecord(tuple(d[:n]), bool(d[n]), d[n + 1], d[n + 2])
+
+
+# sonar/set: the tick's stamp, then each sonar's capture stamp in layout order; NaN, NaN for a sonar not in the set.
+SONAR_SET_LABEL = ",".join(("tick_sec", "tick_nanosec", *(f"{n}_{part}" for n in SONAR_NAMES
+                                                            for part in ("sec", "nanosec"))))
+
+
+class SonarSetEncoder:
+    """Builds the `sonar/set` message of each tick (one reused message: the sim sends one per tick)."""
+
+    def __init__(self):
+        self.msg = Float64MultiArray()
+        n = SONAR_SET_LABEL.count(",") + 1
+        self.msg.layout.dim = [MultiArrayDimension(label=SONAR_SET_LABEL, size=n, stride=n)]
+
+    def encode(self, tick_ns: int, captures: Mapping[str, int | None]) -> Float64MultiArray:
+        values = [*divmod(tick_ns, 1_000_000_000)]
+        for name in SONAR_NAMES:
+            c = captures.get(name)
+            values += (math.nan, math.nan) if c is None else divmod(c, 1_000_000_000)
+        self.msg.data = [float(v) for v in values]
+        return self.msg
+
+
+def decode_sonar_set(msg: Float64MultiArray) -> SonarSetStamps:
+    """The stamps of a `sonar/set` message; ValueError for another layout or a stamp that is not one."""
+    _check_layout(msg, SONAR_SET_LABEL)
+    d = list(msg.data)
+    tick = _stamp_of(d[0], d[1])
+    if tick is None:
+        raise ValueError("sonar/set: the tick stamp is NaN")
+    return SonarSetStamps(tick, {name: _stamp_of(d[2 + 2 * i], d[3 + 2 * i]) for i, name in enumerate(SONAR_NAMES)})
+
+
+def _stamp_of(sec: float, nanosec: float) -> int | None:
+    """Integer nanoseconds of a (sec, nanosec) pair of floats; None for NaN, NaN (no reading)."""
+    if math.isnan(sec) and math.isnan(nanosec):
+        return None
+    if not (math.isfinite(sec) and math.isfinite(nanosec) and sec == int(sec) and nanosec == int(nanosec)
+            and 0 <= nanosec < 1_000_000_000):
+        raise ValueError(f"sonar/set: ({sec}, {nanosec}) is not a stamp (integer sec, nanosec in [0, 1e9))")
+    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 def _label(cls) -> str:

@@ -3,6 +3,7 @@
 messages.py encodes them to and decodes them from std_msgs; the ROS-free core
 (recovery, the tick, the headless runner) only ever sees these.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 
@@ -27,6 +28,18 @@ class StateRecord:
     def at(cls, levels, crash: bool, stamp_ns: int) -> "StateRecord":
         """A record stamped `stamp_ns` (integer nanoseconds)."""
         return cls(tuple(levels), bool(crash), *divmod(stamp_ns, 1_000_000_000))
+
+
+@dataclass(frozen=True)
+class SonarSetStamps:
+    """One sonar set (`sonar/set`): the tick it belongs to and the capture stamp of each sonar's reading in it.
+
+    Stamps are integer nanoseconds; a sonar without a reading in this set (a channel the hardware driver could
+    not read) is None. The tick stamp is the set's identity: the state and the stamped cmd_vel carry it.
+    """
+
+    tick_ns: int
+    captures: Mapping[str, int | None]
 
 
 @dataclass(frozen=True)

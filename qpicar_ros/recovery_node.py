@@ -15,7 +15,14 @@ from qpicar_ros import params
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.file_lock import FileLock
-from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS, SONAR_BY_NAME
+from qpicar_ros.layout import (
+    CRASH_TOPIC,
+    RECOVERY_ACTIVE_TOPIC,
+    RECOVERY_END_TOPIC,
+    RECOVERY_SENSORS,
+    SONAR_BY_NAME,
+    SONAR_SET_TOPIC,
+)
 from qpicar_ros.messages import encode_record
 from qpicar_ros.node_params import RecoveryParams
 from qpicar_ros.node_runner import spin
@@ -27,12 +34,15 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
+    SonarSetSubscription,
     declare_params,
     diagnostic_status,
     publishers_status,
+    sonar_set_status,
     sonar_statuses,
     sonar_subscriptions,
     take_range,
+    take_sonar_set,
 )
 from qpicar_ros.tick import RecoverySide
 
@@ -62,6 +72,7 @@ class RecoveryNode(Node):
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
+        self.sets = SonarSetSubscription(self, self._on_sonar_set)
         self.diagnostics = Diagnostics(self)
         # A wall timer: a stalled /clock must not silence the diagnostics that would say so.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,
@@ -75,6 +86,15 @@ class RecoveryNode(Node):
     def _on_range(self, name: str, msg: Range) -> None:
         now = self._now()
         take_range(self, self.input, name, msg, now)
+        self._tick(now)
+
+    def _on_sonar_set(self, stamps) -> None:
+        now = self._now()
+        take_sonar_set(self, self.input, stamps, now)
+        self._tick(now)
+
+    def _tick(self, now: float) -> None:
+        """A recovery tick when a fresh set is complete."""
         tick = self.tick.take(now)
         if tick is None:
             return
@@ -109,7 +129,8 @@ class RecoveryNode(Node):
         now = self._now()
         self.diagnostics.publish([
             self.crash_log_status(), *sonar_statuses(self, self.input, now),
-            publishers_status(self, [SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS])])
+            sonar_set_status(self, self.input, self.sets.malformed),
+            publishers_status(self, [*(SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS), SONAR_SET_TOPIC])])
 
     def destroy_node(self):
         self.lock.release()

@@ -10,10 +10,11 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
+from std_msgs.msg import Float64MultiArray
 
 from qpicar_ros import params
-from qpicar_ros.layout import SONAR_BY_NAME
-from qpicar_ros.messages import stamp_ns
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_SET_TOPIC
+from qpicar_ros.messages import decode_sonar_set, stamp_ns
 
 LOG_THROTTLE_SEC = 5.0  # s between repeats of a warning about the same kind of bad input
 # Latched, so a late joiner (an agent started after a crash) knows recovery is on.
@@ -101,6 +102,52 @@ def sonar_subscriptions(node, names, callback) -> list:
         node.create_subscription(Range, SONAR_BY_NAME[name].topic, lambda msg, n=name: callback(n, msg), 10)
         for name in names
     ]
+
+
+class SonarSetSubscription:
+    """`sonar/set` in (reliable, keep last 10, as the sonars): each well-formed message goes to
+    `on_set(SonarSetStamps)`; one of another layout is counted (`malformed`) and logged, never raised."""
+
+    def __init__(self, node, on_set):
+        self.node, self.on_set, self.malformed = node, on_set, 0
+        self.subscription = node.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, self._receive, 10)
+
+    def _receive(self, msg: Float64MultiArray) -> None:
+        try:
+            stamps = decode_sonar_set(msg)
+        except ValueError as err:
+            self.malformed += 1
+            self.node.get_logger().warning(f"{SONAR_SET_TOPIC}: {err}; {self.malformed} so far, not used",
+                                           throttle_duration_sec=LOG_THROTTLE_SEC)
+            return
+        self.on_set(stamps)
+
+
+def take_sonar_set(node, sonar_input, stamps, now: float) -> bool:
+    """Feed one `sonar/set` to a SonarInput; log one whose tick stamp is not trusted (throttled)."""
+    bad = sonar_input.bad_sets
+    used = sonar_input.sonar_set(stamps.tick_ns, stamps.captures, now)
+    if sonar_input.bad_sets != bad:
+        node.get_logger().warning(f"{SONAR_SET_TOPIC}: tick stamp {stamps.tick_ns * 1e-9:.3f} s is more than "
+                                  f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
+                                  f"not used; {sonar_input.bad_sets} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+    return used
+
+
+def sonar_set_status(node, sonar_input, malformed: int) -> DiagnosticStatus:
+    """The /diagnostics entry of a node's `sonar/set` input: how its sets were grouped, and what was not used."""
+    sets = sonar_input.sonars
+    problems = [f"{n} {what}" for n, what in ((malformed, "of another layout"),
+                                              (sonar_input.bad_sets, "stamped too far from the clock")) if n]
+    if problems:
+        level, message = WARN, f"sets not used: {', '.join(problems)}"
+    elif sets.by_tick:
+        level, message = OK, "readings grouped by capture stamps"
+    else:
+        level, message = OK, "no sonar/set seen: readings grouped by equal stamps (a driver without it)"
+    return diagnostic_status(f"{node.get_name()}: {SONAR_SET_TOPIC}", level, message, {
+        "seen": sets.by_tick, "late": sets.late_sets, "incomplete": sets.incomplete_sets,
+        "bad_stamps": sonar_input.bad_sets, "malformed": malformed})
 
 
 def metadata_problem(name: str, msg: Range) -> str | None:

@@ -24,31 +24,49 @@ def valid_range(value: float, min_range: float, max_range: float) -> float | Non
     return value
 
 
-class SonarSet:
-    """The readings of one sonar set (one stamp), and whether every required sensor has reported in it.
+KEPT_READINGS = 16  # per sensor, the readings kept by stamp for the sets still to come (set mode)
 
-    A set is the readings that share a stamp: the simulator stamps a tick's
-    six sonars with the tick's time, the hardware driver one poll's with the
-    poll's time. A reading with a newer stamp starts a new set (a set left
-    incomplete is dropped); one with an older stamp arrives too late and is
-    not used (`late`). Grouping by stamp matters when a node falls behind on
-    one topic: messages of different topics arrive in any order, and sets made
-    of whatever arrived last would mix two ticks. An invalid reading
-    (`arrived`) counts toward its set, the sensor's last valid value standing
-    in for it. Stamps may be any comparable numbers; the nodes pass integer
-    nanoseconds.
+
+class SonarSet:
+    """The readings of one sonar set, and whether every required sensor has reported in it.
+
+    Set mode (once a `sonar/set` message came, `tick`): the message names the set, by the tick's stamp,
+    and the capture stamp of each sensor's reading in it (msg_notes/topics.md, "Capture times"). The
+    last KEPT_READINGS readings of each sensor are kept by stamp; the set is complete when its message
+    has come and, for every required sensor, a reading with the stamp it names. A reading the board held
+    (not pinged since the last tick) repeats its stamp and value, so any copy of it will do. A newer
+    `sonar/set` replaces a set left incomplete (`incomplete_sets`); an older one than the newest seen comes
+    too late and is not used (`late_sets`).
+
+    Stamp mode (a driver that sends no `sonar/set`): a set is the readings that share a stamp, as the
+    simulator with the ideal profile and older drivers stamp them. A reading with a newer stamp starts a
+    new set (a set left incomplete is dropped); one with an older stamp arrives too late and is not used
+    (`late`).
+
+    Either way, grouping by stamps matters when a node falls behind on one topic: messages of different
+    topics arrive in any order, and sets made of whatever arrived last would mix two ticks. An invalid
+    reading (`arrived`) counts toward its set, the sensor's last valid value standing in for it. Stamps
+    may be any comparable numbers; the nodes pass integer nanoseconds.
     """
 
     def __init__(self, required: Iterable[str]):
         self.required = tuple(required)
         self.latest: dict[str, float] = {}
-        self.stamp = None  # stamp of the set being collected
-        self.late = 0  # readings older than the set being collected, not used
+        self.stamp = None  # stamp of the set being collected (set mode: the newest set's tick)
+        self.late = 0  # stamp mode: readings older than the set being collected, not used
+        self.late_sets = 0  # set mode: sonar/set messages older than the newest one seen, not used
+        self.incomplete_sets = 0  # set mode: sets replaced by a newer one before all their readings came
+        self.by_tick = False  # set mode
         self._fresh: set[str] = set()
         self._taken = False
+        self._names: dict = {}  # set mode: the capture stamp of each sensor's reading in the newest set
+        self._kept: dict[str, dict] = {name: {} for name in self.required}  # name -> {stamp: distance or None}
 
     def update(self, name: str, distance: float, stamp) -> bool:
         """Use a valid reading; False when it arrived too late for its set (not used)."""
+        self._keep(name, stamp, distance)
+        if self.by_tick:
+            return True
         if not self._join(stamp):
             return False
         self.latest[name] = distance
@@ -57,16 +75,42 @@ class SonarSet:
 
     def arrived(self, name: str, stamp) -> None:
         """`name` reported an invalid reading: it counts toward its set, its last valid reading stands."""
-        if self._join(stamp):
+        self._keep(name, stamp, None)
+        if not self.by_tick and self._join(stamp):
             self._fresh.add(name)
+
+    def _keep(self, name: str, stamp, distance: float | None) -> None:
+        # Kept in stamp mode too: the readings of the first set arrive before its sonar/set message.
+        kept = self._kept[name]
+        kept[stamp] = distance
+        if len(kept) > KEPT_READINGS:
+            del kept[next(iter(kept))]  # the oldest kept (insertion order; a held reading keeps its place)
+
+    def tick(self, tick, captures) -> bool:
+        """A `sonar/set`: the set stamped `tick` is the readings stamped captures[name] (None: `name` has no
+        reading in it). False when it is older than the newest set seen (late, not used)."""
+        if not self.by_tick:
+            self.by_tick = True
+            self.stamp = None
+        if self.stamp is not None and tick <= self.stamp:
+            if tick < self.stamp:
+                self.late_sets += 1
+                return False
+            return True  # that set again
+        if self.stamp is not None and not self._taken:
+            self.incomplete_sets += 1
+        self.stamp, self._names, self._taken = tick, captures, False
+        return True
 
     def collecting(self, name: str) -> bool:
         """Whether a reading of `name` would complete the set being collected rather than start the next one."""
-        return self.stamp is not None and not self._taken and name not in self._fresh
+        return not self.by_tick and self.stamp is not None and not self._taken and name not in self._fresh
 
     def restart(self) -> None:
-        """Forget the set being collected: the next reading starts one, whatever its stamp."""
-        self.stamp, self._fresh, self._taken = None, set(), False
+        """Forget the set being collected (and, in set mode, the readings kept): the next one starts afresh."""
+        self.stamp, self._fresh, self._taken, self._names = None, set(), False, {}
+        for kept in self._kept.values():
+            kept.clear()
 
     def _join(self, stamp) -> bool:
         if self.stamp is None or stamp > self.stamp:
@@ -77,11 +121,26 @@ class SonarSet:
         return True
 
     def complete(self) -> bool:
-        return not self._taken and all(name in self._fresh and name in self.latest for name in self.required)
+        if self._taken:
+            return False
+        if not self.by_tick:
+            return all(name in self._fresh and name in self.latest for name in self.required)
+        if self.stamp is None:
+            return False
+        for name in self.required:
+            kept, stamp = self._kept[name], self._names.get(name)
+            if stamp is None or stamp not in kept or (kept[stamp] is None and name not in self.latest):
+                return False
+        return True
 
     def take(self) -> tuple[dict[str, float], float]:
-        """The latest readings and the set's stamp; the set is handed out once."""
+        """The latest readings and the set's stamp (set mode: its tick's); the set is handed out once."""
         self._taken = True
+        if self.by_tick:
+            for name in self.required:
+                distance = self._kept[name][self._names[name]]
+                if distance is not None:
+                    self.latest[name] = distance
         return dict(self.latest), self.stamp
 
 
@@ -134,6 +193,7 @@ class SonarInput:
         self.stale_timeout = stale_timeout
         self.stamp_tolerance_ns = round(stamp_tolerance * 1e9)
         self.no_echo_timeout = no_echo_timeout
+        self.bad_sets = 0  # sonar/set messages whose tick stamp was further than the tolerance from the clock
         self._started: float | None = None
 
     def reading(self, name: str, value: float, min_range: float, max_range: float, stamp, now: float) -> bool:
@@ -161,6 +221,19 @@ class SonarInput:
             health.no_echo_since = now
         return True
 
+    def sonar_set(self, tick, captures, now: float) -> bool:
+        """A `sonar/set` received at clock time `now`: which readings make up the set stamped `tick`
+        (integer ns; `captures` maps each sonar to its reading's capture stamp, None when not in the set).
+        False when it is not used: its tick stamp too far from the clock (`bad_sets`) or late."""
+        self._start(now)
+        now_ns = round(now * 1e9)
+        if now_ns != 0:  # a clock at 0 knows no time: nothing to compare with
+            if abs(tick - now_ns) > self.stamp_tolerance_ns:
+                self.bad_sets += 1
+                return False
+            self._forget_future_set(now_ns)
+        return self.sonars.tick(tick, captures)
+
     def refuse(self, name: str, reason: str, now: float) -> None:
         """A reading of `name` that is not this sonar's (another frame or radiation type): counted, not used."""
         self._start(now)
@@ -182,9 +255,12 @@ class SonarInput:
         if abs(stamp - now_ns) > self.stamp_tolerance_ns:
             health.bad_stamps += 1
             return None
+        self._forget_future_set(now_ns)
+        return stamp
+
+    def _forget_future_set(self, now_ns: int) -> None:
         if self.sonars.stamp is not None and self.sonars.stamp - now_ns > self.stamp_tolerance_ns:
             self.sonars.restart()  # a set from the future (taken in before the clock ran, or the clock went back)
-        return stamp
 
     def no_echo_for(self, name: str, now: float) -> float:
         """Seconds `name` has read only +inf (no echo), 0 when its last valid reading was finite."""

@@ -141,7 +141,7 @@ class AgentSide:
             self.misaligned_states += 1
             self.out.warn(f"input=ranges: a state's ranges never arrived ({self.misaligned_states} dropped so far)",
                           True)
-        if self.lineup is not None and not record.crash and not self.lineup.ready(record.stamp):
+        if self.lineup is not None and not record.crash and not self.lineup.ready(record.stamp_ns):
             self._held = (record, received)
             return
         self._decide(record, received)
@@ -149,8 +149,16 @@ class AgentSide:
     def range(self, name: str, value: float, min_range: float, max_range: float, stamp_ns: int) -> None:
         """A sonar reading (input=ranges only). An invalid one still completes the set with the last valid range,
         as the discretiser does (it counts and reports invalid readings)."""
-        self.lineup.update(name, valid_range(value, min_range, max_range), stamp_ns * 1e-9)
-        if self._held is not None and self.lineup.ready(self._held[0].stamp):
+        self.lineup.update(name, valid_range(value, min_range, max_range), stamp_ns)
+        self._decide_held()
+
+    def sonar_set(self, tick_ns: int, captures: Mapping[str, int | None]) -> None:
+        """A `sonar/set` (input=ranges only): which readings make up the set of the state stamped `tick_ns`."""
+        self.lineup.sonar_set(tick_ns, captures)
+        self._decide_held()
+
+    def _decide_held(self) -> None:
+        if self._held is not None and self.lineup.ready(self._held[0].stamp_ns):
             self._decide(*self._held)
 
     def active(self, active: bool) -> None:
@@ -231,21 +239,31 @@ class ControlTick:
         # Per sonar, the inputs that read it (the tick's hot loop: 6 sonars x 2 inputs per tick).
         self._inputs = [(name, tuple(side.input for side in (state, recovery) if name in side.input.health))
                         for name in SONAR_NAMES]
+        self._set_inputs = (state.input, recovery.input)
         self._lineup = self.agent is not None and self.agent.lineup is not None
         self.crashes = 0
         self.durations_total = 0.0  # crash-free durations of the crashed episodes, s
         self.stale_ticks = 0  # ticks nobody commanded (a stale sonar): the discretiser's stop
         self._agent_command = None
 
-    def sense(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float) -> Tick:
-        """One sonar set, stamped `now` (s) as the sim stamps it, through the nodes' inputs."""
-        self.now, stamp_ns = now, round(now * 1e9)
+    def sense(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float,
+              capture_times: Mapping[str, float] | None = None) -> Tick:
+        """One tick's sonar set at `now` (s), through the nodes' inputs, as the sim node publishes it: each
+        reading stamped with its capture time (s; StepResult.capture_times), then the tick's `sonar/set`.
+        Without capture times every reading is stamped `now` and no `sonar/set` is sent (an older driver)."""
+        self.now, tick_ns = now, round(now * 1e9)
+        captures = None if capture_times is None else {name: round(capture_times[name] * 1e9) for name in SONAR_NAMES}
         for name, inputs in self._inputs:  # as the sim publishes them; each input validates (REP 117) and counts
-            value = readings[name]
+            value, stamp_ns = readings[name], tick_ns if captures is None else captures[name]
             for sonar_input in inputs:
                 sonar_input.reading(name, value, min_range, max_range, stamp_ns, now)
             if self._lineup and name in STATE_SENSORS:
                 self.agent.range(name, value, min_range, max_range, stamp_ns)
+        if captures is not None:
+            for sonar_input in self._set_inputs:
+                sonar_input.sonar_set(tick_ns, captures, now)
+            if self._lineup:
+                self.agent.sonar_set(tick_ns, captures)
         state = self.state_side.take(now)
         recovery = self.recovery_side.take(now)
         if recovery is not None and recovery.step.crash is not None:
@@ -253,9 +271,10 @@ class ControlTick:
             self.durations_total += recovery.step.crash.duration
         return Tick(now, state[0], state[1], recovery) if state else Tick(now, None, {}, recovery)
 
-    def run(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float):
+    def run(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float,
+            capture_times: Mapping[str, float] | None = None):
         """A whole tick: sense, the agent's answer to the state, recovery's outputs; the one command of the tick."""
-        tick = self.sense(readings, min_range, max_range, now)
+        tick = self.sense(readings, min_range, max_range, now, capture_times)
         self._agent_command = None
         if tick.state is not None:
             self.agent.state(tick.state)

@@ -122,7 +122,7 @@ class QPiCarEnv(gym.Env):
     def _sense(self) -> None:
         cfg = self.world.config
         self.tick = self.control.sense(self.result.readings, cfg.sonar_min_range, cfg.sonar_max_range,
-                                       self.result.time)
+                                       self.result.time, self.result.capture_times)
         if self.tick.state is not None:
             self.state = self.tick.state
             self.ranges = {**self.ranges, **self.tick.ranges}

@@ -91,7 +91,9 @@ class HeadlessRun:
         """One control period: the World's readings through the tick (qpicar_ros/tick.py), its command to the World."""
         cfg = self.world.config
         crashes = self.control.crashes
-        command = self.control.run(self.result.readings, cfg.sonar_min_range, cfg.sonar_max_range, self.result.time)
+        result = self.result
+        command = self.control.run(result.readings, cfg.sonar_min_range, cfg.sonar_max_range, result.time,
+                                   result.capture_times)  # each reading stamped with its capture time, as the sim
         if self.control.recovery_side.last_log_error is not None:  # a run whose log misses rows is worthless
             raise self.control.recovery_side.last_log_error
         # Without a fresh set (a sensor stale or not seen yet) the command is the discretiser's stop: the lockstep

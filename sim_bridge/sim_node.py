@@ -1,7 +1,7 @@
 """The simulator node: the World of sim_bridge.world in the ROS graph (`ros2 run qpicar_ros sim`).
 
-Publishes /clock, the six sonar Ranges, sim/odom and sim/contact once per
-control period; drives the car from cmd_vel. Modes:
+Publishes /clock, the six sonar Ranges (each stamped with its capture time), sonar/set (the tick's stamp and
+the six capture stamps), sim/odom and sim/contact once per control period; drives the car from cmd_vel. Modes:
   realtime  (default) a wall-clock timer steps the world every control_period / real_time_factor
   lockstep  every cmd_vel advances exactly one control period, published straight from the callback;
             without a command for lockstep_timeout wall seconds the world advances with a zero command (the
@@ -20,11 +20,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
-from qpicar_ros.messages import stamp_ns
+from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
+from qpicar_ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status, publishers_status
 from sim_bridge.sim_params import SimParams
@@ -54,6 +54,8 @@ class SimNode(Node):
 
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
+        self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, SENSOR_QOS)
+        self._set_encoder = SonarSetEncoder()
         self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
         self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
         self.visualisation = SimVisualisation(self, self.world.config, config.markers_max_rate)  # sim/markers, /tf
@@ -159,7 +161,7 @@ class SimNode(Node):
                 "timeout_stops": self.timeout_stops, "stale_commands": self.stale_commands,
                 "bad_commands": self.bad_commands, "contact": self.last_result.contact}),
             # Two sims (two graphs in one ROS domain): /clock jumps and commands cross; named, not guessed at.
-            publishers_status(self, ["/clock", *(s.topic for s in SONARS)])])
+            publishers_status(self, ["/clock", *(s.topic for s in SONARS), SONAR_SET_TOPIC])])
 
     def _on_realtime_tick(self) -> None:
         if self.cmd_timeout > 0.0 and self.world.time - self.command_time > self.cmd_timeout:
@@ -175,17 +177,22 @@ class SimNode(Node):
 
     # -- outputs -----------------------------------------------------------------------------------------------
     def publish(self, result: StepResult) -> None:
-        """One tick: /clock first, then the six sonars, odometry and contact, all stamped with the world time."""
+        """One tick: /clock first, then the six sonars, each stamped with its capture time, the tick's sonar/set,
+        odometry and contact (stamped with the world time)."""
         self.ticks += 1
         self.last_result = result
         self.tick_ns = ns = round(result.time * 1e9)
         clock = ClockMsg()
         clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(clock)
+        # The tick's identity is its stamp (state, cmd_vel); each reading carries the time it was captured
+        # (the board's round robin, msg_notes/topics.md "Capture times"), rounded as the headless loop rounds it.
+        captures = {name: round(t * 1e9) for name, t in result.capture_times.items()}
         for sonar, msg, pub in zip(SONARS, self._ranges, self.range_pubs, strict=True):
-            msg.header.stamp = clock.clock
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(captures[sonar.name], 1_000_000_000)
             msg.range = result.readings[sonar.name]
             pub.publish(msg)
+        self.set_pub.publish(self._set_encoder.encode(ns, captures))
         # Debug topics cost a message each per tick: only build them for a listener.
         if self.odom_pub.get_subscription_count():
             self.odom_pub.publish(self._odometry(result, clock.clock))

@@ -212,7 +212,7 @@ def test_ranges_input_state_without_its_ranges_is_dropped_not_doubled(harness):
             pub.publish(msg)
 
     ranges_at(1.0)
-    assert harness.spin_until(lambda: harness.agent.lineup.ready(1.0))
+    assert harness.spin_until(lambda: harness.agent.lineup.ready(1_000_000_000))  # integer ns
     harness.send(OPEN, stamp=1.0)  # lined up: decided at once
     harness.send(OPEN, stamp=2.0, expect_cmd=False)  # held: no ranges at 2.0 yet
     harness.send(OPEN, stamp=3.0, expect_cmd=False)  # the held one is dropped, not answered late

@@ -11,10 +11,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONARS
+from qpicar_ros.layout import (
+    CMD_VEL_TOPIC,
+    CONTACT_TOPIC,
+    ODOM_TOPIC,
+    SONAR_MAX_RANGE,
+    SONAR_MIN_RANGE,
+    SONAR_SET_TOPIC,
+    SONARS,
+)
+from qpicar_ros.messages import decode_sonar_set, stamp_ns
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 from sim_bridge.world import WorldConfig
 
@@ -25,7 +34,9 @@ class Probe(Node):
     def __init__(self, stamped=False, **kwargs):
         super().__init__("probe", **kwargs)
         self.ranges = {s.name: [] for s in SONARS}
-        self.clocks, self.odoms, self.contacts = [], [], []
+        self.clocks, self.odoms, self.contacts, self.sets = [], [], [], []
+        self.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, lambda m: self.sets.append(decode_sonar_set(m)),
+                                 SENSOR_QOS)
         for s in SONARS:
             self.create_subscription(Range, s.topic, lambda m, n=s.name: self.ranges[n].append(m), SENSOR_QOS)
         self.create_subscription(Clock, "/clock", lambda m: self.clocks.append(_seconds(m.clock)), 10)
@@ -79,7 +90,8 @@ def graph(ros_context, executor, spin_until):
 
 
 def test_publishes_well_formed_ranges_on_all_six_topics(graph, spin_until):
-    sim, probe = graph(mode="realtime", real_time_factor=50.0)
+    # The ideal profile reads every sonar at the tick's instant (the car profile's capture stamps: below).
+    sim, probe = graph(mode="realtime", real_time_factor=50.0, profile="ideal")
     assert spin_until(lambda: all(len(v) >= 3 for v in probe.ranges.values()))
     for sonar in SONARS:
         for msg in probe.ranges[sonar.name]:
@@ -249,11 +261,37 @@ def test_lockstep_node_reproduces_the_headless_world_exactly(graph, spin_until):
     commands = [(0.25, 1.7), (0.25, 0.0), (-0.25, -1.0), (0.25, -1.7)] * 3
     for linear_x, angular_z in commands:
         command_one_tick(sim, probe, spin_until, linear_x, angular_z)
-    assert spin_until(lambda: probe.ranges["front"]
-                      and _seconds(probe.ranges["front"][-1].header.stamp) == pytest.approx(sim.world.time))
     world = World(sim.world.config, seed=5)
     expected = [world.reset()] + [world.step(*c) for c in commands]
+    # Each reading is stamped with its capture time (car profile: a held reading repeats its stamp), so the last
+    # tick's front reading is the one stamped with that tick's capture time, and its value, in order.
+    front = [(round(r.capture_times["front"] * 1e9), np.float32(r.readings["front"])) for r in expected[1:]]
+    assert spin_until(lambda: [(stamp_ns(m), m.range) for m in probe.ranges["front"][-len(commands):]] == front)
     received = probe.ranges["front"][-len(commands):]
     # Range.range is float32; the same seed and commands give the same readings, tick for tick.
     assert [m.range for m in received] == [np.float32(r.readings["front"]) for r in expected[1:]]
     assert sim.world.pose == expected[-1].pose
+
+
+def test_each_range_is_stamped_with_its_capture_time_and_the_tick_names_them(graph, spin_until):
+    """The car profile's board pings its channels in turn: each Range carries its reading's capture time
+    (StepResult.capture_times), and the tick's sonar/set carries the tick's stamp and those six stamps."""
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, seed=3)
+    results = []
+    for _ in range(6):
+        command_one_tick(sim, probe, spin_until, 0.25, 0.0)
+        results.append(sim.last_result)
+    tick_ns = [round(r.time * 1e9) for r in results]
+    assert spin_until(lambda: [s.tick_ns for s in probe.sets[-6:]] == tick_ns)
+    for result, stamps in zip(results, probe.sets[-6:], strict=True):
+        assert stamps.captures == {name: round(t * 1e9) for name, t in result.capture_times.items()}
+    for sonar in SONARS:
+        # Every tick's reading of this sonar, stamped exactly with its channel's capture time.
+        captures = [round(r.capture_times[sonar.name] * 1e9) for r in results]
+        assert spin_until(lambda n=sonar.name, c=captures: [stamp_ns(m) for m in probe.ranges[n][-6:]] == c)
+    last = results[-1].capture_times
+    # The round robin: six different capture times, all before the tick, within one board cycle of it.
+    cycle = sim.world.fidelity.sensing.ping_period * sim.world.fidelity.sensing.board_channels
+    assert len(set(last.values())) == 6
+    assert all(results[-1].time - cycle - sim.world.fidelity.sensing.ping_period <= t < results[-1].time
+               for t in last.values())

@@ -148,11 +148,16 @@ class SonarPoller:
         self.backoff = 0.0
         self.next_attempt = -math.inf
         self.last_raw: dict[str, int] = {}  # raw cm of the last poll's successful reads
+        self.read_stamps: dict = {}  # clock() just after each successful read of the last poll
         self.last_error = ""
         self.polls = self.spi_errors = self.impossible_readings = self.failed_reads = self.opens = 0
 
-    def poll(self, now: float) -> dict[str, float]:
-        """REP 117 ranges (m) of the channels read successfully now; {} while backing off."""
+    def poll(self, now: float, clock: Callable[[], object] | None = None) -> dict[str, float]:
+        """REP 117 ranges (m) of the channels read successfully now; {} while backing off.
+
+        The channels are read one after the other; with a `clock`, `read_stamps[name]` is its time just after
+        that channel's reading came back (the node stamps each Range with it)."""
+        self.read_stamps = {}
         if now < self.next_attempt:
             return {}
         self.polls += 1
@@ -165,6 +170,8 @@ class SonarPoller:
             if raw is None:
                 self.failed_reads += 1
             else:
+                if clock is not None:
+                    self.read_stamps[name] = clock()
                 self.last_raw[name] = raw
                 ranges[name] = self.conversion.to_range(raw)
         if len(ranges) == len(self.channels):
