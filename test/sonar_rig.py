@@ -22,8 +22,10 @@ from qpicar_ros.layout import (
     SONAR_MAX_RANGE,
     SONAR_MIN_RANGE,
     SONAR_NAMES,
+    SONAR_SET_TOPIC,
     STATE_TOPIC,
 )
+from qpicar_ros.messages import SonarSetEncoder
 
 SIM_TIME = [Parameter("use_sim_time", value=True)]
 CLEAR = dict.fromkeys(SONAR_NAMES, 1.0)
@@ -39,6 +41,7 @@ class SonarRig(Node):
         super().__init__("sonar_rig", context=context)
         self.clock_pub = self.create_publisher(Clock, "/clock", 1)
         self.range_pubs = {n: self.create_publisher(Range, SONAR_BY_NAME[n].topic, 10) for n in SONAR_NAMES}
+        self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, 10)
         self.states, self.cmds, self.crashes, self.active, self.diagnostics = [], [], [], [], []
         self.ends = []
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self.states.append, 10)
@@ -53,14 +56,20 @@ class SonarRig(Node):
     def publish_clock(self, t: float) -> None:
         self.clock_pub.publish(Clock(clock=to_time(t)))
 
-    def publish_ranges(self, t: float, ranges: dict) -> None:
-        """One sonar set stamped `t`, as the sim sends it (the report's order, then the rear)."""
+    def publish_ranges(self, t: float, ranges: dict, stamps: dict | None = None) -> None:
+        """One sonar set stamped `t`, as the sim sends it (the report's order, then the rear); with `stamps`,
+        each reading stamped with its own (capture) time instead."""
         for name, value in ranges.items():
             msg = Range(radiation_type=Range.ULTRASOUND, field_of_view=0.52, min_range=SONAR_MIN_RANGE,
                         max_range=SONAR_MAX_RANGE, range=float(value))
-            msg.header.stamp = to_time(t)
+            msg.header.stamp = to_time(t if stamps is None else stamps[name])
             msg.header.frame_id = SONAR_BY_NAME[name].frame_id
             self.range_pubs[name].publish(msg)
+
+    def publish_set(self, t: float, stamps: dict) -> None:
+        """The `sonar/set` of the tick stamped `t`: each sonar's reading in it is the one stamped stamps[name]."""
+        self.set_pub.publish(SonarSetEncoder().encode(round(t * 1e9), {
+            name: round(stamp * 1e9) for name, stamp in stamps.items()}))
 
     def connected(self, *topics, sonars=SONAR_NAMES) -> bool:
         """The `sonars` publishers have a subscriber, and every one of `topics` a publisher."""

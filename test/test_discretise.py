@@ -143,6 +143,64 @@ def test_sonar_set_never_completes_without_a_valid_reading():
     assert not sonars.complete()
 
 
+def test_a_sonar_set_message_names_each_sensors_reading_by_its_capture_stamp():
+    # The board pings in turn: tick 100's readings were captured at 91 (front) and 97 (rear); the front of
+    # tick 110 is held (not pinged since), so it repeats stamp 91 and its value.
+    sonars = SonarSet(("front", "rear"))
+    sonars.update("front", 0.5, 91)
+    sonars.update("rear", 0.7, 97)
+    assert not sonars.complete()  # no sonar/set yet: the readings alone do not say which tick they belong to
+    assert sonars.tick(100, {"front": 91, "rear": 97})
+    assert sonars.by_tick and sonars.take() == ({"front": 0.5, "rear": 0.7}, 100)  # the tick's stamp
+    assert sonars.tick(110, {"front": 91, "rear": 104})
+    sonars.update("front", 0.5, 91)
+    assert not sonars.complete()  # rear's reading of 104 has not come
+    sonars.arrived("rear", 104)  # an invalid reading completes it, the last valid value standing in
+    assert sonars.take() == ({"front": 0.5, "rear": 0.7}, 110)
+
+
+def test_sonar_sets_group_right_whatever_order_the_topics_arrive_in():
+    sonars = SonarSet(("front", "rear"))
+    assert sonars.tick(200, {"front": 190, "rear": 195})  # the set overtakes its readings
+    sonars.update("rear", 0.6, 195)
+    sonars.update("front", 0.9, 205)  # tick 210's front, early: kept, not mixed into tick 200
+    assert not sonars.complete()
+    sonars.update("front", 0.3, 190)
+    assert sonars.take() == ({"front": 0.3, "rear": 0.6}, 200)
+    sonars.update("rear", 0.4, 207)
+    assert sonars.tick(210, {"front": 205, "rear": 207})
+    assert sonars.take() == ({"front": 0.9, "rear": 0.4}, 210)
+    assert not sonars.tick(205, {"front": 205, "rear": 207}) and sonars.late_sets == 1  # older than the newest
+    assert sonars.tick(220, {"front": 215, "rear": 217})
+    assert sonars.tick(230, {"front": 225, "rear": 227}) and sonars.incomplete_sets == 1  # 220 never completed
+    assert sonars.tick(230, {"front": 225, "rear": 227}) and sonars.incomplete_sets == 1  # the same set again
+    sonars.update("front", 0.2, 225)
+    sonars.update("rear", 0.1, 227)
+    assert sonars.take() == ({"front": 0.2, "rear": 0.1}, 230)
+
+
+def test_a_sensor_without_a_reading_in_the_set_leaves_it_incomplete():
+    sonars = SonarSet(("front", "rear"))
+    sonars.update("front", 0.5, 8)
+    sonars.update("rear", 0.5, 9)
+    assert sonars.tick(10, {"front": 8, "rear": None})  # the driver could not read rear in this poll
+    assert not sonars.complete()
+
+
+def test_sonar_input_refuses_a_set_stamped_far_from_the_clock_and_forgets_a_set_from_the_future():
+    sonar_input = SonarInput(("front",), ("front",), stale_timeout=1.0)
+    sonar_input.reading("front", 1.0, SONAR_MIN_RANGE, SONAR_MAX_RANGE, 9_500_000_000, 10.0)
+    assert sonar_input.sonar_set(10_000_000_000, {"front": 9_500_000_000}, 10.0)
+    assert sonar_input.take_fresh(10.0) == ({"front": 1.0}, 10_000_000_000)
+    sonar_input.reading("front", 1.5, SONAR_MIN_RANGE, SONAR_MAX_RANGE, 9_700_000_000, 10.2)
+    assert not sonar_input.sonar_set(20_000_000_000, {"front": 9_700_000_000}, 10.2)  # 9.8 s ahead of the clock
+    assert sonar_input.bad_sets == 1 and sonar_input.take_fresh(10.2) is None
+    # The simulator restarted: its clock (and stamps) begin again near 0, and the old set would hold them late.
+    sonar_input.reading("front", 2.0, SONAR_MIN_RANGE, SONAR_MAX_RANGE, 100_000_000, 0.25)
+    assert sonar_input.sonar_set(250_000_000, {"front": 100_000_000}, 0.25)
+    assert sonar_input.take_fresh(0.25) == ({"front": 2.0}, 250_000_000)
+
+
 def feed(sonar_input, now, stamp, value=1.0, names=SONAR_NAMES):
     for name in names:
         sonar_input.reading(name, value, SONAR_MIN_RANGE, SONAR_MAX_RANGE, stamp, now)

@@ -6,7 +6,7 @@ from rclpy.parameter import Parameter
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, timer_runs
 
 from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, STATE_SENSORS, STATE_TOPIC
 from qpicar_ros.messages import decode_state
 
 PERIOD = 0.1
@@ -45,6 +45,50 @@ def test_six_sonars_give_one_state_with_levels_crash_flag_and_stamp(graph, spin_
     assert decode_state(rig.states[-1]).levels == (2, 2, 2, 2, 2) and not decode_state(rig.states[-1]).crash
     assert len(rig.states) == 2 and node.states_published == 2  # one state per set, not per reading
     assert rig.cmds == []  # with fresh data the discretiser never commands
+
+
+def test_sets_named_by_sonar_set_group_right_with_the_topics_out_of_order(graph, spin_until):
+    """Each reading stamped with its capture time; the tick's sonar/set says which readings make its state,
+    whichever of the set and the readings comes first, and a held reading (same stamp) serves two ticks."""
+    node, rig = graph
+    names = tuple(CLEAR)
+    capture_a = {n: 4.5 + 0.05 * i for i, n in enumerate(names)}  # the round robin: six different times
+    near = {**CLEAR, "front": 0.15}
+    sets = handled(node, SONAR_SET_TOPIC)
+    rig.publish_clock(5.0)
+    rig.publish_set(5.0, capture_a)  # the set first
+    assert spin_until(lambda: sets.count == 1)
+    assert rig.states == []  # its readings have not come
+    rig.publish_ranges(5.0, near, capture_a)
+    assert spin_until(lambda: len(rig.states) == 1)
+    record = decode_state(rig.states[-1])
+    assert record.stamp_ns == 5_000_000_000 and record.levels[STATE_SENSORS.index("front")] == 0
+    # Tick 5.25: front held (its stamp and value again), the rest pinged anew; tick 5.5's readings come before
+    # 5.25's set: the 5.25 state is made of 5.25's readings, not of the newer ones.
+    capture_b = {**{n: t + 0.3 for n, t in capture_a.items()}, "front": capture_a["front"]}
+    capture_c = {n: t + 0.6 for n, t in capture_a.items()}
+    rig.publish_clock(5.25)
+    rig.publish_ranges(5.25, {**CLEAR, "front": 0.15, "left": 0.15}, capture_b)
+    rig.publish_ranges(5.5, {**CLEAR, "left": 0.3}, capture_c)
+    assert spin_until(lambda: handled_all(node, rig))
+    assert len(rig.states) == 1  # no sonar/set for them yet: no state
+    rig.publish_set(5.25, capture_b)
+    assert spin_until(lambda: len(rig.states) == 2)
+    record = decode_state(rig.states[-1])
+    assert record.stamp_ns == 5_250_000_000
+    assert record.levels[STATE_SENSORS.index("front")] == 0 and record.levels[STATE_SENSORS.index("left")] == 0
+    rig.publish_clock(5.5)
+    rig.publish_set(5.5, capture_c)
+    assert spin_until(lambda: len(rig.states) == 3)
+    record = decode_state(rig.states[-1])
+    assert record.stamp_ns == 5_500_000_000
+    assert record.levels[STATE_SENSORS.index("front")] == 2 and record.levels[STATE_SENSORS.index("left")] == 1
+    assert node.input.sonars.incomplete_sets == 0 and node.input.sonars.late_sets == 0
+
+
+def handled_all(node, rig) -> bool:
+    """Every reading the rig published has reached the node's input."""
+    return all(node.input.health[name].valid + node.input.health[name].invalid >= 3 for name in rig.range_pubs)
 
 
 def test_invalid_reading_is_counted_and_not_used(graph, spin_until):
@@ -128,3 +172,25 @@ def test_thresholds_are_validated_and_changeable(graph, spin_until):
 def test_bad_thresholds_refuse_to_start(ros_context):
     with pytest.raises(ValueError, match="ascending"):
         DiscretiserNode(context=ros_context, parameter_overrides=[Parameter("crash_distance", value=0.25)])
+
+
+def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(graph, spin_until):
+    from std_msgs.msg import Float64MultiArray
+
+    from qpicar_ros.messages import SonarSetEncoder, decode_sonar_set
+
+    # A capture before the simulation's first tick (the board ran before it) is a negative stamp: sec -1.
+    captures = {"left_diag": -52_000_000, "front": 1_234_567_891, "right_diag": None, "left": 0, "right": 7,
+                "rear": 2_000_000_000_000_000_000}
+    msg = SonarSetEncoder().encode(1_250_000_000, captures)
+    assert list(msg.data[2:4]) == [-1.0, 948_000_000.0]
+    assert decode_sonar_set(msg).tick_ns == 1_250_000_000 and decode_sonar_set(msg).captures == captures
+    msg.data = [*msg.data[:4], 0.5, *msg.data[5:]]
+    with pytest.raises(ValueError, match="not a stamp"):
+        decode_sonar_set(msg)
+    node, rig = graph
+    sets = handled(node, SONAR_SET_TOPIC)
+    rig.set_pub.publish(Float64MultiArray(data=[1.0, 0.0]))  # another layout
+    assert spin_until(lambda: sets.count == 1)
+    assert node.sets.malformed == 1 and not node.input.sonars.by_tick  # not used: still grouping by equal stamps
+    tick(rig, spin_until, 2.0)

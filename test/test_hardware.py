@@ -13,9 +13,10 @@ from gpiozero.pins.mock import MockFactory
 
 from qpicar_ros import params
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices, make_driver, make_poller
-from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeSMBus
+from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeReadClock, FakeSMBus
 from qpicar_ros.hardware.octasonic import OctasonicBoard, RangeConversion, open_board
 from qpicar_ros.hardware.pca9685 import MODE1, PCA9685, PRE_SCALE, prescale_for
+from qpicar_ros.layout import SONAR_BY_NAME
 
 ADDR = 0x40
 PERIOD_COUNTS_PER_SECOND = 25e6 / 122  # 4096 counts per period at 25 MHz / (4096 * (121 + 1))
@@ -166,6 +167,17 @@ def test_poller_maps_channels_to_sonars():
     # FACTS.md: 0 left diag, 1 front, 2 right diag, 3 rear, 4 right, 5 left
     assert ranges == pytest.approx({"left_diag": 0.1, "front": 0.2, "right_diag": 0.3, "rear": 0.4,
                                     "right": 0.5, "left": 0.6})
+
+
+def test_each_reading_is_stamped_with_the_time_its_channel_was_read():
+    clock = FakeReadClock()
+    poller = _poller(FakeOctasonicSpi([10, 20, 30, 40, 50, 60, 70, 80], clock=clock))
+    ranges = poller.poll(1.0, clock)
+    assert set(poller.read_stamps) == set(ranges) == set(SONAR_BY_NAME)
+    for name, stamp in poller.read_stamps.items():  # the poll read each channel once
+        assert [(SONAR_BY_NAME[name].channel, stamp)] == [r for r in clock.reads if r[0] == SONAR_BY_NAME[name].channel]
+    assert len(set(poller.read_stamps.values())) == 6  # one after the other, 1 ms apart
+    assert poller.poll(2.0) and poller.read_stamps == {}  # without a clock: no stamps
 
 
 def test_spi_errors_are_retried_counted_and_survived():

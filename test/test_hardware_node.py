@@ -12,12 +12,15 @@ from geometry_msgs.msg import Twist, Vector3
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Range
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from qpicar_ros import hardware_node
 from qpicar_ros.hardware.config import fake_devices
+from qpicar_ros.hardware.fakes import FakeReadClock
 from qpicar_ros.hardware_node import QOS, HardwareNode
-from qpicar_ros.layout import SONAR_BY_NAME, SONARS
+from qpicar_ros.layout import SONAR_BY_NAME, SONAR_SET_TOPIC, SONARS
+from qpicar_ros.messages import decode_sonar_set, stamp_ns
 
 ADDR = 0x40
 DISTANCES = [31, 42, 53, 64, 75, 86, 0, 0]  # per Octasonic channel
@@ -59,6 +62,35 @@ def test_publishes_six_ranges_with_the_fake_distances(car, spin_until):
         assert msg.radiation_type == Range.ULTRASOUND
         assert msg.field_of_view == pytest.approx(0.5236, abs=1e-4)
         assert (msg.min_range, msg.max_range) == pytest.approx((0.02, 2.55))
+
+
+def test_each_range_is_stamped_with_the_time_its_channel_was_read(ros_context, executor, spin_until):
+    """The channels are read one after the other: each Range carries its channel's read time (a fake clock the
+    fake board advances 1 ms per reading); the poll's sonar/set carries the poll's stamp and those six."""
+    clock = FakeReadClock()
+    node = HardwareNode(devices=fake_devices(DISTANCES, clock), read_clock=clock, context=ros_context,
+                        parameter_overrides=[Parameter("poll_rate", value=50.0)])
+    probe = Node("probe", context=ros_context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    got, sets = {}, []
+    for sonar in SONARS:
+        probe.create_subscription(Range, sonar.topic, lambda m, n=sonar.name: got.setdefault(n, []).append(m), QOS)
+    probe.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, lambda m: sets.append(decode_sonar_set(m)), QOS)
+
+    def first_polls_arrived():  # each of the first three polls' sets, and every Range it names
+        return len(sets) >= 3 and all(any(stamp_ns(m) == capture for m in got.get(name, ()))
+                                      for stamps in sets[:3] for name, capture in stamps.captures.items())
+
+    assert spin_until(first_polls_arrived)
+    for name, msgs in got.items():
+        channel = SONAR_BY_NAME[name].channel
+        assert all((channel, stamp_ns(msg)) in clock.reads for msg in msgs)  # the time this channel was read
+    for stamps in sets[:3]:
+        assert all((SONAR_BY_NAME[name].channel, c) in clock.reads for name, c in stamps.captures.items())
+        assert len(set(stamps.captures.values())) == 6  # one after the other
+        assert stamps.tick_ns >= max(stamps.captures.values())  # the poll's stamp, after its last read
+    node.destroy_node()
 
 
 def test_twist_produces_the_expected_register_writes(car, spin_until):

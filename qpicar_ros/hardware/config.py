@@ -124,12 +124,13 @@ def real_devices() -> Devices:
     return Devices(spidev.SpiDev, smbus2.SMBus)
 
 
-def fake_devices(distances_cm=None) -> Devices:
+def fake_devices(distances_cm=None, clock=None) -> Devices:
+    """Fake SPI board (its readings advancing `clock`, a FakeReadClock, when given), I2C bus and pins."""
     from gpiozero.pins.mock import MockFactory
 
     from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeSMBus
 
-    spi = FakeOctasonicSpi(distances_cm)
+    spi = FakeOctasonicSpi(distances_cm, clock)
     bus = FakeSMBus()
     return Devices(lambda: spi, lambda _bus: bus, MockFactory())
 

@@ -9,6 +9,22 @@ from collections import deque
 from qpicar_ros.hardware.pca9685 import LED0_ON_L, MODE1, MODE1_ALLCALL, MODE1_SLEEP
 
 
+class FakeReadClock:
+    """A clock (integer ns, callable) that a FakeOctasonicSpi advances by `read_ns` per channel reading it serves,
+    recording when it served each channel: what a test needs to check a reading's stamp against its read time."""
+
+    def __init__(self, start_ns: int = 7_000_000_000, read_ns: int = 1_000_000):
+        self.ns, self.read_ns = start_ns, read_ns
+        self.reads = []  # (channel, clock time just after its reading), in order
+
+    def __call__(self) -> int:
+        return self.ns
+
+    def read(self, channel: int) -> None:
+        self.ns += self.read_ns
+        self.reads.append((channel, self.ns))
+
+
 class FakeOctasonicSpi:
     """spidev.SpiDev's interface, answering like the Octasonic firmware's SPI interrupt handler.
 
@@ -19,8 +35,9 @@ class FakeOctasonicSpi:
 
     PROTOCOL_VERSION = 2
 
-    def __init__(self, distances_cm=None):
+    def __init__(self, distances_cm=None, clock: FakeReadClock | None = None):
         self.distances_cm = list(distances_cm) if distances_cm is not None else [100] * 8
+        self.clock = clock  # advanced by each channel reading served
         self.sensor_count = 8
         self.interval = 5
         self.max_distance = 255
@@ -64,6 +81,8 @@ class FakeOctasonicSpi:
         if command == 0x3:
             return self.sensor_count
         if command == 0x4:
+            if self.clock is not None:
+                self.clock.read(param)
             return self.distances_cm[param] if param < 8 else 0xFF
         if command == 0x5:
             self.interval = param
