@@ -52,14 +52,7 @@ class SimNode(Node):
         self.world = World(config.world, seed=seed)
         self.car = self.world.car
 
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
-        self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
-        self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, SENSOR_QOS)
-        self._set_encoder = SonarSetEncoder()
-        self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
-        self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
-        self.visualisation = SimVisualisation(self, self.world.config, config.markers_max_rate)  # sim/markers, /tf
-        self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
+        self._create_outputs(config.markers_max_rate)
         self.create_service(Trigger, "sim/reset", self._on_reset)
         if stamped:
             self.create_subscription(TwistStamped, CMD_VEL_TOPIC, self._on_stamped_cmd, SENSOR_QOS)
@@ -90,6 +83,16 @@ class SimNode(Node):
             f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
             f"arena {self.world.config.arena_diameter} m"
         )
+
+    def _create_outputs(self, markers_max_rate: float) -> None:
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
+        self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, SENSOR_QOS)
+        self._set_encoder = SonarSetEncoder()
+        self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
+        self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
+        self.visualisation = SimVisualisation(self, self.world.config, markers_max_rate)  # sim/markers, /tf
+        self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
 
     @staticmethod
     def _range_template(sonar, cfg: WorldConfig) -> Range:

@@ -17,7 +17,7 @@ from qpicar_ros.cli import main as qpicar
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.recording import McapRecording
 from qpicar_ros.topic_recorder import TopicRecorder
-from sim_bridge.calibrate_recording import estimate, read_sonars, spurious_runs
+from sim_bridge.calibrate_recording import SonarRecording, estimate, profile_yaml, read_sonars, spurious_runs
 from sim_bridge.fidelity import CAR
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 
@@ -124,8 +124,25 @@ def test_a_recording_of_the_sonars_alone_gives_the_noise_only_when_said_to_be_st
     printed = capsys.readouterr().out
     noise = yaml.safe_load(printed)["sim"]["ros__parameters"]["sonar_noise_std"]
     assert abs(noise - KNOWN["sonar_noise_std"]) <= TOLERANCE["sonar_noise_std"]
-    assert "stand.mcap (standing)" in printed and "# sensing_ping_period: not estimated" in printed  # never moved
+    assert "stand.mcap (standing)" in printed
+    # Each reading carries its capture time (a held one repeats it): the pings show in the stamps, moving or not.
+    period = yaml.safe_load(printed)["sim"]["ros__parameters"]["sensing_ping_period"]
+    assert abs(period - KNOWN["sensing_ping_period"]) <= TOLERANCE["sensing_ping_period"]
+    assert est_from(path, standing=True).cycle_from == "capture stamps"
     assert qpicar(["calibrate"]) == 1 and "no recording given" in capsys.readouterr().err
+
+
+def est_from(path, standing=False):
+    return estimate([read_sonars(path, standing=standing)])
+
+
+def test_a_standing_recording_stamped_per_tick_does_not_tell_the_ping_period():
+    """A driver that stamps every reading with the poll's time: a held reading shows only as an unchanged value,
+    and while the car stands still an unchanged value is no held ping."""
+    front = [(0.25 * k, 0.50 + 0.01 * (k // 2)) for k in range(40)]  # changes every other tick, stamps all new
+    est = estimate([SonarRecording(readings={"front": front}, standing=True)])
+    assert est.ping_period is None
+    assert "# sensing_ping_period: not estimated" in profile_yaml(est, ["stand.mcap"])  # never moved
 
 
 def test_spurious_readings_are_isolated_runs_far_below_both_far_neighbours():

@@ -94,8 +94,11 @@ class OdomResponder(Node):
 
 
 def test_a_lockstep_run_is_recorded_message_for_message(ros_context, executor, spin_until, tmp_path):
+    # The ideal profile reads every sonar at its tick, so each Range carries the tick's stamp (the car profile
+    # stamps each with its capture time: test_sim_node).
     sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep"),
-                                                            Parameter("lockstep_timeout", value=30.0)])
+                                                            Parameter("lockstep_timeout", value=30.0),
+                                                            Parameter("profile", value="ideal")])
     node = Node("recorder", context=ros_context)
     path = tmp_path / "run.mcap"
     recording = McapRecording(path)
@@ -133,7 +136,8 @@ def test_a_lockstep_run_is_recorded_message_for_message(ros_context, executor, s
 
 
 def test_qpicar_record_stops_on_sigint_with_a_complete_file(ros_context, executor, spin_until, tmp_path):
-    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0)])
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0),
+                                                            Parameter("profile", value="ideal")])  # tick stamps
     executor.add_node(sim)
     path = tmp_path / "cli.mcap"
     proc = subprocess.Popen([sys.executable, "-m", "qpicar_ros.cli", "record", "sonar/front", "clock", "-o", str(path)],
