@@ -5,7 +5,7 @@ input, the headless runner and the Gymnasium env through qpicar_ros.tick)
 reads them through this one module.
 """
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 
@@ -22,6 +22,14 @@ def valid_range(value: float, min_range: float, max_range: float) -> float | Non
     if value < 0.0 or value < min_range or value > max_range:
         return None
     return value
+
+
+def capture_stamps(capture_times: Mapping[str, float]) -> dict[str, int]:
+    """Each reading's capture time (s) as its stamp, integer ns, as the sim publishes it and the headless loop and
+    the env feed it. A reading captured before the clock's start (on the car profile the board pinged the first
+    tick's readings up to a cycle before the World's time 0) is stamped 0: ROS time is never negative (rclpy's and
+    rclcpp's Time refuse it), and such readings all see the start pose (msg_notes/topics.md, "Capture times")."""
+    return {name: max(0, round(t * 1e9)) for name, t in capture_times.items()}
 
 
 KEPT_READINGS = 16  # per sensor, the readings kept by stamp for the sets still to come (set mode)

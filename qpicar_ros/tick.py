@@ -29,7 +29,7 @@ from qpicar_ros.learning.observation import RangeLineup
 from qpicar_ros.records import CrashEvent, RecoveryEnd, StateRecord
 from qpicar_ros.recovery import STOP, RecoveryController, RecoveryStep
 from qpicar_ros.recovery_gate import RecoveryGate
-from qpicar_ros.sonar_input import SonarInput, valid_range
+from qpicar_ros.sonar_input import SonarInput, capture_stamps, valid_range
 
 
 class StateSide:
@@ -252,7 +252,7 @@ class ControlTick:
         reading stamped with its capture time (s; StepResult.capture_times), then the tick's `sonar/set`.
         Without capture times every reading is stamped `now` and no `sonar/set` is sent (an older driver)."""
         self.now, tick_ns = now, round(now * 1e9)
-        captures = None if capture_times is None else {name: round(capture_times[name] * 1e9) for name in SONAR_NAMES}
+        captures = None if capture_times is None else capture_stamps(capture_times)
         for name, inputs in self._inputs:  # as the sim publishes them; each input validates (REP 117) and counts
             value, stamp_ns = readings[name], tick_ns if captures is None else captures[name]
             for sonar_input in inputs:

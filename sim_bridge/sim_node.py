@@ -27,6 +27,7 @@ from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SE
 from qpicar_ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status, publishers_status
+from qpicar_ros.sonar_input import capture_stamps
 from sim_bridge.sim_params import SimParams
 from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig
@@ -189,8 +190,8 @@ class SimNode(Node):
         clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(clock)
         # The tick's identity is its stamp (state, cmd_vel); each reading carries the time it was captured
-        # (the board's round robin, msg_notes/topics.md "Capture times"), rounded as the headless loop rounds it.
-        captures = {name: round(t * 1e9) for name, t in result.capture_times.items()}
+        # (the board's round robin, msg_notes/topics.md "Capture times"), in ns as the headless loop takes it.
+        captures = capture_stamps(result.capture_times)
         for sonar, msg, pub in zip(SONARS, self._ranges, self.range_pubs, strict=True):
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(captures[sonar.name], 1_000_000_000)
             msg.range = result.readings[sonar.name]

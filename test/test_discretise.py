@@ -7,7 +7,7 @@ import pytest
 
 from qpicar_ros.discretise import N_STATES, Thresholds, is_crash, level, levels, state_index
 from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_NAMES, STATE_SENSORS
-from qpicar_ros.sonar_input import SonarInput, SonarSet, valid_range
+from qpicar_ros.sonar_input import SonarInput, SonarSet, capture_stamps, valid_range
 
 TH = Thresholds()
 EPS = 0.001  # 1 mm: the first distance past a boundary
@@ -157,6 +157,11 @@ def test_a_sonar_set_message_names_each_sensors_reading_by_its_capture_stamp():
     assert not sonars.complete()  # rear's reading of 104 has not come
     sonars.arrived("rear", 104)  # an invalid reading completes it, the last valid value standing in
     assert sonars.take() == ({"front": 0.5, "rear": 0.7}, 110)
+
+
+def test_a_reading_is_stamped_with_its_capture_time_and_never_before_the_clock_started():
+    # 0.3 s exactly; a ping of the board before the World's time 0 is stamped 0 (ROS time is never negative).
+    assert capture_stamps({"front": 0.3, "rear": -0.05, "left": 0.0}) == {"front": 300_000_000, "rear": 0, "left": 0}
 
 
 def test_sonar_sets_group_right_whatever_order_the_topics_arrive_in():

@@ -179,11 +179,11 @@ def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(g
 
     from qpicar_ros.messages import SonarSetEncoder, decode_sonar_set
 
-    # A capture before the simulation's first tick (the board ran before it) is a negative stamp: sec -1.
-    captures = {"left_diag": -52_000_000, "front": 1_234_567_891, "right_diag": None, "left": 0, "right": 7,
-                "rear": 2_000_000_000_000_000_000}
+    # Seconds and nanoseconds apart, so wall-clock stamps (1.7e18 ns) stay exact in float64; None: not in the set.
+    captures = {"left_diag": 5_052_000_000, "front": 1_234_567_891, "right_diag": None, "left": 0, "right": 7,
+                "rear": 1_797_445_887_336_406_810}
     msg = SonarSetEncoder().encode(1_250_000_000, captures)
-    assert list(msg.data[2:4]) == [-1.0, 948_000_000.0]
+    assert list(msg.data[:4]) == [1.0, 250_000_000.0, 5.0, 52_000_000.0] and math.isnan(msg.data[6])
     assert decode_sonar_set(msg).tick_ns == 1_250_000_000 and decode_sonar_set(msg).captures == captures
     msg.data = [*msg.data[:4], 0.5, *msg.data[5:]]
     with pytest.raises(ValueError, match="not a stamp"):

@@ -24,6 +24,7 @@ from qpicar_ros.layout import (
     SONARS,
 )
 from qpicar_ros.messages import decode_sonar_set, stamp_ns
+from qpicar_ros.sonar_input import capture_stamps
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 from sim_bridge.world import WorldConfig
 
@@ -265,7 +266,7 @@ def test_lockstep_node_reproduces_the_headless_world_exactly(graph, spin_until):
     expected = [world.reset()] + [world.step(*c) for c in commands]
     # Each reading is stamped with its capture time (car profile: a held reading repeats its stamp), so the last
     # tick's front reading is the one stamped with that tick's capture time, and its value, in order.
-    front = [(round(r.capture_times["front"] * 1e9), np.float32(r.readings["front"])) for r in expected[1:]]
+    front = [(capture_stamps(r.capture_times)["front"], np.float32(r.readings["front"])) for r in expected[1:]]
     assert spin_until(lambda: [(stamp_ns(m), m.range) for m in probe.ranges["front"][-len(commands):]] == front)
     received = probe.ranges["front"][-len(commands):]
     # Range.range is float32; the same seed and commands give the same readings, tick for tick.
@@ -284,10 +285,10 @@ def test_each_range_is_stamped_with_its_capture_time_and_the_tick_names_them(gra
     tick_ns = [round(r.time * 1e9) for r in results]
     assert spin_until(lambda: [s.tick_ns for s in probe.sets[-6:]] == tick_ns)
     for result, stamps in zip(results, probe.sets[-6:], strict=True):
-        assert stamps.captures == {name: round(t * 1e9) for name, t in result.capture_times.items()}
+        assert stamps.captures == capture_stamps(result.capture_times)
     for sonar in SONARS:
         # Every tick's reading of this sonar, stamped exactly with its channel's capture time.
-        captures = [round(r.capture_times[sonar.name] * 1e9) for r in results]
+        captures = [capture_stamps(r.capture_times)[sonar.name] for r in results]
         assert spin_until(lambda n=sonar.name, c=captures: [stamp_ns(m) for m in probe.ranges[n][-6:]] == c)
     last = results[-1].capture_times
     # The round robin: six different capture times, all before the tick, within one board cycle of it.
