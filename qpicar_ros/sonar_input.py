@@ -187,6 +187,9 @@ class SonarInput:
     time, and counted, unless the clock is itself within `stamp_tolerance` of 0
     (the simulator's first tick is stamped 0 on /clock time). A clock at 0 (ROS time before the first /clock) knows no
     time: stamps are then taken as they are. msg_notes/faults.md, "Stamps".
+
+    `sonar_set` takes a tick's `sonar/set` (its tick stamp checked against the clock in the same way): from the
+    first one on, sets are the readings it names by capture stamp (SonarSet, msg_notes/topics.md "Capture times").
     """
 
     def __init__(self, required: Iterable[str], monitored: Iterable[str], stale_timeout: float,

@@ -10,7 +10,7 @@ The rules are msg_notes/topics.md's "One control tick". Three parts, one per nod
                   command per state, silent on crash states and on the ticks recovery commands
 
     tick = ControlTick(state, recovery, agent_core, car)   # the whole tick, for one process
-    command = tick.run(readings, min_range, max_range, now)
+    command = tick.run(readings, min_range, max_range, now, capture_times)   # capture times: StepResult's
 
 A part reports to an `out` object: AgentSide calls out.command(linear_x, angular_z, answers_ns, received),
 out.episode_ended(), out.warn(text, throttle) and out.bad(text); RecoverySide.deliver calls out.crash(event),
