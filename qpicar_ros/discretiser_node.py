@@ -10,7 +10,6 @@ more than one publisher (two graphs in one ROS domain) it does the same.
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
 
 from qpicar_ros import params, ros_wiring
@@ -23,14 +22,10 @@ from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
     LOG_THROTTLE_SEC,
     Diagnostics,
-    SonarSetSubscription,
+    SonarFeed,
     declare_params,
     diagnostic_status,
-    sonar_set_status,
     sonar_statuses,
-    sonar_subscriptions,
-    take_range,
-    take_sonar_set,
 )
 from qpicar_ros.tick import StateSide
 
@@ -60,8 +55,7 @@ class DiscretiserNode(Node):
         self.state_pub = self.create_publisher(Int32MultiArray, STATE_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self.diagnostics = Diagnostics(self)
-        self._subs = sonar_subscriptions(self, SONAR_NAMES, self._on_range)
-        self.sets = SonarSetSubscription(self, self._on_sonar_set)
+        self.sonars = SonarFeed(self, self.input, SONAR_NAMES, self._now, self._publish_fresh_state)
         self.create_timer(config.stale_check_period, self._check_stale)
         self.create_timer(config.diagnostics_period, self._publish_diagnostics)
         self.crosstalk = ""  # sonar topics with more than one publisher: no states, the car stopped
@@ -73,16 +67,6 @@ class DiscretiserNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_range(self, name: str, msg: Range) -> None:
-        now = self._now()
-        take_range(self, self.input, name, msg, now)
-        self._publish_fresh_state(now)
-
-    def _on_sonar_set(self, stamps) -> None:
-        now = self._now()
-        take_sonar_set(self, self.input, stamps, now)
-        self._publish_fresh_state(now)
 
     def _publish_fresh_state(self, now: float) -> None:
         state = self.tick.take(now)
@@ -121,7 +105,7 @@ class DiscretiserNode(Node):
             f"two publishers on {self.crosstalk}: stopping the car" if self.crosstalk else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops,
              "crosstalk_stops": self.crosstalk_stops}))
-        statuses.append(sonar_set_status(self, self.input, self.sets.malformed))
+        statuses.append(self.sonars.status())
         statuses.append(ros_wiring.publishers_status(self, SONAR_TOPICS))
         self.diagnostics.publish(statuses)
 

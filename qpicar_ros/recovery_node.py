@@ -8,7 +8,6 @@ log before the event is published.
 """
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 
 from qpicar_ros import params
@@ -34,15 +33,11 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
-    SonarSetSubscription,
+    SonarFeed,
     declare_params,
     diagnostic_status,
     publishers_status,
-    sonar_set_status,
     sonar_statuses,
-    sonar_subscriptions,
-    take_range,
-    take_sonar_set,
 )
 from qpicar_ros.tick import RecoverySide
 
@@ -71,8 +66,7 @@ class RecoveryNode(Node):
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
-        self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
-        self.sets = SonarSetSubscription(self, self._on_sonar_set)
+        self.sonars = SonarFeed(self, self.input, RECOVERY_SENSORS, self._now, self._tick)
         self.diagnostics = Diagnostics(self)
         # A wall timer: a stalled /clock must not silence the diagnostics that would say so.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,
@@ -82,16 +76,6 @@ class RecoveryNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_range(self, name: str, msg: Range) -> None:
-        now = self._now()
-        take_range(self, self.input, name, msg, now)
-        self._tick(now)
-
-    def _on_sonar_set(self, stamps) -> None:
-        now = self._now()
-        take_sonar_set(self, self.input, stamps, now)
-        self._tick(now)
 
     def _tick(self, now: float) -> None:
         """A recovery tick when a fresh set is complete."""
@@ -129,7 +113,7 @@ class RecoveryNode(Node):
         now = self._now()
         self.diagnostics.publish([
             self.crash_log_status(), *sonar_statuses(self, self.input, now),
-            sonar_set_status(self, self.input, self.sets.malformed),
+            self.sonars.status(),
             publishers_status(self, [*(SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS), SONAR_SET_TOPIC])])
 
     def destroy_node(self):

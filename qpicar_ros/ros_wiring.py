@@ -123,6 +123,29 @@ class SonarSetSubscription:
         self.on_set(stamps)
 
 
+class SonarFeed:
+    """A node's sonars `names` and `sonar/set` into its SonarInput (take_range, take_sonar_set), each message
+    on the node's clock `now()`; after each, `on_input(now)`: the node takes a fresh set if one is complete."""
+
+    def __init__(self, node, sonar_input, names, now, on_input):
+        self.node, self.input, self.now, self.on_input = node, sonar_input, now, on_input
+        self.ranges = sonar_subscriptions(node, names, self._on_range)
+        self.sets = SonarSetSubscription(node, self._on_set)
+
+    def _on_range(self, name: str, msg: Range) -> None:
+        now = self.now()
+        take_range(self.node, self.input, name, msg, now)
+        self.on_input(now)
+
+    def _on_set(self, stamps) -> None:
+        now = self.now()
+        take_sonar_set(self.node, self.input, stamps, now)
+        self.on_input(now)
+
+    def status(self) -> DiagnosticStatus:
+        return sonar_set_status(self.node, self.input, self.sets.malformed)
+
+
 def take_sonar_set(node, sonar_input, stamps, now: float) -> bool:
     """Feed one `sonar/set` to a SonarInput; log one whose tick stamp is not trusted (throttled)."""
     bad = sonar_input.bad_sets

@@ -192,5 +192,5 @@ def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(g
     sets = handled(node, SONAR_SET_TOPIC)
     rig.set_pub.publish(Float64MultiArray(data=[1.0, 0.0]))  # another layout
     assert spin_until(lambda: sets.count == 1)
-    assert node.sets.malformed == 1 and not node.input.sonars.by_tick  # not used: still grouping by equal stamps
+    assert node.sonars.sets.malformed == 1 and not node.input.sonars.by_tick  # not used: still grouping by equal stamps
     tick(rig, spin_until, 2.0)
