@@ -58,6 +58,7 @@ from qpicar_ros.ros_wiring import (
     publishers_status,
     sonar_subscriptions,
 )
+from qpicar_ros.sonar_input import STAMP_TOLERANCE
 from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
@@ -136,9 +137,12 @@ class AgentNode(Node):
         if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
             self._bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
             return
-        # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it.
-        self.tick.range(name, msg.range, msg.min_range, msg.max_range,
-                        stamp_ns(msg) or self.get_clock().now().nanoseconds)
+        # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it; near
+        # clock 0 it is the simulator's first tick (and the pings before it, capture_stamps), as there too.
+        stamp, now_ns = stamp_ns(msg), self.get_clock().now().nanoseconds
+        if stamp == 0 and now_ns > STAMP_TOLERANCE * 1e9:
+            stamp = now_ns
+        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))

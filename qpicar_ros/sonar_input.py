@@ -68,7 +68,8 @@ class SonarSet:
         self._fresh: set[str] = set()
         self._taken = False
         self._names: dict = {}  # set mode: the capture stamp of each sensor's reading in the newest set
-        self._kept: dict[str, dict] = {name: {} for name in self.required}  # name -> {stamp: distance or None}
+        # name -> {stamp: [distance or None (invalid), copies arrived, sets that named it]}
+        self._kept: dict[str, dict] = {name: {} for name in self.required}
 
     def update(self, name: str, distance: float, stamp) -> bool:
         """Use a valid reading; False when it arrived too late for its set (not used)."""
@@ -89,16 +90,28 @@ class SonarSet:
 
     def _keep(self, name: str, stamp, distance: float | None) -> None:
         # Kept in stamp mode too: the readings of the first set arrive before its sonar/set message.
+        entry = self._entry(name, stamp)
+        entry[0] = distance
+        entry[1] += 1
+
+    def _entry(self, name: str, stamp) -> list:
         kept = self._kept[name]
-        kept[stamp] = distance
-        if len(kept) > KEPT_READINGS:
-            del kept[next(iter(kept))]  # the oldest kept (insertion order; a held reading keeps its place)
+        entry = kept.get(stamp)
+        if entry is None:
+            entry = kept[stamp] = [None, 0, 0]
+            if len(kept) > KEPT_READINGS:
+                del kept[next(iter(kept))]  # the oldest kept (insertion order; a held reading keeps its place)
+        return entry
 
     def tick(self, tick, captures) -> bool:
         """A `sonar/set`: the set stamped `tick` is the readings stamped captures[name] (None: `name` has no
         reading in it). False when it is older than the newest set seen (late, not used)."""
+        taken = False
         if not self.by_tick:
             self.by_tick = True
+            # Its readings shared the tick's stamp (ideal, or the first tick: all stamped 0) and made a set by equal
+            # stamps already: it was handed out.
+            taken = self._taken and self.stamp == tick
             self.stamp = None
         if self.stamp is not None and tick <= self.stamp:
             if tick < self.stamp:
@@ -107,7 +120,10 @@ class SonarSet:
             return True  # that set again
         if self.stamp is not None and not self._taken:
             self.incomplete_sets += 1
-        self.stamp, self._names, self._taken = tick, captures, False
+        self.stamp, self._names, self._taken = tick, captures, taken
+        for name in self.required:  # each set takes a copy of its readings that arrived for it (see complete)
+            if captures.get(name) is not None:
+                self._entry(name, captures[name])[2] += 1
         return True
 
     def collecting(self, name: str) -> bool:
@@ -135,9 +151,13 @@ class SonarSet:
             return all(name in self._fresh and name in self.latest for name in self.required)
         if self.stamp is None:
             return False
+        # A copy of each reading per set that named it: a held reading is sent again with every tick, so a set
+        # that overtook its tick's copy waits for it. That matters where two readings share a stamp (the pings
+        # before the World's time 0, all stamped 0: capture_stamps): the set must not take the older one.
         for name in self.required:
-            kept, stamp = self._kept[name], self._names.get(name)
-            if stamp is None or stamp not in kept or (kept[stamp] is None and name not in self.latest):
+            stamp = self._names.get(name)
+            entry = None if stamp is None else self._kept[name].get(stamp)
+            if entry is None or entry[1] < entry[2] or (entry[0] is None and name not in self.latest):
                 return False
         return True
 
@@ -146,7 +166,7 @@ class SonarSet:
         self._taken = True
         if self.by_tick:
             for name in self.required:
-                distance = self._kept[name][self._names[name]]
+                distance = self._kept[name][self._names[name]][0]
                 if distance is not None:
                     self.latest[name] = distance
         return dict(self.latest), self.stamp

@@ -261,3 +261,28 @@ def test_crash_without_a_recovery_node_resumes_after_the_grace_states(harness):
         harness.send(OPEN, stamp=1.25 + 0.25 * i, expect_cmd=False)
     harness.send(OPEN, stamp=1.25 + 0.25 * grace)
     assert harness.agent.gate.fallbacks == 1
+
+
+@pytest.mark.parametrize("harness", [{"algorithm": "dqn", "input": "ranges", "use_sim_time": True}], indirect=True)
+def test_ranges_input_takes_the_readings_its_ticks_sonar_set_names(harness):
+    """Readings stamped with their capture times, further before the state than ranges_window, some stamped 0
+    (pinged before the simulation's time 0): the state's ranges are the ones the tick's sonar/set names."""
+    from qpicar_ros.layout import SONAR_SET_TOPIC
+    from qpicar_ros.messages import SonarSetEncoder
+
+    set_pub = harness.node.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, 10)
+    assert harness.spin_until(lambda: set_pub.get_subscription_count() == 1)
+    harness.clock_pub.publish(Clock(clock=_time_msg(0.25)))
+    assert harness.spin_until(lambda: abs(harness.agent._now() - 0.25) < 1e-9)
+    captures = {name: (0.0 if name in ("left", "right") else 0.03 + 0.06 * i) for i, name in enumerate(STATE_SENSORS)}
+    ranges = {name: 0.3 + 0.1 * i for i, name in enumerate(STATE_SENSORS)}
+    harness.send(OPEN, stamp=0.25, expect_cmd=False)  # held: its set has not come
+    for name, pub in harness.range_pubs.items():
+        msg = Range(range=ranges[name], min_range=0.02, max_range=2.55)
+        msg.header.stamp, msg.header.frame_id = _time_msg(captures[name]), SONAR_BY_NAME[name].frame_id
+        pub.publish(msg)
+    assert harness.spin_until(lambda: all(n in harness.agent.lineup.latest for n in STATE_SENSORS))
+    assert not harness.cmds  # the readings alone do not make the set
+    set_pub.publish(SonarSetEncoder().encode(250_000_000, {n: round(t * 1e9) for n, t in captures.items()}))
+    assert harness.spin_until(lambda: harness.cmds), "the held state was not decided once its set was complete"
+    assert harness.agent.lineup.ranges() == pytest.approx(ranges)

@@ -164,6 +164,22 @@ def test_a_reading_is_stamped_with_its_capture_time_and_never_before_the_clock_s
     assert capture_stamps({"front": 0.3, "rear": -0.05, "left": 0.0}) == {"front": 300_000_000, "rear": 0, "left": 0}
 
 
+def test_the_first_sonar_set_does_not_hand_out_a_tick_already_taken_by_equal_stamps():
+    # The first tick's readings all stamped 0 (ideal, or pings before time 0) complete a set by equal stamps
+    # before the first sonar/set comes; that set names the same tick: no second state for it.
+    sonars = SonarSet(("front", "rear"))
+    sonars.update("front", 0.5, 0)
+    sonars.update("rear", 0.7, 0)
+    assert sonars.take() == ({"front": 0.5, "rear": 0.7}, 0)
+    assert sonars.tick(0, {"front": 0, "rear": 0}) and not sonars.complete()
+    # The next tick: front's reading another ping from before time 0 (stamped 0 too), rear pinged at 0.1 s. Its
+    # set overtakes the new front reading: it waits for it rather than take the first tick's.
+    sonars.update("rear", 0.6, 100_000_000)
+    assert sonars.tick(250_000_000, {"front": 0, "rear": 100_000_000}) and not sonars.complete()
+    sonars.update("front", 0.4, 0)
+    assert sonars.take() == ({"front": 0.4, "rear": 0.6}, 250_000_000)
+
+
 def test_sonar_sets_group_right_whatever_order_the_topics_arrive_in():
     sonars = SonarSet(("front", "rear"))
     assert sonars.tick(200, {"front": 190, "rear": 195})  # the set overtakes its readings
