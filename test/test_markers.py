@@ -86,8 +86,10 @@ def lockstep_sim_and_probe(ros_context, executor, spin_until, **params):
 
 
 def test_sim_publishes_markers_whose_cones_match_the_ranges_of_the_tick(ros_context, executor, spin_until):
+    # The probe groups the Ranges by stamp: on the ideal profile every reading of a tick carries the tick's stamp
+    # (the car profile stamps each with its capture time, msg_notes/topics.md "Capture times").
     sim, probe = lockstep_sim_and_probe(ros_context, executor, spin_until, circle_obstacles=[0.3, 0.3, 0.05],
-                                        markers_max_rate=0.0)
+                                        markers_max_rate=0.0, profile="ideal")
     for _ in range(3):
         ticks = sim.ticks
         probe.cmd_pub.publish(Twist())
