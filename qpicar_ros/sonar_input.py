@@ -42,7 +42,8 @@ class SonarSet:
     and the capture stamp of each sensor's reading in it (msg_notes/topics.md, "Capture times"). The
     last KEPT_READINGS readings of each sensor are kept by stamp; the set is complete when its message
     has come and, for every required sensor, a reading with the stamp it names. A reading the board held
-    (not pinged since the last tick) repeats its stamp and value, so any copy of it will do. A newer
+    (not pinged since the last tick) repeats its stamp and value with every tick, and each set waits for a
+    copy of its own (see complete). A newer
     `sonar/set` replaces a set left incomplete (`incomplete_sets`); an older one than the newest seen comes
     too late and is not used (`late_sets`).
 
@@ -131,7 +132,7 @@ class SonarSet:
         return not self.by_tick and self.stamp is not None and not self._taken and name not in self._fresh
 
     def restart(self) -> None:
-        """Forget the set being collected (and, in set mode, the readings kept): the next one starts afresh."""
+        """Forget the set being collected and the readings kept: the next reading or set starts afresh."""
         self.stamp, self._fresh, self._taken, self._names = None, set(), False, {}
         for kept in self._kept.values():
             kept.clear()
