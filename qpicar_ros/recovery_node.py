@@ -8,14 +8,20 @@ log before the event is published.
 """
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 
 from qpicar_ros import params
 from qpicar_ros.cmd_vel import CommandPublisher
 from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.file_lock import FileLock
-from qpicar_ros.layout import CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC, RECOVERY_SENSORS, SONAR_BY_NAME
+from qpicar_ros.layout import (
+    CRASH_TOPIC,
+    RECOVERY_ACTIVE_TOPIC,
+    RECOVERY_END_TOPIC,
+    RECOVERY_SENSORS,
+    SONAR_BY_NAME,
+    SONAR_SET_TOPIC,
+)
 from qpicar_ros.messages import encode_record
 from qpicar_ros.node_params import RecoveryParams
 from qpicar_ros.node_runner import spin
@@ -27,12 +33,11 @@ from qpicar_ros.ros_wiring import (
     OK,
     WARN,
     Diagnostics,
+    SonarFeed,
     declare_params,
     diagnostic_status,
     publishers_status,
     sonar_statuses,
-    sonar_subscriptions,
-    take_range,
 )
 from qpicar_ros.tick import RecoverySide
 
@@ -61,7 +66,7 @@ class RecoveryNode(Node):
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
-        self._subs = sonar_subscriptions(self, RECOVERY_SENSORS, self._on_range)
+        self.sonars = SonarFeed(self, self.input, RECOVERY_SENSORS, self._now, self._tick)
         self.diagnostics = Diagnostics(self)
         # A wall timer: a stalled /clock must not silence the diagnostics that would say so.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,
@@ -72,9 +77,8 @@ class RecoveryNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_range(self, name: str, msg: Range) -> None:
-        now = self._now()
-        take_range(self, self.input, name, msg, now)
+    def _tick(self, now: float) -> None:
+        """A recovery tick when a fresh set is complete."""
         tick = self.tick.take(now)
         if tick is None:
             return
@@ -109,7 +113,8 @@ class RecoveryNode(Node):
         now = self._now()
         self.diagnostics.publish([
             self.crash_log_status(), *sonar_statuses(self, self.input, now),
-            publishers_status(self, [SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS])])
+            self.sonars.status(),
+            publishers_status(self, [*(SONAR_BY_NAME[name].topic for name in RECOVERY_SENSORS), SONAR_SET_TOPIC])])
 
     def destroy_node(self):
         self.lock.release()

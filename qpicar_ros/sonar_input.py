@@ -5,7 +5,7 @@ input, the headless runner and the Gymnasium env through qpicar_ros.tick)
 reads them through this one module.
 """
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 
@@ -24,31 +24,59 @@ def valid_range(value: float, min_range: float, max_range: float) -> float | Non
     return value
 
 
-class SonarSet:
-    """The readings of one sonar set (one stamp), and whether every required sensor has reported in it.
+def capture_stamps(capture_times: Mapping[str, float]) -> dict[str, int]:
+    """Each reading's capture time (s) as its stamp, integer ns, as the sim publishes it and the headless loop and
+    the env feed it. A reading captured before the clock's start (on the car profile the board pinged the first
+    tick's readings up to a cycle before the World's time 0) is stamped 0: ROS time is never negative (rclpy's and
+    rclcpp's Time refuse it), and such readings all see the start pose (msg_notes/topics.md, "Capture times")."""
+    return {name: max(0, round(t * 1e9)) for name, t in capture_times.items()}
 
-    A set is the readings that share a stamp: the simulator stamps a tick's
-    six sonars with the tick's time, the hardware driver one poll's with the
-    poll's time. A reading with a newer stamp starts a new set (a set left
-    incomplete is dropped); one with an older stamp arrives too late and is
-    not used (`late`). Grouping by stamp matters when a node falls behind on
-    one topic: messages of different topics arrive in any order, and sets made
-    of whatever arrived last would mix two ticks. An invalid reading
-    (`arrived`) counts toward its set, the sensor's last valid value standing
-    in for it. Stamps may be any comparable numbers; the nodes pass integer
-    nanoseconds.
+
+KEPT_READINGS = 16  # per sensor, the readings kept by stamp for the sets still to come (set mode)
+
+
+class SonarSet:
+    """The readings of one sonar set, and whether every required sensor has reported in it.
+
+    Set mode (once a `sonar/set` message came, `tick`): the message names the set, by the tick's stamp,
+    and the capture stamp of each sensor's reading in it (msg_notes/topics.md, "Capture times"). The
+    last KEPT_READINGS readings of each sensor are kept by stamp; the set is complete when its message
+    has come and, for every required sensor, a reading with the stamp it names. A reading the board held
+    (not pinged since the last tick) repeats its stamp and value with every tick, and each set waits for a
+    copy of its own (see complete). A newer
+    `sonar/set` replaces a set left incomplete (`incomplete_sets`); an older one than the newest seen comes
+    too late and is not used (`late_sets`).
+
+    Stamp mode (a driver that sends no `sonar/set`): a set is the readings that share a stamp, as the
+    simulator with the ideal profile and older drivers stamp them. A reading with a newer stamp starts a
+    new set (a set left incomplete is dropped); one with an older stamp arrives too late and is not used
+    (`late`).
+
+    Either way, grouping by stamps matters when a node falls behind on one topic: messages of different
+    topics arrive in any order, and sets made of whatever arrived last would mix two ticks. An invalid
+    reading (`arrived`) counts toward its set, the sensor's last valid value standing in for it. Stamps
+    may be any comparable numbers; the nodes pass integer nanoseconds.
     """
 
     def __init__(self, required: Iterable[str]):
         self.required = tuple(required)
         self.latest: dict[str, float] = {}
-        self.stamp = None  # stamp of the set being collected
-        self.late = 0  # readings older than the set being collected, not used
+        self.stamp = None  # stamp of the set being collected (set mode: the newest set's tick)
+        self.late = 0  # stamp mode: readings older than the set being collected, not used
+        self.late_sets = 0  # set mode: sonar/set messages older than the newest one seen, not used
+        self.incomplete_sets = 0  # set mode: sets replaced by a newer one before all their readings came
+        self.by_tick = False  # set mode
         self._fresh: set[str] = set()
         self._taken = False
+        self._names: dict = {}  # set mode: the capture stamp of each sensor's reading in the newest set
+        # name -> {stamp: [distance or None (invalid), copies arrived, sets that named it]}
+        self._kept: dict[str, dict] = {name: {} for name in self.required}
 
     def update(self, name: str, distance: float, stamp) -> bool:
         """Use a valid reading; False when it arrived too late for its set (not used)."""
+        self._keep(name, stamp, distance)
+        if self.by_tick:
+            return True
         if not self._join(stamp):
             return False
         self.latest[name] = distance
@@ -57,16 +85,57 @@ class SonarSet:
 
     def arrived(self, name: str, stamp) -> None:
         """`name` reported an invalid reading: it counts toward its set, its last valid reading stands."""
-        if self._join(stamp):
+        self._keep(name, stamp, None)
+        if not self.by_tick and self._join(stamp):
             self._fresh.add(name)
+
+    def _keep(self, name: str, stamp, distance: float | None) -> None:
+        # Kept in stamp mode too: the readings of the first set arrive before its sonar/set message.
+        entry = self._entry(name, stamp)
+        entry[0] = distance
+        entry[1] += 1
+
+    def _entry(self, name: str, stamp) -> list:
+        kept = self._kept[name]
+        entry = kept.get(stamp)
+        if entry is None:
+            entry = kept[stamp] = [None, 0, 0]
+            if len(kept) > KEPT_READINGS:
+                del kept[next(iter(kept))]  # the oldest kept (insertion order; a held reading keeps its place)
+        return entry
+
+    def tick(self, tick, captures) -> bool:
+        """A `sonar/set`: the set stamped `tick` is the readings stamped captures[name] (None: `name` has no
+        reading in it). False when it is older than the newest set seen (late, not used)."""
+        taken = False
+        if not self.by_tick:
+            self.by_tick = True
+            # Its readings shared the tick's stamp (ideal, or the first tick: all stamped 0) and made a set by equal
+            # stamps already: it was handed out.
+            taken = self._taken and self.stamp == tick
+            self.stamp = None
+        if self.stamp is not None and tick <= self.stamp:
+            if tick < self.stamp:
+                self.late_sets += 1
+                return False
+            return True  # that set again
+        if self.stamp is not None and not self._taken:
+            self.incomplete_sets += 1
+        self.stamp, self._names, self._taken = tick, captures, taken
+        for name in self.required:  # each set takes a copy of its readings that arrived for it (see complete)
+            if captures.get(name) is not None:
+                self._entry(name, captures[name])[2] += 1
+        return True
 
     def collecting(self, name: str) -> bool:
         """Whether a reading of `name` would complete the set being collected rather than start the next one."""
-        return self.stamp is not None and not self._taken and name not in self._fresh
+        return not self.by_tick and self.stamp is not None and not self._taken and name not in self._fresh
 
     def restart(self) -> None:
-        """Forget the set being collected: the next reading starts one, whatever its stamp."""
-        self.stamp, self._fresh, self._taken = None, set(), False
+        """Forget the set being collected and the readings kept: the next reading or set starts afresh."""
+        self.stamp, self._fresh, self._taken, self._names = None, set(), False, {}
+        for kept in self._kept.values():
+            kept.clear()
 
     def _join(self, stamp) -> bool:
         if self.stamp is None or stamp > self.stamp:
@@ -77,11 +146,30 @@ class SonarSet:
         return True
 
     def complete(self) -> bool:
-        return not self._taken and all(name in self._fresh and name in self.latest for name in self.required)
+        if self._taken:
+            return False
+        if not self.by_tick:
+            return all(name in self._fresh and name in self.latest for name in self.required)
+        if self.stamp is None:
+            return False
+        # A copy of each reading per set that named it: a held reading is sent again with every tick, so a set
+        # that overtook its tick's copy waits for it. That matters where two readings share a stamp (the pings
+        # before the World's time 0, all stamped 0: capture_stamps): the set must not take the older one.
+        for name in self.required:
+            stamp = self._names.get(name)
+            entry = None if stamp is None else self._kept[name].get(stamp)
+            if entry is None or entry[1] < entry[2] or (entry[0] is None and name not in self.latest):
+                return False
+        return True
 
     def take(self) -> tuple[dict[str, float], float]:
-        """The latest readings and the set's stamp; the set is handed out once."""
+        """The latest readings and the set's stamp (set mode: its tick's); the set is handed out once."""
         self._taken = True
+        if self.by_tick:
+            for name in self.required:
+                distance = self._kept[name][self._names[name]][0]
+                if distance is not None:
+                    self.latest[name] = distance
         return dict(self.latest), self.stamp
 
 
@@ -120,6 +208,9 @@ class SonarInput:
     time, and counted, unless the clock is itself within `stamp_tolerance` of 0
     (the simulator's first tick is stamped 0 on /clock time). A clock at 0 (ROS time before the first /clock) knows no
     time: stamps are then taken as they are. msg_notes/faults.md, "Stamps".
+
+    `sonar_set` takes a tick's `sonar/set` (its tick stamp checked against the clock in the same way): from the
+    first one on, sets are the readings it names by capture stamp (SonarSet, msg_notes/topics.md "Capture times").
     """
 
     def __init__(self, required: Iterable[str], monitored: Iterable[str], stale_timeout: float,
@@ -134,6 +225,7 @@ class SonarInput:
         self.stale_timeout = stale_timeout
         self.stamp_tolerance_ns = round(stamp_tolerance * 1e9)
         self.no_echo_timeout = no_echo_timeout
+        self.bad_sets = 0  # sonar/set messages whose tick stamp was further than the tolerance from the clock
         self._started: float | None = None
 
     def reading(self, name: str, value: float, min_range: float, max_range: float, stamp, now: float) -> bool:
@@ -161,6 +253,19 @@ class SonarInput:
             health.no_echo_since = now
         return True
 
+    def sonar_set(self, tick, captures, now: float) -> bool:
+        """A `sonar/set` received at clock time `now`: which readings make up the set stamped `tick`
+        (integer ns; `captures` maps each sonar to its reading's capture stamp, None when not in the set).
+        False when it is not used: its tick stamp too far from the clock (`bad_sets`) or late."""
+        self._start(now)
+        now_ns = round(now * 1e9)
+        if now_ns != 0:  # a clock at 0 knows no time: nothing to compare with
+            if abs(tick - now_ns) > self.stamp_tolerance_ns:
+                self.bad_sets += 1
+                return False
+            self._forget_future_set(now_ns)
+        return self.sonars.tick(tick, captures)
+
     def refuse(self, name: str, reason: str, now: float) -> None:
         """A reading of `name` that is not this sonar's (another frame or radiation type): counted, not used."""
         self._start(now)
@@ -182,9 +287,12 @@ class SonarInput:
         if abs(stamp - now_ns) > self.stamp_tolerance_ns:
             health.bad_stamps += 1
             return None
+        self._forget_future_set(now_ns)
+        return stamp
+
+    def _forget_future_set(self, now_ns: int) -> None:
         if self.sonars.stamp is not None and self.sonars.stamp - now_ns > self.stamp_tolerance_ns:
             self.sonars.restart()  # a set from the future (taken in before the clock ran, or the clock went back)
-        return stamp
 
     def no_echo_for(self, name: str, now: float) -> float:
         """Seconds `name` has read only +inf (no echo), 0 when its last valid reading was finite."""
