@@ -40,3 +40,4 @@ agent:
     ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
     diagnostics_period: 1.0
     recovery_timeout: 8.0      # a recovery without recovery/end for longer (sensor s) is silent: stop the car
+    tensorboard_dir: ""         # empty: off; a folder: per-episode scalars for TensorBoard (pip install '.[tensorboard]')

@@ -57,6 +57,7 @@ from qpicar_ros.ros_wiring import (
     publishers_status,
     sonar_subscriptions,
 )
+from qpicar_ros.scalar_log import EpisodeScalars, ScalarLogger
 from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
@@ -92,6 +93,8 @@ class AgentNode(Node):
         self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window, node.recovery_timeout)
         self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
+        # tensorboard_dir '': off, nothing imported; without the tensorboard extra: one warning, nothing logged.
+        self.curves = EpisodeScalars(ScalarLogger(node.tensorboard_dir, warn=self.get_logger().warning), self.core)
 
         self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
@@ -209,6 +212,7 @@ class AgentNode(Node):
             f"episode {s.episode}: {s.duration:.2f} s crash-free (mean of last {self.core.stats_count}: "
             f"{s.mean_duration:.2f} s), epsilon {s.epsilon:.3f}, loss {s.loss:.4g}, {s.steps} steps"
         )
+        self.curves.episode_ended()
         if self.core.learning and self.autosave_every and s.episode % self.autosave_every == 0:
             self.save()
 
@@ -261,6 +265,7 @@ class AgentNode(Node):
             self._destroyed = True
             if self.core.learning and self.core.steps:
                 self.save()
+            self.curves.close()
             self.lock.release()
         super().destroy_node()
 

@@ -72,6 +72,8 @@ class AgentNodeParams:
                                            "time; a whole one takes 3.5 s) is silent: the agent stops the car",
                                            low=1.0, high=600.0)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    tensorboard_dir: str = params.field("", "TensorBoard event files of per-episode scalars (crash-free time, epsilon, "
+                                        "loss, reward) go here; empty: off (needs the tensorboard extra)")
 
 
 @dataclass(frozen=True)

@@ -223,8 +223,9 @@ class ControlTick:
     """
 
     def __init__(self, state: StateSide, recovery: RecoverySide, agent_core=None, car: CarModel | None = None,
-                 ranges_window: float = 0.05):
+                 ranges_window: float = 0.05, on_episode: Callable[[], None] | None = None):
         self.state_side, self.recovery_side = state, recovery
+        self.on_episode = on_episode  # after each of the agent's episodes, as the agent node's end of episode
         self.now = 0.0
         self.agent = None if agent_core is None else AgentSide(agent_core, car, self, lambda: self.now, ranges_window)
         self._to_agent = _RecoveryToAgent(self.agent)
@@ -281,7 +282,8 @@ class ControlTick:
         self._agent_command = (linear_x, angular_z)
 
     def episode_ended(self) -> None:
-        pass
+        if self.on_episode is not None:
+            self.on_episode()
 
     def warn(self, text: str, throttle: bool) -> None:
         pass

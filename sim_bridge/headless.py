@@ -24,6 +24,7 @@ from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryP
 from qpicar_ros.params import build
 from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
 from qpicar_ros.recovery import RecoveryController
+from qpicar_ros.scalar_log import EpisodeScalars, ScalarLogger
 from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
 from sim_bridge.sim_params import SimParams
 from sim_bridge.world import World
@@ -69,10 +70,12 @@ class HeadlessRun:
         self.checkpoint = in_data_dir(c.agent_node.checkpoint, default_checkpoint_name(c.agent.algorithm))
         self.overwrite = c.agent_node.overwrite
         self.agent, _ = load_or_create(self.checkpoint, self.agent_config, self.overwrite)
+        self.curves = EpisodeScalars(ScalarLogger(c.agent_node.tensorboard_dir), self.agent)  # as the agent node's
         # The discretiser's, the recovery node's and the agent node's parts of the tick, in one loop.
         self.control = ControlTick(StateSide(c.discretiser.thresholds, c.discretiser.stale_timeout),
                                    RecoverySide(self.recovery, c.recovery.stale_timeout, self.writer),
-                                   self.agent, c.agent_node.car, c.agent_node.ranges_window)
+                                   self.agent, c.agent_node.car, c.agent_node.ranges_window,
+                                   on_episode=self.curves.episode_ended)
         self.result = self.world.reset()
         self.log = DrivingLog()  # poses, driving actions and crash points: the driving metrics and the pictures
         self.log.pose(self.result.time, *self.result.pose)
@@ -115,5 +118,6 @@ class HeadlessRun:
 
     def close(self) -> None:
         """Save the learner, as the agent node does at shutdown; a greedy evaluation writes nothing."""
+        self.curves.close()
         if self.agent_config.learn and self.agent.steps:
             self.agent.save(self.checkpoint, overwrite=self.overwrite)

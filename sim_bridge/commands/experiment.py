@@ -41,6 +41,9 @@ def register(subparsers) -> None:
                    help="leave out the baselines (random, constant full left, reactive) of the greedy evaluation")
     p.add_argument("--out", type=Path, default=None, help="results folder (default results/<date-time>)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--tensorboard", type=Path, default=None, metavar="DIR",
+                   help="per-episode training curves (crash-free time, epsilon, loss, reward) for TensorBoard, one run "
+                   "folder per row and seed in DIR (needs the tensorboard extra: pip install '.[tensorboard]')")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
 
@@ -52,6 +55,7 @@ def _pick(value, quick: bool, key: str, default):
 
 
 def run(args) -> int:
+    from qpicar_ros.scalar_log import tensorboard_installed
     from sim_bridge.commands.progress import ProgressBar, print_evaluation
     from sim_bridge.experiment import report_specs, run_experiment
 
@@ -77,13 +81,19 @@ def run(args) -> int:
         print(f"qpicar experiment: --profiles: unknown or repeated {', '.join(unknown)}; known: {', '.join(PROFILES)}",
               file=sys.stderr)
         return 2
+    tensorboard = args.tensorboard
+    if tensorboard is not None and not tensorboard_installed():
+        print(f"qpicar experiment: --tensorboard: tensorboard is not installed (pip install '.[tensorboard]'): no "
+              f"training curves written to {tensorboard}", file=sys.stderr)
+        tensorboard = None
     bar = None if args.no_progress else ProgressBar()
     try:
         result = run_experiment(specs, out, command, path=path,
                                 eval_runs=eval_runs, eval_minutes=eval_minutes, eval_seed=args.eval_seed,
                                 eval_path=args.eval_path, figures=not args.no_figures,
                                 progress=bar.update if bar else None, on_eval=print_evaluation if bar else None,
-                                baselines=[] if args.no_baselines else None, profiles=profiles)
+                                baselines=[] if args.no_baselines else None, profiles=profiles,
+                                tensorboard=tensorboard)
     except (FileExistsError, RuntimeError) as err:
         print(f"qpicar experiment: {err}", file=sys.stderr)
         return 1

@@ -90,6 +90,29 @@ def evaluate_policy(spec: RunSpec, run_dir: Path, runs: int, minutes: float, see
                        driving, profile, spec.agent.get("policy", LEARNER) != LEARNER, pictures)
 
 
+def curves_dir(tensorboard: Path, spec: RunSpec, profile: str | None) -> Path:
+    """A training run's folder of per-episode scalars (the agent's tensorboard_dir) under run_experiment's
+    `tensorboard`: <tensorboard>/<row>[_<profile>]_seed<the row's seed>."""
+    return Path(tensorboard) / f"{spec.name}{f'_{profile}' if profile else ''}_seed{spec.seed}"
+
+
+def with_curves(extra: dict | None, tensorboard: Path | None, spec: RunSpec, profile: str | None) -> dict | None:
+    """`extra` plus the agent's tensorboard_dir for this training run (curves_dir), if curves are asked for."""
+    if tensorboard is None:
+        return extra
+    agent = {**(extra or {}).get("agent", {}), "tensorboard_dir": str(curves_dir(tensorboard, spec, profile))}
+    return {**(extra or {}), "agent": agent}
+
+
+def refuse_used_curves_dirs(tensorboard: Path | None, specs: list[RunSpec], profiles: tuple[str, ...]) -> None:
+    """FileExistsError for a run folder that holds events already: two runs in one would draw as one zigzag curve."""
+    dirs = [curves_dir(tensorboard, spec, p) for p in profiles or (None,) for spec in specs] if tensorboard else []
+    taken = [str(d) for d in dirs if d.exists() and any(d.iterdir())]
+    if taken:
+        raise FileExistsError(f"TensorBoard run folder(s) {', '.join(taken)} exist and are not empty: choose another "
+                              "--tensorboard folder")
+
+
 def _suffix(extra_overrides) -> str:
     profile = profile_of(extra_overrides)
     return f"_{profile}" if profile else ""
@@ -145,17 +168,18 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
                    on_row: Callable[[RunOutcome], None] | None = None,
                    on_eval: Callable[[EvalOutcome], None] | None = None,
                    baselines: list[RunSpec] | None = None,
-                   profiles: tuple[str, ...] = ()) -> ExperimentResult:
+                   profiles: tuple[str, ...] = (), tensorboard: Path | None = None) -> ExperimentResult:
     """Train every row, evaluate every trained policy and every baseline, write the results folder.
 
     progress: each training run's RunProgress, often (the caller throttles); on_row: each trained row;
     on_eval: each policy's greedy evaluation. baselines: the fixed policies evaluated beside the learners
     (default: specs.baseline_specs()). profiles: the simulator profiles (sim parameter `profile`) the rows are
-    trained and evaluated on, one pass each; () runs once on the sim's default.
+    trained and evaluated on, one pass each; () runs once on the sim's default. tensorboard: see curves_dir.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and any(out_dir.iterdir()):
         raise FileExistsError(f"{out_dir} exists and is not empty: results are never overwritten")
+    refuse_used_curves_dirs(tensorboard, specs, profiles)
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     atomic_write_bytes(out_dir / "command.txt", (command + "\n").encode())
@@ -166,7 +190,8 @@ def run_experiment(specs: list[RunSpec], out_dir: Path, command: str, path: str 
         rows_dir = out_dir / profile if len(profiles) > 1 else out_dir
         trained = []
         for spec in specs:
-            trained.append(train(spec, rows_dir / spec.name, path, progress, extra_overrides=extra))
+            trained.append(train(spec, rows_dir / spec.name, path, progress,
+                                 extra_overrides=with_curves(extra, tensorboard, spec, profile)))
             if on_row is not None:
                 on_row(trained[-1])
         outcomes += trained
