@@ -154,10 +154,16 @@ def _sim_lines(numbers: dict) -> list[str]:
 def _record_lines(numbers: dict) -> list[str]:
     without, recording = numbers["median_without_ticks_per_s"], numbers["median_recording_ticks_per_s"]
     changes = [r["recording"] / r["without"] - 1 for r in numbers["rounds_ticks_per_s"]]
-    return [f"The two-process closed loop without and with `qpicar record` of all topics (its own process, on CPU "
-            f"{numbers['recorder_cpu']}), alternating, {numbers['rounds']} round(s) of {numbers['seconds']:g} s: "
-            f"median {without:,.0f} ticks/s without, {recording:,.0f} with ({recording / without - 1:+.1%}; "
-            f"target >= -10%); single rounds {_span(changes, '{:+.0%}')}."]
+    lines = [f"The two-process closed loop without and with `qpicar record` of all topics (its own process, on CPU "
+             f"{numbers['recorder_cpu']}), alternating, {numbers['rounds']} round(s) of {numbers['seconds']:g} s: "
+             f"median {without:,.0f} ticks/s without, {recording:,.0f} with ({recording / without - 1:+.1%}; "
+             f"target >= -10%); single rounds {_span(changes, '{:+.0%}')}."]
+    if "median_without_loop_cpu_us_per_tick" in numbers:  # records from before the CPU figure lack it
+        cpu_without, cpu_recording = (numbers[f"median_{k}_loop_cpu_us_per_tick"] for k in ("without", "recording"))
+        lines[0] += (f" The loop's own CPU (sim + responder) per tick: median {cpu_without:,.0f} us without, "
+                     f"{cpu_recording:,.0f} us with ({cpu_recording / cpu_without - 1:+.1%}); a round with the "
+                     "recorder is measured once it subscribes to every topic of the loop.")
+    return lines
 
 
 def _agent_lines(numbers: dict) -> list[str]:

@@ -98,15 +98,28 @@ def make_responder(context=None):
     return Responder(context=context) if context else Responder()
 
 
-def spin_for(executor, seconds: float, counter) -> float:
-    """Spin `seconds` after the loop is running; return counter() increments per wall second."""
+def spin_for(executor, seconds: float, counter, ready=None, cpu_seconds=None, measured: dict | None = None) -> float:
+    """Spin `seconds` after the loop is running (and ready(), if given); return counter() increments per wall second.
+
+    cpu_seconds(): CPU s used so far by the loop's processes; its increase per count goes to measured["cpu_us"]."""
     deadline = time.monotonic() + 10.0
     while counter() < 20 and time.monotonic() < deadline:  # discovery and the first timed-out ticks
         executor.spin_once(timeout_sec=0.05)
-    first, start = counter(), time.perf_counter()
+    deadline = time.monotonic() + READY_TIMEOUT
+    while ready is not None and not ready():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"not ready after {READY_TIMEOUT:.0f} s of a running loop")
+        executor.spin_once(timeout_sec=0.05)
+    first, start, cpu = counter(), time.perf_counter(), cpu_seconds() if cpu_seconds else 0.0
     while time.perf_counter() - start < seconds:
         executor.spin_once(timeout_sec=0.05)
-    return (counter() - first) / (time.perf_counter() - start)
+    count, elapsed = counter() - first, time.perf_counter() - start
+    if cpu_seconds is not None and measured is not None:
+        measured["cpu_us"] = 1e6 * (cpu_seconds() - cpu) / max(count, 1)
+    return count / elapsed
+
+
+READY_TIMEOUT = 30.0  # wall s for a recorder to subscribe to every topic of a running loop
 
 
 EXECUTORS = ("single", "events")
@@ -136,8 +149,10 @@ def make_executor(kind: str):
     return SingleThreadedExecutor()
 
 
-def closed_loop_rate(seconds: float, kind: str, make_nodes, counter) -> float:
-    """rclpy up, the nodes from make_nodes() on a `kind` executor, counter(nodes)'s rate, everything down."""
+def closed_loop_rate(seconds: float, kind: str, make_nodes, counter, ready=None, **cpu) -> float:
+    """rclpy up, the nodes from make_nodes() on a `kind` executor, counter(nodes)'s rate, everything down.
+
+    ready(nodes): measure only once it holds; cpu: spin_for's cpu_seconds and measured."""
     import rclpy
 
     rclpy.init()
@@ -146,7 +161,7 @@ def closed_loop_rate(seconds: float, kind: str, make_nodes, counter) -> float:
     for node in nodes:
         executor.add_node(node)
     try:
-        return spin_for(executor, seconds, lambda: counter(nodes))
+        return spin_for(executor, seconds, lambda: counter(nodes), ready and (lambda: ready(nodes)), **cpu)
     finally:
         executor.shutdown()
         for node in nodes:
@@ -172,7 +187,8 @@ def bench_one_process(seconds: float, kind: str) -> float:
     return closed_loop_rate(seconds, kind, make_nodes, lambda nodes: nodes[0].ticks)
 
 
-def bench_two_processes(seconds: float, kind: str) -> float:
+def bench_two_processes(seconds: float, kind: str, ready=None, measured: dict | None = None) -> float:
+    """ready(responder): measure once it holds; measured["cpu_us"]: CPU us per tick of the sim and the responder."""
     entry = ["-m", "sim_bridge.sim_node"] if kind == "single" else ["-c", SIM_ON_EVENTS_EXECUTOR]
     child = subprocess.Popen(
         [sys.executable, *entry, "--ros-args", "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
@@ -180,7 +196,9 @@ def bench_two_processes(seconds: float, kind: str) -> float:
         cwd=Path(__file__).resolve().parent.parent, env=os.environ.copy(),
     )
     try:
-        return closed_loop_rate(seconds, kind, lambda: [make_responder()], lambda nodes: nodes[0].replies)
+        return closed_loop_rate(seconds, kind, lambda: [make_responder()], lambda nodes: nodes[0].replies,
+                                ready and (lambda nodes: ready(nodes[0])), measured=measured,
+                                cpu_seconds=lambda: process_cpu_seconds(child.pid) + process_cpu_seconds(os.getpid()))
     finally:
         child.send_signal(signal.SIGINT)
         try:
@@ -197,16 +215,31 @@ def process_cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def recorder_subscribed(responder) -> bool:
+    """Whether a recorder (the one other reader) subscribes to every topic of the loop: the sim's /clock, sonars and
+    debug topics, the responder's cmd_vel. Measured before, the recording would cover part of the rounds only (it
+    finds the sim's topics up to seconds after the responder's)."""
+    from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
+    from sim_bridge.visualisation import MARKERS_TOPIC
+
+    wanted = {"/clock": 1, CMD_VEL_TOPIC: 2, ODOM_TOPIC: 1, CONTACT_TOPIC: 1, MARKERS_TOPIC: 1}
+    wanted.update({s.topic: 2 for s in SONARS})  # the responder and the recorder
+    return all(responder.count_subscribers(topic) >= n for topic, n in wanted.items())
+
+
 def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tuple[float, float]]:
     """Alternating rounds of the two-process closed loop (sim | responder) without and with `qpicar record`.
 
     Two processes, as the training graph runs, not the one-process loop: there a reader in another process
     makes Fast DDS deliver faster (the loop ran up to 2x faster with any remote reader of one of its topics,
     measured here), which would hide the cost. The recorder records all topics as its own process, as a
-    user runs it, pinned to `recorder_cpu` (-1: the loop's CPU, the worst case where they share one core).
+    user runs it, pinned to `recorder_cpu` (-1: the loop's CPU, the worst case where they share one core); a
+    round with it is measured only once it subscribes to every topic of the loop (recorder_subscribed).
     The rate with it pays for every message the sim now sends to one more process and for the debug topics
     (sim/odom, sim/contact, sim/markers) the sim only builds for a listener; the recorder's own CPU time is
-    printed beside it. Returns [(ticks/s without, ticks/s with)] per round.
+    printed beside it, and so is the loop's (sim + responder, CPU us per tick: what the recording costs the
+    loop, less sensitive than ticks/s to other work on the machine). Returns [(ticks/s without, ticks/s with,
+    loop CPU us/tick without, with)] per round.
     """
     import tempfile
 
@@ -215,7 +248,8 @@ def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tupl
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(rounds):
-            without = bench_two_processes(seconds, "single")
+            alone, recorded = {}, {}
+            without = bench_two_processes(seconds, "single", measured=alone)
             out = Path(tmp, f"r{k}.mcap")
             recorder = subprocess.Popen([*pin, sys.executable, "-m", "qpicar_ros.cli", "record", "-o", str(out)],
                                         cwd=root, env=os.environ.copy(), stdout=subprocess.PIPE,
@@ -223,16 +257,18 @@ def bench_recording(seconds: float, rounds: int, recorder_cpu: int) -> list[tupl
             try:
                 time.sleep(3.0)  # the recorder's imports and start-up stay out of the measurement
                 cpu_before = process_cpu_seconds(recorder.pid)
-                with_recording = bench_two_processes(seconds, "single")
+                with_recording = bench_two_processes(seconds, "single", recorder_subscribed, recorded)
                 cpu = process_cpu_seconds(recorder.pid) - cpu_before
             finally:
                 recorder.send_signal(signal.SIGINT)
                 summary = recorder.communicate(timeout=30)[0].splitlines()
             messages = int(summary[0].split(": ")[1].split()[0])
             print(f"round {k + 1}: without {without:,.0f} ticks/s, recording all topics {with_recording:,.0f} "
-                  f"ticks/s ({with_recording / without - 1:+.1%}); the recorder used {cpu:.2f} CPU s meanwhile and "
-                  f"wrote {messages} messages, {out.stat().st_size / 1e6:.1f} MB", flush=True)
-            results.append((without, with_recording))
+                  f"ticks/s ({with_recording / without - 1:+.1%}); the loop's CPU {alone['cpu_us']:,.0f} -> "
+                  f"{recorded['cpu_us']:,.0f} us/tick ({recorded['cpu_us'] / alone['cpu_us'] - 1:+.1%}); the recorder "
+                  f"used {cpu:.2f} CPU s meanwhile and wrote {messages} messages, {out.stat().st_size / 1e6:.1f} MB",
+                  flush=True)
+            results.append((without, with_recording, alone["cpu_us"], recorded["cpu_us"]))
     return results
 
 
@@ -253,13 +289,18 @@ def main() -> None:
     print(f"cpu={args.cpu} ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} seconds={args.seconds}")
     if args.record:
         results = bench_recording(args.seconds, args.rounds, args.recorder_cpu)
-        without, with_recording = (statistics.median(r[i] for r in results) for i in (0, 1))
+        without, with_recording, cpu_without, cpu_recording = (statistics.median(r[i] for r in results)
+                                                               for i in range(4))
         print(f"median of {len(results)} rounds: without {without:,.0f} ticks/s, recording {with_recording:,.0f} "
-              f"ticks/s ({with_recording / without - 1:+.1%})")
+              f"ticks/s ({with_recording / without - 1:+.1%}); the loop's CPU {cpu_without:,.0f} -> "
+              f"{cpu_recording:,.0f} us/tick ({cpu_recording / cpu_without - 1:+.1%})")
         write_record(args.json, "sim_record", {
             "seconds": args.seconds, "rounds": len(results), "recorder_cpu": args.recorder_cpu,
-            "rounds_ticks_per_s": [{"without": w, "recording": r} for w, r in results],
-            "median_without_ticks_per_s": without, "median_recording_ticks_per_s": with_recording}, args.quick)
+            "rounds_ticks_per_s": [{"without": w, "recording": r} for w, r, _, _ in results],
+            "median_without_ticks_per_s": without, "median_recording_ticks_per_s": with_recording,
+            "rounds_loop_cpu_us_per_tick": [{"without": w, "recording": r} for _, _, w, r in results],
+            "median_without_loop_cpu_us_per_tick": cpu_without,
+            "median_recording_loop_cpu_us_per_tick": cpu_recording}, args.quick)
         return
     rates = bench_headless_profiles(args.seconds)
     for name, rate in rates.items():
