@@ -113,6 +113,9 @@ class AgentNode(Node):
         self._silence_logged = 0  # gate.recoveries_lost already logged
         self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+        self._log_start(config, loaded)
+
+    def _log_start(self, config: AgentConfig, loaded: bool) -> None:
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
         learner = config.algorithm if config.policy == "learner" else f"baseline {config.policy}"
         if config.algorithm == "dqn" and config.policy == "learner":

@@ -290,18 +290,9 @@ class AgentCore:
     def save(self, path, overwrite: bool = False) -> None:
         """Write the learner atomically; refuses a file of another run unless overwrite=True."""
         self.learn_pending()
-        if self.config.algorithm == "qlearning":
-            payload = {"q": self.learner.q}
-        else:
-            payload = {
-                "policy": self.learner.q_network.state_dict(),
-                "target": self.learner.target_network.state_dict(),
-                "optimizer": self.learner.optimizer.state_dict(),
-            }
-        meta = self.metadata()
-        if self.config.algorithm == "dqn":
-            meta["learn_steps"] = self.learner.learn_steps
-        checkpoint.save(path, KIND_OF[self.config.algorithm], meta, payload, overwrite=overwrite)
+        payload, learner_meta = self.learner.state()
+        checkpoint.save(path, KIND_OF[self.config.algorithm], {**self.metadata(), **learner_meta}, payload,
+                        overwrite=overwrite)
 
     @classmethod
     def load(cls, path, config: AgentConfig) -> "AgentCore":
@@ -327,18 +318,7 @@ class AgentCore:
                 raise checkpoint.CheckpointError(f"{path}: the saved network does not match ({'; '.join(diff)})")
         core = cls(config, run_id=meta.get("run_id"))
         try:
-            if config.algorithm == "qlearning":
-                q = payload["q"]
-                if q.shape != core.learner.q.shape:
-                    raise ValueError(f"Q-table shape {q.shape}, expected {core.learner.q.shape}")
-                core.learner.q[:] = q
-            else:
-                core.learner.q_network.load_state_dict(payload["policy"])
-                core.learner.target_network.load_state_dict(payload["target"])
-                core.learner.optimizer.load_state_dict(payload["optimizer"])
-                for group in core.learner.optimizer.param_groups:  # a changed learning rate applies
-                    group["lr"] = config.dqn_learning_rate
-                core.learner.learn_steps = int(meta.get("learn_steps", 0))
+            core.learner.restore(payload, meta)
         except (KeyError, ValueError, RuntimeError) as e:
             raise checkpoint.CheckpointError(f"{path}: unusable checkpoint contents ({e})") from None
         core.episode = int(meta.get("episode", 0))

@@ -10,6 +10,7 @@ the policy network re-synced every `target_sync_steps` transitions. No replay me
 mini-batches, the Double DQN target (the policy network picks a', the target network rates
 it), Huber loss, Adam and gradient-norm clipping. Read top to bottom like CleanRL's dqn.py.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,3 +146,19 @@ class DQNLearner:
         if self.learn_steps % cfg.target_sync_steps == 0:
             self.target_network.load_state_dict(self.q_network.state_dict())
         return float(loss.item())
+
+    def state(self) -> tuple[dict, dict]:
+        """(payload, metadata) of a checkpoint: both networks, the optimiser and the step count."""
+        payload = {"policy": self.q_network.state_dict(), "target": self.target_network.state_dict(),
+                   "optimizer": self.optimizer.state_dict()}
+        return payload, {"learn_steps": self.learn_steps}
+
+    def restore(self, payload: Mapping, meta: Mapping) -> None:
+        """Take a checkpoint's networks and optimiser (KeyError, RuntimeError: they do not fit); the configured
+        learning rate applies, so a run can continue with a changed one."""
+        self.q_network.load_state_dict(payload["policy"])
+        self.target_network.load_state_dict(payload["target"])
+        self.optimizer.load_state_dict(payload["optimizer"])
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.config.learning_rate
+        self.learn_steps = int(meta.get("learn_steps", 0))

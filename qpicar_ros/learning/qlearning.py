@@ -3,6 +3,7 @@
 Update: Q(s,a) <- (1 - alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a')), with no bootstrap
 term after a terminal (crash) transition.
 """
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,3 +38,14 @@ class QTableLearner:
         td_error = target - self.q[state, action]
         self.q[state, action] = (1.0 - alpha) * self.q[state, action] + alpha * target
         return float(td_error**2)
+
+    def state(self) -> tuple[dict, dict]:
+        """(payload, metadata) of a checkpoint: the learned table."""
+        return {"q": self.q}, {}
+
+    def restore(self, payload: Mapping, meta: Mapping) -> None:
+        """Take a checkpoint's learned table (ValueError, KeyError: it does not fit)."""
+        q = payload["q"]
+        if q.shape != self.q.shape:
+            raise ValueError(f"Q-table shape {q.shape}, expected {self.q.shape}")
+        self.q[:] = q
