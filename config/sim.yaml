@@ -12,6 +12,8 @@ sim:
     use_stamped_cmd_vel: false  # true: cmd_vel is geometry_msgs/TwistStamped
     seed: 0                     # start pose, sensor noise, resets
     markers_max_rate: 10.0      # sim/markers: most arrays per wall second (0: every tick)
+    hold_for_recorder: false    # lockstep: tick 0 waits until the recorder subscribes (record:=true sets it)
+    hold_timeout: 10.0          # hold_for_recorder: wall s to wait for the recorder
     # World
     arena_diameter: 1.45        # inner diameter of the circular wall
     wall_segments: 128          # the wall as a closed polygon (the sonars see the exact circle)

@@ -12,7 +12,7 @@ the graph's extra parameters (use_sim_time included), the caller's overrides.
 """
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -73,7 +73,12 @@ def graph_for(name: str, items=()) -> tuple[NodeSpec, ...]:
         record = bool(values) and yaml.safe_load(values[-1] or "false") is True
     except yaml.YAMLError as e:
         raise ValueError(f"bad value in record:={values[-1]}: {e}") from None
-    return graph(name) + ((RECORDER,) if record else ())
+    if not record:
+        return graph(name)
+    # A recording from tick 0: the lockstep sim holds its first tick until the recorder subscribes (sim_node).
+    held = tuple(replace(s, parameters={**s.parameters, "hold_for_recorder": True}) if s.name == "sim" else s
+                 for s in graph(name))
+    return held + (RECORDER,)
 
 
 def graph(name: str) -> tuple[NodeSpec, ...]:

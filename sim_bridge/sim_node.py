@@ -23,6 +23,7 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from qpicar_ros.graphs import RECORDER
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.node_runner import spin
@@ -79,7 +80,12 @@ class SimNode(Node):
             self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
         self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
-        self.publish(self.world.reset())  # tick 0: the first sonar set, at the start pose
+        first = self.world.reset()  # tick 0: the first sonar set, at the start pose
+        self._held = None  # hold_for_recorder: tick 0, kept back until the recorder subscribes
+        if config.hold_for_recorder and self.mode == "lockstep":
+            self._held, self._hold_timeout, self._hold_start_ns = first, config.hold_timeout, wall.now().nanoseconds
+        else:
+            self.publish(first)
         self.get_logger().info(
             f"sim: {self.mode} mode, control period {self.world.config.control_period} s, seed {seed}, "
             f"arena {self.world.config.arena_diameter} m"
@@ -124,11 +130,30 @@ class SimNode(Node):
         self.command_time = self.world.time
         self.command_wall_ns = self.wall.now().nanoseconds
         self.silent_ticks = 0
-        if self.mode == "lockstep":
+        if self.mode == "lockstep" and self._held is None:  # while tick 0 is held no command answers a tick
             self.timer.reset()
             self.publish(self.world.step(*self.command))
 
+    def _release_when_recorded(self) -> None:
+        """hold_for_recorder: publish the held tick 0 once the recorder subscribes to every tick topic (checked on
+        the lockstep timer), or after hold_timeout without it."""
+        tick_topics = [p.topic_name for p in (self.clock_pub, *self.range_pubs, self.set_pub)]
+        missing = [t for t in tick_topics if RECORDER.name not in
+                   {i.node_name for i in self.get_subscriptions_info_by_topic(t)}]
+        waited = (self.wall.now().nanoseconds - self._hold_start_ns) * 1e-9
+        if missing and waited < self._hold_timeout:
+            return
+        if missing:
+            self.get_logger().warning(f"no recorder on {', '.join(missing)} after {waited:.1f} s: starting without")
+        else:
+            self.get_logger().info(f"the recorder subscribes to every tick topic after {waited:.1f} s: tick 0")
+        first, self._held = self._held, None
+        self.command_wall_ns = self.wall.now().nanoseconds  # the commander's silence counts from tick 0
+        self.publish(first)
+
     def _on_lockstep_timeout(self) -> None:
+        if self._held is not None:
+            return self._release_when_recorded()
         # Nobody answered the tick: the commander is silent (dead, or slower than the timeout). The car holds
         # still, as the headless loop's tick without a command does (a stop), instead of driving on blind.
         self.timeout_ticks += 1
@@ -143,6 +168,8 @@ class SimNode(Node):
     def commander_status(self):
         """The sim's view of whoever commands the car: silent when the car moved on a timeout, not a command."""
         silence = self.silence_s()
+        if self._held is not None:
+            return OK, "lockstep: tick 0 held until the recorder subscribes (hold_for_recorder)"
         if self.mode == "lockstep" and self.silent_ticks >= 2:  # one late answer is not silence
             return ERROR, (f"silent commander: no cmd_vel for {self.silent_ticks} ticks ({silence:.1f} s), "
                            "advancing with a zero command")

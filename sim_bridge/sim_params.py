@@ -25,3 +25,8 @@ class SimParams:
     # A full marker array costs about as much as a tick to build and serialise: a lockstep sim draws at most this.
     markers_max_rate: float = params.field(10.0, "sim/markers: most arrays per wall second (0: one every tick)",
                                            low=0.0, high=10000.0)
+    # record:=true sets it (graphs.graph_for): the recorder finds the sim's topics a second or two after start-up.
+    hold_for_recorder: bool = params.field(False, "lockstep mode: publish tick 0 only once the recorder node "
+                                           "subscribes to /clock, the sonars and sonar/set (a recording from tick 0)")
+    hold_timeout: float = params.field(10.0, "hold_for_recorder: wall s to wait for the recorder before starting "
+                                       "without it", low=0.0, high=600.0)

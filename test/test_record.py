@@ -191,11 +191,32 @@ def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spi
     assert len(got["/sonar/rear"]) >= 5 and {m.header.frame_id for _, _, m in got["/sonar/rear"]} == {"sonar_rear_link"}
 
 
+@pytest.mark.parametrize("hold", [True, False])
+def test_a_held_lockstep_sim_is_recorded_from_tick_0(ros_context, executor, spin_until, tmp_path, hold):
+    # Without the hold, tick 0 goes out at start-up before the recorder subscribes, and the silent commander's
+    # timeout ticks run on meanwhile: the recording misses the first ticks (what record:=true used to do).
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.02),
+        Parameter("hold_for_recorder", value=hold), Parameter("hold_timeout", value=30.0)])
+    executor.add_node(sim)
+    assert spin_until(lambda: hold or sim.ticks >= 10, timeout=10.0)  # the recorder comes up late, as it does
+    node = Node("recorder", context=ros_context)
+    recording = McapRecording(tmp_path / "run.mcap")
+    TopicRecorder(node, recording, topics=None)
+    executor.add_node(node)
+    assert spin_until(lambda: "/clock" in recording.channels and recording.counts[recording.channels["/clock"]] >= 5,
+                      timeout=20.0)
+    recording.close()
+    clocks = [stamp_ns(m) for _, _, m in read_back(tmp_path / "run.mcap")["/clock"]]
+    assert (clocks[0] == 0) == hold, clocks[:3]
+
+
 def test_launch_with_record_true_adds_the_recorder_node(capsys, tmp_path):
     out = tmp_path / "graph.mcap"
     assert qpicar(["launch", "--dry-run", "sim", "record:=true", f"recorder.output:={out}"]) == 0
     printed = capsys.readouterr().out
     assert "recorder --ros-args -r __node:=recorder" in printed and f"output: {out}" in printed
+    assert "hold_for_recorder: true" in printed  # the lockstep sim holds tick 0 for it
     assert qpicar(["launch", "--dry-run", "sim", f"recorder.output:={out}"]) == 2  # no recorder in the graph
     assert qpicar(["launch", "--dry-run", "sim", "record:=false"]) == 0
     assert "recorder --ros-args" not in capsys.readouterr().out
