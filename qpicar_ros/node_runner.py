@@ -73,11 +73,13 @@ def _run(node_class, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (_rclpy.RCLError, RuntimeError):
+    except (_rclpy.RCLError, RuntimeError, AttributeError, TypeError):
         # A signal can shut the context down between the executor's context check and its wait set (an
-        # RCLError), or while it takes a message ("Unable to convert call argument '0' to Python object"):
-        # both are the same clean shutdown. The take can fail a moment before the signal handler has shut the
-        # context down, so wait briefly for that; a context that stays up means a real error.
+        # RCLError), while it takes a message ("Unable to convert call argument '0' to Python object"), or as
+        # rclpy.spin starts (the shutdown drops the global executor under it: "'NoneType' object has no
+        # attribute 'add_node'", seen in CI after a SIGTERM right at start-up): all the same clean shutdown.
+        # The take can fail a moment before the signal handler has shut the context down, so wait briefly for
+        # that; a context that stays up means a real error.
         if not _context_ends(SHUTDOWN_RACE_S):
             raise
     finally:

@@ -177,6 +177,28 @@ def test_kill_9_of_the_launcher_leaves_no_orphan_even_with_a_hung_teardown(tmp_p
     assert time.monotonic() - t0 <= SHUTDOWN_DEADLINE + 5.0
 
 
+# --- 14: a SIGTERM as rclpy.spin starts (seen in CI): the shutdown takes the global executor, a clean exit 0 --------
+SPIN_RACE = """
+import rclpy
+from rclpy.node import Node
+from qpicar_ros.node_runner import spin
+
+class Quitter(Node):
+    def __init__(self):
+        super().__init__("quitter")
+        rclpy.shutdown()  # what the SIGTERM handler does ...
+        rclpy.get_global_executor = lambda: None  # ... just as rclpy.spin fetches its executor
+
+spin(Quitter)
+"""
+
+
+def test_a_shutdown_as_spin_starts_is_a_clean_exit(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", SPIN_RACE], env=node_env(tmp_path), capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+
+
 # --- 13 and the acceptance: a launcher started with SIGINT ignored stops the sim graph cleanly within 3 s --------
 def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tmp_path):
     data = tmp_path / "data"
