@@ -46,9 +46,19 @@ def spin(node_class, args=None) -> None:
     except BaseException:  # a bug: the traceback is the useful report
         traceback.print_exc()
         code = 1
+    _ignore_late_interrupts()
     if code == 0:
         code = _unsaved_files(_name(node_class))
     exit_now(code)
+
+
+def _ignore_late_interrupts() -> None:
+    """From here on the exit code is decided: a Ctrl-C that Python delivers late (its KeyboardInterrupt comes at
+    the next bytecode after rclpy's handler, possibly in the final flush: seen in CI as exit -2) changes nothing."""
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a trip still pending is skipped once ignored
+    except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run(node_class, args=None) -> int:
