@@ -7,7 +7,9 @@ with its index and summary written; until then it grows under a hidden temporary
 """
 import argparse
 import math
+import signal
 import sys
+import threading
 import time
 
 from rclpy.executors import ExternalShutdownException
@@ -51,7 +53,21 @@ def run(args) -> int:
 
 
 def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
-    """Spin a recorder until the duration ends or Ctrl-C / SIGTERM; returns the topics recorded and skipped."""
+    """Spin a recorder until the duration ends or Ctrl-C / SIGTERM; returns the topics recorded and skipped.
+
+    Ctrl-C and SIGTERM only set a flag (installed before rclpy's handlers, which chain to it): a KeyboardInterrupt
+    raised inside a subscription callback could stop the MCAP writer in the middle of a record and corrupt the
+    chunk being written (seen in CI: a message record cut short)."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _spin_recorder(recording, args, stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> tuple[list[str], dict[str, str]]:
     from rclpy.experimental import EventsExecutor
     with probe_node("record", EventsExecutor) as (node, executor):
         if args.use_sim_time:
@@ -62,9 +78,9 @@ def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
               file=sys.stderr, flush=True)
         deadline = math.inf if args.duration is None else time.monotonic() + args.duration
         try:
-            while (left := deadline - time.monotonic()) > 0:
+            while not stop.is_set() and (left := deadline - time.monotonic()) > 0:
                 executor.spin_once(timeout_sec=min(0.05, left))
-        except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C / SIGTERM, directly or via rclpy
+        except ExternalShutdownException:  # rclpy's own handler shut the context down: between callbacks
             pass
         return recorder.topics, dict(recorder.skipped)
 
