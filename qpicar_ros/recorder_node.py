@@ -6,6 +6,7 @@
 The node form of `qpicar record` (msg_notes/cli.md), for graphs: the same TopicRecorder and McapRecording.
 The file is complete (index, summary, its final name) once the node is destroyed, on Ctrl-C or SIGTERM.
 """
+import signal
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -54,6 +55,10 @@ class RecorderNode(Node):
 
 
 def main(args=None):
+    # Ctrl-C and SIGTERM only end the spin: rclpy's handlers (installed by init) shut the context down and chain to
+    # these no-ops, so no KeyboardInterrupt is raised inside a callback, where it could cut an MCAP record short.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: None)
     spin(RecorderNode, args)
 
 
