@@ -4,15 +4,13 @@ the profile it writes is taken by the sim node as it is. msg_notes/sim.md, "Cali
 import math
 
 import pytest
-import rclpy
 import yaml
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from sim_from_files import sim_node_from
 
-from qpicar_ros import graphs
 from qpicar_ros.cli import main as qpicar
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.recording import McapRecording
@@ -94,22 +92,13 @@ def test_calibration_recovers_the_known_sensor_parameters(ros_context, executor,
     assert written["sensing_ping_period"] == pytest.approx(est.ping_period, abs=1e-4)
 
     # The sim node takes the file as it is, after config/sim.yaml.
-    context = Context()
-    rclpy.init(context=context, args=["--ros-args", "--params-file", str(graphs.config_dir() / "sim.yaml"),
-                                      "--params-file", str(out)])
-    try:
-        node = SimNode(context=context)
-        try:
-            cfg = node.world.config
-            assert cfg.sonar_noise_std == written["sonar_noise_std"] and cfg.sonar_dropout == 0.0
-            sensing = cfg.fidelity.sensing
-            assert (sensing.dropout, sensing.crosstalk_probability, sensing.ping_period) == (
-                written["sensing_dropout"], written["sensing_crosstalk_probability"], written["sensing_ping_period"])
-            assert cfg.fidelity.actuation == CAR.actuation  # left at the car profile's
-        finally:
-            node.destroy_node()
-    finally:
-        context.try_shutdown()
+    with sim_node_from(out) as node:
+        cfg = node.world.config
+        assert cfg.sonar_noise_std == written["sonar_noise_std"] and cfg.sonar_dropout == 0.0
+        sensing = cfg.fidelity.sensing
+        assert (sensing.dropout, sensing.crosstalk_probability, sensing.ping_period) == (
+            written["sensing_dropout"], written["sensing_crosstalk_probability"], written["sensing_ping_period"])
+        assert cfg.fidelity.actuation == CAR.actuation  # left at the car profile's
 
 
 def test_a_recording_of_the_sonars_alone_gives_the_noise_only_when_said_to_be_standing(

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import pytest
 from rclpy.parameter import Parameter
+from sim_from_files import sim_node_from
 
 from qpicar_ros import graphs, params
 from qpicar_ros.agent_node import AgentNode
@@ -102,29 +103,17 @@ def test_a_graph_wide_car_model_override_reaches_every_consumer(graph_name, ros_
 
 def test_a_profile_file_is_taken_by_the_sim_node_as_it_is(tmp_path):
     """msg_notes/sim.md "Profile files": a sim node-parameter YAML after config/sim.yaml, key by key."""
-    import rclpy
-    from rclpy.context import Context
-
     from sim_bridge.fidelity import ActuationFidelity, FidelityProfile, SensingFidelity
 
     profile = tmp_path / "my_car.yaml"
     profile.write_text("sim:\n  ros__parameters:\n    profile: ideal\n    sensing_ping_period: [0.05, 0.062]\n"
                        "    sensing_dropout: 0.031\n    sensing_integer_cm: true\n    actuation_substeps: 2\n"
                        "    actuation_battery: []\n")
-    context = Context()
-    rclpy.init(context=context, args=["--ros-args", "--params-file", str(graphs.config_dir() / "sim.yaml"),
-                                      "--params-file", str(profile)])
-    try:
-        node = SimNode(context=context)
-        try:
-            assert node.world.config.fidelity == FidelityProfile(
-                SensingFidelity(ping_period=(0.05, 0.062), dropout=0.031, integer_cm=True),
-                ActuationFidelity(substeps=2))
-            assert 0.05 <= node.world.fidelity.sensing.ping_period <= 0.062  # drawn for the run
-        finally:
-            node.destroy_node()
-    finally:
-        context.try_shutdown()
+    with sim_node_from(profile) as node:
+        assert node.world.config.fidelity == FidelityProfile(
+            SensingFidelity(ping_period=(0.05, 0.062), dropout=0.031, integer_cm=True),
+            ActuationFidelity(substeps=2))
+        assert 0.05 <= node.world.fidelity.sensing.ping_period <= 0.062  # drawn for the run
 
 
 def test_launch_arguments_set_the_profile_and_fidelity_parameters_of_the_sim_only():
