@@ -228,7 +228,8 @@ def test_ranges_are_sampled_once_per_episode_within_their_bounds():
 def test_a_new_episode_after_a_recovery_draws_the_ranges_anew_and_the_car_carries_on():
     w = World(WorldConfig(fidelity=CAR), seed=0)
     first = w.fidelity
-    for speed in (SPEED, SPEED, 0.0, -SPEED, -SPEED, 0.0):  # driving, the crash's stop, the reverse, a pause
+    commands = (SPEED, SPEED, 0.0, -SPEED, -SPEED, 0.0)  # driving, the crash's stop, the reverse, a pause
+    for speed in commands:
         before = w.step(speed, 0.0)
         assert w.fidelity is first  # no new draw until the car drives forward again
     train, board = w._drivetrain, w._board
@@ -239,7 +240,7 @@ def test_a_new_episode_after_a_recovery_draws_the_ranges_anew_and_the_car_carrie
     assert (train.servo, train.speed) == (servo, motor)  # the servo and the motor carry on
     assert board.slots(w.time) == slots  # the same slot at the same instant, at the new ping period
     w = World(WorldConfig(fidelity=CAR), seed=0)  # the same run through step() alone
-    for speed in (SPEED, SPEED, 0.0, -SPEED, -SPEED, 0.0):
+    for speed in commands:
         before = w.step(speed, 0.0)
     after = w.step(SPEED, 0.0)
     assert w.fidelity != first  # drawn on the first forward command after the reverse
