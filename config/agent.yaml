@@ -38,6 +38,6 @@ agent:
     forward_speed: 0.25         # m/s, every learning action
     reverse_speed: 0.25         # m/s (magnitude), the recovery reverse
     ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
-    diagnostics_period: 1.0
+    diagnostics_period: 1.0     # /diagnostics period (wall s)
     recovery_timeout: 8.0      # a recovery without recovery/end for longer (sensor s) is silent: stop the car
     tensorboard_dir: ""         # empty: off; a folder: per-episode scalars for TensorBoard (pip install '.[tensorboard]')

@@ -11,6 +11,6 @@ discretiser:
     corner_margin: 0.05       # a diagonal crashes at crash_distance - corner_margin (0.07)
     stale_timeout: 0.5        # a sonar without a valid reading for longer is stale: no state, zero Twist
     stale_check_period: 0.1   # how often staleness is checked (and the zero Twist sent while stale)
-    diagnostics_period: 1.0   # /diagnostics period
+    diagnostics_period: 1.0   # /diagnostics period (wall s)
     stamp_tolerance: 5.0      # a Range stamped further than this from the clock is not used (msg_notes/faults.md)
     no_echo_timeout: 30.0     # a sonar reading only +inf for longer is flagged "stuck at no echo"

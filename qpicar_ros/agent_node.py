@@ -108,7 +108,8 @@ class AgentNode(Node):
         if self.lineup is not None:  # input=ranges: the state's own readings, matched by the tick's sonar/set
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
             self.sets = SonarSetSubscription(self, lambda stamps: self.tick.sonar_set(stamps.tick_ns, stamps.captures))
-        self.create_timer(diagnostics_period, self._publish_diagnostics)
+        # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
+        self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.recovery_stops = 0
         self._silence_logged = 0  # gate.recoveries_lost already logged
         self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))

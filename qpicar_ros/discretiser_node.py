@@ -57,7 +57,9 @@ class DiscretiserNode(Node):
         self.diagnostics = Diagnostics(self)
         self.sonars = SonarFeed(self, self.input, SONAR_NAMES, self._now, self._publish_fresh_state)
         self.create_timer(config.stale_check_period, self._check_stale)
-        self.create_timer(config.diagnostics_period, self._publish_diagnostics)
+        # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
+        self.create_timer(config.diagnostics_period, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.crosstalk = ""  # sonar topics with more than one publisher: no states, the car stopped
         self.crosstalk_stops = 0
         self.create_timer(CROSSTALK_CHECK_PERIOD, self._check_crosstalk, clock=Clock(clock_type=ClockType.STEADY_TIME))

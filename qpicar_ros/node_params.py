@@ -37,7 +37,7 @@ class DiscretiserParams:
                                         "is stale", low=0.01, high=60.0)
     stale_check_period: float = params.field(0.1, "period of the stale check and of the zero Twist while stale "
                                              "(s, ROS time)", low=0.01, high=10.0)
-    diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0)
+    diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
 
@@ -66,7 +66,7 @@ class AgentNodeParams:
     overwrite: bool = params.field(False, "start a new run and replace an existing checkpoint file")
     ranges_window: float = params.field(0.05, "input=ranges: a range belongs to a state when at most this much "
                                         "older than the state's stamp, s", low=0.0, high=1.0)
-    diagnostics_period: float = params.field(1.0, "period of /diagnostics (s, ROS time)", low=0.1, high=60.0,
+    diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0,
                                              read_only=False)
     recovery_timeout: float = params.field(8.0, "a recovery without recovery/end for longer than this (s of sensor "
                                            "time; a whole one takes 3.5 s) is silent: the agent stops the car",

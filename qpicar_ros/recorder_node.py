@@ -46,6 +46,7 @@ class RecorderNode(Node):
     def destroy_node(self):
         if not self.recording.closed:
             try:
+                self.recorder.take()  # what arrived since the last batch
                 path = self.recording.close()
                 self.get_logger().info(f"{path}: {self.recording.message_count} messages on "
                                        f"{len(self.recorder.topics)} topics")

@@ -1,24 +1,57 @@
 """Live topics into an McapRecording: raw CDR subscriptions on an rclpy node (the thin ROS side of recording).
 
     recorder = TopicRecorder(node, recording, topics=None)   # None: every topic, as `ros2 bag record -a`
-    ... spin the node's executor; recorder.discover() runs on a 0.1 s wall timer and picks up new topics ...
+    ... spin the node's executor: a 0.05 s wall timer takes what arrived, a 0.1 s one picks up new topics ...
+    recorder.take()                                           # the rest, before recording.close()
 
 Messages arrive as the serialized bytes rclpy received (subscription raw=True): nothing is decoded or
-re-encoded, which keeps recording cheap. Each topic is subscribed once a publisher of it exists, with the
-QoS the publishers offer (reliable / transient local only if all of them offer it, as rosbag2 does) and a
-deep queue, so a burst in a lockstep graph waits for the recorder instead of being dropped.
+re-encoded. They are taken in batches, every TAKE_PERIOD, not one executor callback each: a Python executor
+woken per message cost the recorder as much CPU per tick as a node of the training graph (2.2 ms per lockstep
+tick of ~12 messages), CPU the graph itself needs on a small machine; taken in batches, one wake-up serves
+dozens. Each message is logged at the time it was received and published (the middleware's receive and source
+timestamps, as rosbag2 writes them), not at the time it was taken. Each topic is subscribed once a publisher of
+it exists, with the QoS the publishers offer (reliable / transient local only if all of them offer it, as
+rosbag2 does) and a deep queue (QUEUE_DEPTH messages a topic: seconds of a lockstep graph between two takes).
 """
-import time
-
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from qpicar_ros.commands.topics import message_class, resolve_topic, subscriber_qos
 from qpicar_ros.msgdefs import DefinitionNotFound, full_definition
 from qpicar_ros.recording import McapRecording
 
 QUEUE_DEPTH = 1000
+TAKE_PERIOD = 0.05  # wall s between batches
 DISCOVERY_PERIOD = 0.1  # wall s between looks for new topics
+CLOCK_TOPIC = "/clock"
+
+
+class TakenInBatches(CallbackGroup):
+    """The recorder's subscriptions: the executor neither waits on them nor runs them; TopicRecorder.take does."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+class SimTimeAtReceipt:
+    """use_sim_time: the ROS time a node's clock read when a message was received, the newest /clock received at
+    or before it (0 before the first), as rosbag2 stamps a message received on sim time."""
+
+    def __init__(self):
+        self.now_ns = 0
+
+    def clock_received(self, data: bytes) -> None:
+        clock = deserialize_message(data, ClockMsg).clock
+        self.now_ns = clock.sec * 1_000_000_000 + clock.nanosec
 
 
 class TopicRecorder:
@@ -26,19 +59,44 @@ class TopicRecorder:
                  include_hidden: bool = False):
         self.node = node
         self.recording = recording
+        self._clock_channel = None
         self.wanted = None if topics is None else {resolve_topic(t) for t in topics}
         self.include_hidden = include_hidden
         self.skipped: dict[str, str] = {}  # topic -> why it is not recorded
-        self._subscriptions = {}
-        clock = node.get_clock()
-        # Log time as rosbag2 stamps it: when the message was received, by the wall clock or by /clock.
-        self._now = (lambda: clock.now().nanoseconds) if use_sim_time else time.time_ns
-        self.timer = node.create_timer(DISCOVERY_PERIOD, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._subscriptions = {}  # topic -> (subscription, channel id; None: /clock, read for the sim time only)
+        self._group = TakenInBatches()
+        self._sim_time = SimTimeAtReceipt() if use_sim_time else None
+        if use_sim_time and not self._wants(CLOCK_TOPIC):
+            self._subscriptions[CLOCK_TOPIC] = (node.create_subscription(
+                ClockMsg, CLOCK_TOPIC, lambda _: None, QUEUE_DEPTH, raw=True, callback_group=self._group), None)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.take_timer = node.create_timer(TAKE_PERIOD, self.take, clock=steady)
+        self.timer = node.create_timer(DISCOVERY_PERIOD, self.discover, clock=steady)
         self.discover()
 
     @property
     def topics(self) -> list[str]:
-        return sorted(self._subscriptions)
+        return sorted(t for t, (_, channel) in self._subscriptions.items() if channel is not None)
+
+    def take(self) -> int:
+        """Write every message received since the last take, in the order received; returns how many."""
+        batch = []
+        for subscription, channel in self._subscriptions.values():
+            with subscription.handle:
+                # The take rclpy's executor and wait_for_message make; still valid after the context's shutdown.
+                while (taken := subscription.handle.take_message(subscription.msg_type, True)) is not None:
+                    data, info = taken
+                    batch.append((info["received_timestamp"], info["source_timestamp"], channel, data))
+        batch.sort(key=lambda message: message[0])
+        write, sim_time = self.recording.write, self._sim_time
+        for received_ns, published_ns, channel, data in batch:
+            if sim_time is not None:  # log time: the /clock time of the moment it was received
+                if channel in (None, self._clock_channel):
+                    sim_time.clock_received(data)
+                received_ns = sim_time.now_ns
+            if channel is not None:
+                write(channel, data, received_ns, published_ns)
+        return len(batch)
 
     def discover(self) -> None:
         for topic, type_names in self.node.get_topic_names_and_types():
@@ -67,9 +125,10 @@ class TopicRecorder:
         qos = subscriber_qos(self.node, topic)
         qos.depth = QUEUE_DEPTH
         channel = self.recording.add_topic(topic, type_name, definition, offered_qos_yaml(publishers))
-        write, now = self.recording.write, self._now
-        self._subscriptions[topic] = self.node.create_subscription(
-            cls, topic, lambda data: write(channel, data, now()), qos, raw=True)
+        if topic == CLOCK_TOPIC:
+            self._clock_channel = channel
+        self._subscriptions[topic] = (self.node.create_subscription(
+            cls, topic, lambda _: None, qos, raw=True, callback_group=self._group), channel)
         self.node.get_logger().info(f"recording {topic} [{type_name}]")
 
     def _skip(self, topic: str, why: str) -> None:

@@ -17,14 +17,15 @@ py=.venv/bin/python
 out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
-  sim=(--seconds 5) record=(--seconds 4 --rounds 4) agent=(--states 3000)
+  sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 12 --seconds 6) agent=(--states 3000)
   sweep=(--runs 8 --minutes 30) processes=(--runs 2)
 else
-  sim=(--seconds 1) record=(--seconds 1 --rounds 1) agent=(--states 300)
+  sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)
   sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1)
 fi
 $py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
 $py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"
+$py -u scripts/bench_graph_record.py "${graph_record[@]}" --json "$out/graph_record.json" "${quick[@]}"
 $py -u scripts/bench_agent.py "${agent[@]}" --json "$out/agent.json" "${quick[@]}"
 $py -u scripts/bench_sweep.py "${sweep[@]}" --json "$out/sweep.json" "${quick[@]}"
 $py -u scripts/bench_processes.py "${processes[@]}" --json "$out/processes.json" "${quick[@]}"

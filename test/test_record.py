@@ -3,8 +3,11 @@ Ctrl-C. Every recording is read back with rosbags, a reader independent of the `
 (it decodes from the message definitions stored in the file, not from the installed message packages)."""
 import os
 import signal
+import statistics
 import subprocess
 import sys
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -17,10 +20,11 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import Range
 
 from qpicar_ros.cli import main as qpicar
+from qpicar_ros.commands.topics import resolve_topic
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.msgdefs import DELIMITER, full_definition
 from qpicar_ros.recording import McapRecording
-from qpicar_ros.topic_recorder import TopicRecorder
+from qpicar_ros.topic_recorder import TAKE_PERIOD, TopicRecorder
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 
 TICKS = 25
@@ -36,6 +40,14 @@ def read_back(path: Path) -> dict[str, list]:
                 (log_time, connection.msgtype, reader.deserialize(raw, connection.msgtype)))
         out["_connections"] = [(c.topic, c.msgtype, c.msgcount) for c in reader.connections]
     return out
+
+
+@contextmanager
+def mcap_reader(path: Path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        yield make_reader(f)
 
 
 def stamp_ns(msg) -> int:
@@ -133,6 +145,38 @@ def test_a_lockstep_run_is_recorded_message_for_message(ros_context, executor, s
         frames = {m.header.frame_id for _, _, m in got[f"/{sonar.topic}"]}
         assert frames == {sonar.frame_id}
     assert {m.header.frame_id for _, _, m in got["/sim/odom"]} == {"odom"}
+
+
+@pytest.mark.parametrize("topics", [["sonar/front"], ["sonar/front", "clock"]])
+def test_messages_taken_in_batches_keep_the_time_they_were_received(ros_context, executor, spin_until, tmp_path,
+                                                                    topics):
+    # On sim time a message is logged at the /clock time in effect when it arrived, not when its batch was taken
+    # (TAKE_PERIOD later: several ticks of a sim 8x faster than the wall). The ideal sim stamps each Range with its
+    # tick and publishes /clock first, so each front reading's log time is its own stamp; with /clock not recorded
+    # the recorder reads it all the same. On the wall clock, a message's log time is when it was received.
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0),
+                                                            Parameter("profile", value="ideal")])
+    wall = Node("recorder_wall", context=ros_context)
+    sim_time = Node("recorder_sim", context=ros_context)
+    on_wall, on_sim = McapRecording(tmp_path / "wall.mcap"), McapRecording(tmp_path / "sim.mcap")
+    recorders = [TopicRecorder(wall, on_wall, topics=["sonar/front"]),
+                 TopicRecorder(sim_time, on_sim, topics=topics, use_sim_time=True)]
+    for n in (sim, wall, sim_time):
+        executor.add_node(n)
+    assert spin_until(lambda: all(r.topics for r in recorders) and sim.count_subscribers("sonar/front") == 2,
+                      timeout=20.0)
+    start_ns = time.time_ns()
+    assert spin_until(lambda: on_sim.counts[on_sim.channels["/sonar/front"]] >= 20, timeout=20.0)
+    for recording in (on_wall, on_sim):
+        recording.close()
+    assert recorders[1].topics == sorted(resolve_topic(t) for t in topics)
+    fronts = read_back(tmp_path / "sim.mcap")["/sonar/front"][-15:]
+    assert [log_time for log_time, _, _ in fronts] == [stamp_ns(m) for _, _, m in fronts]
+    with mcap_reader(tmp_path / "wall.mcap") as reader:
+        times = [(m.publish_time, m.log_time) for _, _, m in reader.iter_messages()][-15:]
+    assert all(start_ns - 10**9 < published <= received < time.time_ns() for published, received in times)
+    # Received within a millisecond or so of publishing; taken, on average, TAKE_PERIOD / 2 later.
+    assert statistics.median(received - published for published, received in times) < TAKE_PERIOD / 5 * 1e9
 
 
 def test_qpicar_record_stops_on_sigint_with_a_complete_file(ros_context, executor, spin_until, tmp_path):

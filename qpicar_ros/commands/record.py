@@ -13,7 +13,6 @@ import threading
 import time
 
 from rclpy.executors import ExternalShutdownException
-from rclpy.parameter import Parameter
 
 from qpicar_ros.commands.topics import probe_node, resolve_topic
 from qpicar_ros.recording import COMPRESSIONS, McapRecording
@@ -68,10 +67,7 @@ def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
 
 
 def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> tuple[list[str], dict[str, str]]:
-    from rclpy.experimental import EventsExecutor
-    with probe_node("record", EventsExecutor) as (node, executor):
-        if args.use_sim_time:
-            node.set_parameters([Parameter("use_sim_time", value=True)])
+    with probe_node("record") as (node, executor):
         recorder = TopicRecorder(node, recording, args.topics or None, use_sim_time=args.use_sim_time,
                                  include_hidden=args.include_hidden)
         print(f"qpicar record: recording {', '.join(args.topics) or 'all topics'} to {args.output}; Ctrl-C stops",
@@ -82,6 +78,7 @@ def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> tup
                 executor.spin_once(timeout_sec=min(0.05, left))
         except ExternalShutdownException:  # rclpy's own handler shut the context down: between callbacks
             pass
+        recorder.take()  # what arrived since the last batch
         return recorder.topics, dict(recorder.skipped)
 
 

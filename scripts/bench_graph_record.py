@@ -1,0 +1,210 @@
+#!/usr/bin/env python3
+"""What recording every topic costs the full training graph: its ticks/s without and with the recorder node.
+
+    .venv/bin/python scripts/bench_graph_record.py [--rounds 12] [--seconds 6] [--algorithm qlearning] [--json FILE]
+
+One run of the sim graph (sim, discretiser, recovery, agent: `qpicar launch sim`, each node its own process,
+lockstep, learning) in a ROS domain of its own. While it trains, windows without and with the recorder
+alternate: the recorder node (what `record:=true` adds; every topic) is started, measured once it subscribes to
+every topic of the graph, and stopped with Ctrl-C before the next window without it. Side by side in one run,
+a slow drift of the machine's speed hits both alike, which separate runs of the graph would not ensure (their
+rates differed by up to 20 % here). Ticks come from the sim's /diagnostics (its tick count, once a wall second);
+CPU from /proc, per process. Each recording is checked for loss: every per-tick topic holds as many messages as
+/clock (give or take the one tick in flight when it stopped).
+"""
+import argparse
+import os
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench_record import write_record  # noqa: E402
+
+from qpicar_ros import launcher, ros_env  # noqa: E402
+from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
+from qpicar_ros.stats import bootstrap_ci  # noqa: E402
+
+# The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).
+PER_TICK_TOPICS = ["/clock", *(f"/{s.topic}" for s in SONARS), f"/{SONAR_SET_TOPIC}", "/sim/odom", "/sim/contact"]
+SETTLE_S = 1.0  # wall s after the recorder subscribed / exited, before a window starts
+
+
+def tree_cpu_seconds(pid: int) -> float:
+    """User + system CPU of a running process and its children (/proc)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        total = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        for children in Path(f"/proc/{pid}/task").glob("*/children"):
+            total += sum(tree_cpu_seconds(int(child)) for child in children.read_text().split())
+        return total
+    except OSError:  # it ended meanwhile
+        return 0.0
+
+
+class Observer:
+    """The bench's own node: the sim's tick count from /diagnostics, and who subscribes to the graph's topics."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("bench_graph_record", context=self.context)
+        self.ticks: list[tuple[float, int]] = []  # (monotonic s, sim ticks)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == "sim: world":
+                self.ticks.append((time.monotonic(), int({v.key: v.value for v in status.values}["ticks"])))
+
+    def spin_for(self, seconds: float, until=None) -> bool:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            if until is not None and until():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return until is None
+
+    def recorded_by(self, name: str) -> bool:
+        """Whether node `name` subscribes to every topic that has a publisher other than it (the whole graph)."""
+        for topic, _ in self.node.get_topic_names_and_types():
+            publishers = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)} - {name}
+            if publishers - {self.node.get_name()} and name not in {
+                    i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}:
+                return False
+        return True
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def window(observer: Observer, seconds: float, pids: dict[str, int]) -> dict:
+    """Ticks/s and CPU us per tick of each process over `seconds` (between the first and last tick counts)."""
+    observer.ticks.clear()
+    observer.spin_for(seconds + 1.0, until=lambda: observer.ticks)
+    cpu_before = {name: tree_cpu_seconds(pid) for name, pid in pids.items()}
+    (t0, n0) = observer.ticks[-1]
+    observer.spin_for(seconds)
+    (t1, n1) = observer.ticks[-1]
+    cpu = {name: tree_cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
+    return {"ticks_per_s": (n1 - n0) / (t1 - t0), "cpu_us_per_tick": {k: v / (n1 - n0) * 1e6 for k, v in cpu.items()}}
+
+
+def lost_ticks(path: Path) -> int:
+    """Ticks missing from the recording: per-tick topics hold a message for every tick (by /clock) once all of them
+    are subscribed (the recorder subscribes one after another), up to the last one or two in flight at the stop."""
+    from mcap.reader import make_reader
+
+    log_times: dict[str, list[int]] = {t: [] for t in PER_TICK_TOPICS}
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=PER_TICK_TOPICS):
+            log_times[channel.topic].append(message.log_time)
+    start = max(times[0] for times in log_times.values())
+    end = min(times[-1] for times in log_times.values())
+    counts = [sum(start <= t <= end for t in times) for times in log_times.values()]
+    return max(counts) - min(counts) - 1 if max(counts) - min(counts) > 1 else 0
+
+
+def recording_counts(path: Path) -> dict[str, int]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    return {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+
+
+def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], out: Path, env: dict) -> dict:
+    """One window with the recorder node running (started before, stopped after it); its recording checked."""
+    recorder = subprocess.Popen([sys.executable, "-m", "qpicar_ros.recorder_node", "--ros-args", "-p",
+                                 f"output:={out}"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        if not observer.spin_for(30.0, until=lambda: observer.recorded_by("recorder")):
+            raise RuntimeError("the recorder did not subscribe to every topic within 30 s")
+        observer.spin_for(SETTLE_S)  # its start-up work stays out of the window
+        measured = window(observer, seconds, {**pids, "recorder": recorder.pid})
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(timeout=30)
+    counts = recording_counts(out)
+    measured.update(messages=sum(counts.values()), topics=len(counts), bytes=out.stat().st_size,
+                    lost=lost_ticks(out))
+    return measured
+
+
+def bench(rounds: int, seconds: float, algorithm: str) -> list[dict]:
+    data = Path(tempfile.mkdtemp(prefix="qpicar_bench_record_"))
+    env = ros_env.isolated_env(dict(os.environ, QPICAR_DATA_DIR=str(data)))
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]  # the observer's domain is the graph's
+    overrides = {"agent": {"algorithm": algorithm, "checkpoint": str(data / "agent.ckpt")},
+                 "recovery": {"crash_log": str(data / "crash_log.csv")}}
+    observer = Observer()
+    graph = launcher.launch_graph("sim", overrides, env=env, output=None)
+    try:
+        pids = {p.name: p.pid for p in graph.processes}
+        observer.spin_for(10.0)  # start-up (imports, the first episodes) out of the measurement
+        results = []
+        for k in range(rounds):
+            without = window(observer, seconds, pids)
+            observer.spin_for(SETTLE_S)
+            recording = recorded_window(observer, seconds, pids, data / f"round{k}.mcap", env)
+            observer.spin_for(SETTLE_S)  # the recorder's exit stays out of the next window
+            if not graph.alive():
+                raise RuntimeError(f"the graph stopped: {graph.returncodes()}")
+            results.append({"without": without, "recording": recording})
+            ratio = recording["ticks_per_s"] / without["ticks_per_s"] - 1
+            print(f"round {k + 1}: without {without['ticks_per_s']:,.0f} ticks/s, recording every topic "
+                  f"{recording['ticks_per_s']:,.0f} ticks/s ({ratio:+.1%}); graph CPU "
+                  f"{loop_cpu(without):,.0f} -> {loop_cpu(recording):,.0f} us/tick, the recorder's "
+                  f"{recording['cpu_us_per_tick']['recorder']:,.0f}; {recording['messages']} messages on "
+                  f"{recording['topics']} topics, ticks lost {recording['lost']}",
+                  flush=True)
+        return results
+    finally:
+        graph.stop(timeout=20.0)
+        observer.close()
+        shutil.rmtree(data, ignore_errors=True)
+
+
+def loop_cpu(measured: dict) -> float:
+    """CPU us per tick of the graph's own processes (the recorder aside)."""
+    return sum(v for k, v in measured["cpu_us_per_tick"].items() if k != "recorder")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--rounds", type=int, default=12, help="pairs of windows without / with the recorder")
+    parser.add_argument("--seconds", type=float, default=6.0, help="wall s of each window")
+    parser.add_argument("--algorithm", default="qlearning", choices=["qlearning", "dqn"])
+    parser.add_argument("--json", type=Path, help="write the numbers and run info here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
+    args = parser.parse_args()
+    results = bench(args.rounds, args.seconds, args.algorithm)
+    ratios = [r["recording"]["ticks_per_s"] / r["without"]["ticks_per_s"] - 1 for r in results]
+    without = statistics.median(r["without"]["ticks_per_s"] for r in results)
+    recording = statistics.median(r["recording"]["ticks_per_s"] for r in results)
+    low, high = bootstrap_ci(ratios)
+    print(f"{len(results)} rounds: median without {without:,.0f} ticks/s, recording {recording:,.0f} ticks/s; change "
+          f"per round: mean {statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
+    write_record(args.json, "graph_record", {
+        "algorithm": args.algorithm, "seconds": args.seconds, "rounds": results,
+        "median_without_ticks_per_s": without, "median_recording_ticks_per_s": recording,
+        "mean_change": statistics.mean(ratios), "mean_change_ci": [low, high],
+        "ticks_lost": sum(r["recording"]["lost"] for r in results)}, args.quick)
+
+
+if __name__ == "__main__":
+    main()
