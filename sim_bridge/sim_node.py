@@ -34,7 +34,9 @@ from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# Keep last 10, not 1: a reader a few ticks behind (a recorder on a busy machine) still gets every tick's /clock
+# (with 1, scripts/bench_graph_record.py found ticks missing from recordings); the sim's clients read the latest.
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 
 
