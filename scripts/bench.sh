@@ -17,7 +17,7 @@ py=.venv/bin/python
 out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
-  sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 12 --seconds 6) agent=(--states 3000)
+  sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 20 --seconds 6) agent=(--states 3000)
   sweep=(--runs 8 --minutes 30) processes=(--runs 2)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)

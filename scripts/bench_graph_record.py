@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What recording every topic costs the full training graph: its ticks/s without and with the recorder node.
 
-    .venv/bin/python scripts/bench_graph_record.py [--rounds 12] [--seconds 6] [--algorithm qlearning] [--json FILE]
+    .venv/bin/python scripts/bench_graph_record.py [--rounds 20] [--seconds 6] [--algorithm qlearning] [--json FILE]
 
 One run of the sim graph (sim, discretiser, recovery, agent: `qpicar launch sim`, each node its own process,
 lockstep, learning) in a ROS domain of its own. While it trains, windows without and with the recorder
@@ -186,7 +186,7 @@ def loop_cpu(measured: dict) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rounds", type=int, default=12, help="pairs of windows without / with the recorder")
+    parser.add_argument("--rounds", type=int, default=20, help="pairs of windows without / with the recorder")
     parser.add_argument("--seconds", type=float, default=6.0, help="wall s of each window")
     parser.add_argument("--algorithm", default="qlearning", choices=["qlearning", "dqn"])
     parser.add_argument("--json", type=Path, help="write the numbers and run info here")
