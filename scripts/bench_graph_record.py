@@ -8,9 +8,9 @@ lockstep, learning) in a ROS domain of its own. While it trains, windows without
 alternate: the recorder node (what `record:=true` adds; every topic) is started, measured once it subscribes to
 every topic of the graph, and stopped with Ctrl-C before the next window without it. Side by side in one run,
 a slow drift of the machine's speed hits both alike, which separate runs of the graph would not ensure (their
-rates differed by up to 20 % here). Ticks come from the sim's /diagnostics (its tick count, once a wall second);
-CPU from /proc, per process. Each recording is checked for loss: every per-tick topic holds as many messages as
-/clock (give or take the one tick in flight when it stopped).
+rates ranged 215-323 ticks/s over 28 launches here). Ticks come from the sim's /diagnostics (its tick count,
+once a wall second); CPU from /proc, per process. Each recording is checked for loss: the sim's per-tick topics
+hold as many messages as each other over the span where all of them are subscribed.
 """
 import argparse
 import os
