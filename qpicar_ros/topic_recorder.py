@@ -59,7 +59,6 @@ class TopicRecorder:
                  include_hidden: bool = False):
         self.node = node
         self.recording = recording
-        self._clock_channel = None
         self.wanted = None if topics is None else {resolve_topic(t) for t in topics}
         self.include_hidden = include_hidden
         self.skipped: dict[str, str] = {}  # topic -> why it is not recorded
@@ -81,17 +80,18 @@ class TopicRecorder:
     def take(self) -> int:
         """Write every message received since the last take, in the order received; returns how many."""
         batch = []
-        for subscription, channel in self._subscriptions.values():
+        for topic, (subscription, channel) in self._subscriptions.items():
+            clock = topic == CLOCK_TOPIC
             with subscription.handle:
                 # The take rclpy's executor and wait_for_message make; still valid after the context's shutdown.
-                while (taken := subscription.handle.take_message(subscription.msg_type, True)) is not None:
+                while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
                     data, info = taken
-                    batch.append((info["received_timestamp"], info["source_timestamp"], channel, data))
+                    batch.append((info["received_timestamp"], info["source_timestamp"], clock, channel, data))
         batch.sort(key=lambda message: message[0])
         write, sim_time = self.recording.write, self._sim_time
-        for received_ns, published_ns, channel, data in batch:
+        for received_ns, published_ns, clock, channel, data in batch:
             if sim_time is not None:  # log time: the /clock time of the moment it was received
-                if channel in (None, self._clock_channel):
+                if clock:
                     sim_time.clock_received(data)
                 received_ns = sim_time.now_ns
             if channel is not None:
@@ -125,8 +125,6 @@ class TopicRecorder:
         qos = subscriber_qos(self.node, topic)
         qos.depth = QUEUE_DEPTH
         channel = self.recording.add_topic(topic, type_name, definition, offered_qos_yaml(publishers))
-        if topic == CLOCK_TOPIC:
-            self._clock_channel = channel
         self._subscriptions[topic] = (self.node.create_subscription(
             cls, topic, lambda _: None, qos, raw=True, callback_group=self._group), channel)
         self.node.get_logger().info(f"recording {topic} [{type_name}]")

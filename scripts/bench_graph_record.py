@@ -26,27 +26,16 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench_record import write_record  # noqa: E402
+from bench_sim import process_cpu_seconds  # noqa: E402
 
 from qpicar_ros import launcher, ros_env  # noqa: E402
+from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
 from qpicar_ros.stats import bootstrap_ci  # noqa: E402
 
 # The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).
 PER_TICK_TOPICS = ["/clock", *(f"/{s.topic}" for s in SONARS), f"/{SONAR_SET_TOPIC}", "/sim/odom", "/sim/contact"]
 SETTLE_S = 1.0  # wall s after the recorder subscribed / exited, before a window starts
-
-
-def tree_cpu_seconds(pid: int) -> float:
-    """User + system CPU of a running process and its children (/proc)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        total = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-        for children in Path(f"/proc/{pid}/task").glob("*/children"):
-            total += sum(tree_cpu_seconds(int(child)) for child in children.read_text().split())
-        return total
-    except OSError:  # it ended meanwhile
-        return 0.0
 
 
 class Observer:
@@ -70,12 +59,7 @@ class Observer:
                 self.ticks.append((time.monotonic(), int({v.key: v.value for v in status.values}["ticks"])))
 
     def spin_for(self, seconds: float, until=None) -> bool:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            if until is not None and until():
-                return True
-            self.executor.spin_once(timeout_sec=0.05)
-        return until is None
+        return spin_for(self.executor, seconds, until)
 
     def recorded_by(self, name: str) -> bool:
         """Whether node `name` subscribes to every topic that has a publisher other than it (the whole graph)."""
@@ -96,11 +80,11 @@ def window(observer: Observer, seconds: float, pids: dict[str, int]) -> dict:
     """Ticks/s and CPU us per tick of each process over `seconds` (between the first and last tick counts)."""
     observer.ticks.clear()
     observer.spin_for(seconds + 1.0, until=lambda: observer.ticks)
-    cpu_before = {name: tree_cpu_seconds(pid) for name, pid in pids.items()}
+    cpu_before = {name: process_cpu_seconds(pid) for name, pid in pids.items()}
     (t0, n0) = observer.ticks[-1]
     observer.spin_for(seconds)
     (t1, n1) = observer.ticks[-1]
-    cpu = {name: tree_cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
+    cpu = {name: process_cpu_seconds(pid) - cpu_before[name] for name, pid in pids.items()}
     return {"ticks_per_s": (n1 - n0) / (t1 - t0), "cpu_us_per_tick": {k: v / (n1 - n0) * 1e6 for k, v in cpu.items()}}
 
 
@@ -116,7 +100,7 @@ def lost_ticks(path: Path) -> int:
     start = max(times[0] for times in log_times.values())
     end = min(times[-1] for times in log_times.values())
     counts = [sum(start <= t <= end for t in times) for times in log_times.values()]
-    return max(counts) - min(counts) - 1 if max(counts) - min(counts) > 1 else 0
+    return max(0, max(counts) - min(counts) - 1)
 
 
 def recording_counts(path: Path) -> dict[str, int]:
