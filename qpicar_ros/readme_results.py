@@ -14,7 +14,9 @@ import os
 import sys
 from pathlib import Path
 
+from qpicar_ros import params
 from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.node_params import RecorderParams
 from qpicar_ros.results_report import (
     REPORT_TABLE1,
     beats,
@@ -94,7 +96,7 @@ def _lockstep_line(runs: list[dict]) -> list[str]:
 def _span(values, number: str = "{:.0f}") -> str:
     values = sorted(values)
     low, high = (number.format(v) for v in (values[0], values[-1]))
-    return low if low == high else f"{low}-{high}"
+    return low if low == high else f"{low} to {high}"
 
 
 def load_bench(bench_dir: Path) -> dict[str, dict]:
@@ -153,21 +155,27 @@ def _sim_lines(numbers: dict) -> list[str]:
 
 
 def _graph_record_lines(numbers: dict) -> list[str]:
-    rounds = numbers["rounds"]
-    low, high = numbers["mean_change_ci"]
-    changes = [r["recording"]["ticks_per_s"] / r["without"]["ticks_per_s"] - 1 for r in rounds]
+    rounds, arms = numbers["rounds"], numbers["reliabilities"]
+    default = params.defaults(RecorderParams)["reliability"]
     alone = [sum(r["without"]["cpu_us_per_tick"].values()) for r in rounds]
-    graph = [sum(v for k, v in r["recording"]["cpu_us_per_tick"].items() if k != "recorder") for r in rounds]
-    recorder = [r["recording"]["cpu_us_per_tick"]["recorder"] for r in rounds]
-    return [f"What recording every topic costs the full training graph (sim, discretiser, recovery, agent: "
-            f"{numbers['algorithm']}, each its own process, lockstep): one run of the graph, {len(rounds)} pairs of "
-            f"{numbers['seconds']:g}-s windows without and with the recorder node (`record:=true`'s node, started "
-            f"and stopped between windows): median {numbers['median_without_ticks_per_s']:,.0f} ticks/s without, "
-            f"{numbers['median_recording_ticks_per_s']:,.0f} with; change per round: mean "
-            f"{numbers['mean_change']:+.1%} (95% bootstrap CI {low:+.1%} to {high:+.1%}; target >= -10%), single "
-            f"rounds {_span(changes, '{:+.0%}')}. CPU per tick: the graph's own {_span(alone)} us without, "
-            f"{_span(graph)} us with, the recorder's {_span(recorder)} us; ticks missing from the recordings: "
-            f"{numbers['ticks_lost']}."]
+    lines = [f"What recording every topic costs the full training graph (sim, discretiser, recovery, agent: "
+             f"{numbers['algorithm']}, each its own process, lockstep): one run of the graph, {len(rounds)} rounds, "
+             f"each a {numbers['seconds']:g}-s window without the recorder node and one with it at each reliability "
+             f"(`record:=true`'s node, started and stopped between windows; the order turns each round). Median "
+             f"{numbers['median_ticks_per_s']['without']:,.0f} ticks/s without; the graph's own CPU per tick "
+             f"{_span(alone)} us. Target: recording costs no more than 10 % of ticks/s.", "",
+             "| recorder `reliability` | median ticks/s | change per round: mean (95% bootstrap CI) | single rounds "
+             "| CPU us per tick: graph / recorder | ticks missing from the recordings |", "|---|---|---|---|---|---|"]
+    for arm in arms:
+        changes = [r[arm]["ticks_per_s"] / r["without"]["ticks_per_s"] - 1 for r in rounds]
+        graph = [sum(v for k, v in r[arm]["cpu_us_per_tick"].items() if k != "recorder") for r in rounds]
+        recorder = [r[arm]["cpu_us_per_tick"]["recorder"] for r in rounds]
+        low, high = numbers["change"][arm]["ci"]
+        lines.append(f"| {arm}{' (default)' if arm == default else ''} | {numbers['median_ticks_per_s'][arm]:,.0f} "
+                     f"| {numbers['change'][arm]['mean']:+.1%} ({low:+.1%} to {high:+.1%}) "
+                     f"| {_span(changes, '{:+.0%}')} | {_span(graph)} / {_span(recorder)} "
+                     f"| {numbers['ticks_lost'][arm]} |")
+    return lines
 
 
 def _record_lines(numbers: dict) -> list[str]:

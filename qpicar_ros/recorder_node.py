@@ -16,8 +16,8 @@ from qpicar_ros.node_params import RecorderParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import user_data_dir
 from qpicar_ros.recording import McapRecording
-from qpicar_ros.ros_wiring import OK, Diagnostics, declare_params, diagnostic_status
-from qpicar_ros.topic_recorder import TopicRecorder
+from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
+from qpicar_ros.topic_recorder import TopicRecorder, losses
 
 DIAGNOSTICS_PERIOD = 1.0  # wall s
 
@@ -32,16 +32,22 @@ class RecorderNode(Node):
         path = config.output or str(user_data_dir() / "recordings" / f"{time.strftime('%Y%m%d-%H%M%S')}.mcap")
         self.recording = McapRecording(path, overwrite=config.overwrite, compression=config.compression)
         self.recorder = TopicRecorder(self, self.recording, topics or None,
-                                      use_sim_time=self.get_parameter("use_sim_time").value)
+                                      use_sim_time=self.get_parameter("use_sim_time").value,
+                                      reliability=config.reliability)
         self.get_logger().info(f"recording {', '.join(topics) or 'every topic'} to {path}")
         self.diagnostics = Diagnostics(self)
         # Wall time: a recorder on a stalled /clock must still say it is alive.
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _publish_diagnostics(self) -> None:
+        lost, queue_full = sum(self.recorder.lost.values()), sum(self.recorder.queue_full.values())
+        message = f"recording to {self.recording.path}"
+        if lost or queue_full:
+            message += f"; {losses(self.recorder)}"
         self.diagnostics.publish([diagnostic_status(
-            f"{self.get_name()}: recording", OK, f"recording to {self.recording.path}",
-            {"messages": self.recording.message_count, "topics": len(self.recorder.topics)})])
+            f"{self.get_name()}: recording", WARN if lost or queue_full else OK, message,
+            {"messages": self.recording.message_count, "topics": len(self.recorder.topics),
+             "lost": lost, "queue_full": queue_full})])
 
     def destroy_node(self):
         if not self.recording.closed:
@@ -49,7 +55,7 @@ class RecorderNode(Node):
                 self.recorder.take()  # what arrived since the last batch
                 path = self.recording.close()
                 self.get_logger().info(f"{path}: {self.recording.message_count} messages on "
-                                       f"{len(self.recorder.topics)} topics")
+                                       f"{len(self.recorder.topics)} topics; {losses(self.recorder)}")
             except FileExistsError as err:
                 self.get_logger().error(str(err))
         return super().destroy_node()

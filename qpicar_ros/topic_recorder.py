@@ -12,10 +12,23 @@ dozens. Each message is logged at the time it was received and published (the mi
 timestamps, as rosbag2 writes them), not at the time it was taken. Each topic is subscribed once a publisher of
 it exists, with the QoS the publishers offer (reliable / transient local only if all of them offer it, as
 rosbag2 does) and a deep queue (QUEUE_DEPTH messages a topic: seconds of a lockstep graph between two takes).
+
+Reliability (RELIABILITIES): `best_effort` (the default) subscribes best-effort to every volatile topic; latched
+ones stay reliable, as a late joiner gets a latched message only over the reliable protocol. On one machine a
+reliable reader re-sends nothing that matters: a reader that falls behind loses what its writers' histories (10
+messages here) no longer hold either way (scratch probe, 3,400 messages, the reader stopped for 3,000: 2,490
+lost best-effort, 2,489 reliable), while its acknowledgements cost every publisher of the training graph CPU
+on each message. `match` takes the publishers' reliability, as `ros2 bag record`: for a recording made over a
+network, which drops packets a reliable writer re-sends. Either way nothing is lost unseen: the middleware's
+message-lost events count each message a writer sent that the recorder never got (`lost`), and a take that
+finds a topic's queue full counts it in `queue_full` (older messages may have been dropped without an event).
 """
+
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import QoSSubscriptionEventType, SubscriptionEventCallbacks
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -27,6 +40,7 @@ QUEUE_DEPTH = 1000
 TAKE_PERIOD = 0.05  # wall s between batches
 DISCOVERY_PERIOD = 0.1  # wall s between looks for new topics
 CLOCK_TOPIC = "/clock"
+RELIABILITIES = ("best_effort", "match")
 
 
 class TakenInBatches(CallbackGroup):
@@ -56,18 +70,22 @@ class SimTimeAtReceipt:
 
 class TopicRecorder:
     def __init__(self, node, recording: McapRecording, topics=None, use_sim_time: bool = False,
-                 include_hidden: bool = False):
+                 include_hidden: bool = False, reliability: str = "best_effort"):
+        if reliability not in RELIABILITIES:
+            raise ValueError(f"reliability {reliability!r} is not one of {', '.join(RELIABILITIES)}")
         self.node = node
+        self.reliability = reliability
         self.recording = recording
         self.wanted = None if topics is None else {resolve_topic(t) for t in topics}
         self.include_hidden = include_hidden
         self.skipped: dict[str, str] = {}  # topic -> why it is not recorded
-        self._subscriptions = {}  # topic -> (subscription, channel id; None: /clock, read for the sim time only)
+        self.lost: dict[str, int] = {}  # topic -> messages its writers sent that never arrived (middleware events)
+        self.queue_full: dict[str, int] = {}  # topic -> takes that found its queue full (older ones dropped unseen)
+        self._subscriptions: dict[str, Subscribed] = {}
         self._group = TakenInBatches()
         self._sim_time = SimTimeAtReceipt() if use_sim_time else None
         if use_sim_time and not self._wants(CLOCK_TOPIC):
-            self._subscriptions[CLOCK_TOPIC] = (node.create_subscription(
-                ClockMsg, CLOCK_TOPIC, lambda _: None, QUEUE_DEPTH, raw=True, callback_group=self._group), None)
+            self._subscriptions[CLOCK_TOPIC] = Subscribed(node, ClockMsg, CLOCK_TOPIC, QUEUE_DEPTH, self._group, None)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.take_timer = node.create_timer(TAKE_PERIOD, self.take, clock=steady)
         self.timer = node.create_timer(DISCOVERY_PERIOD, self.discover, clock=steady)
@@ -75,18 +93,14 @@ class TopicRecorder:
 
     @property
     def topics(self) -> list[str]:
-        return sorted(t for t, (_, channel) in self._subscriptions.items() if channel is not None)
+        return sorted(t for t, subscribed in self._subscriptions.items() if subscribed.channel is not None)
 
     def take(self) -> int:
         """Write every message received since the last take, in the order received; returns how many."""
         batch = []
-        for topic, (subscription, channel) in self._subscriptions.items():
-            clock = topic == CLOCK_TOPIC
-            with subscription.handle:
-                # The take rclpy's executor and wait_for_message make; still valid after the context's shutdown.
-                while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
-                    data, info = taken
-                    batch.append((info["received_timestamp"], info["source_timestamp"], clock, channel, data))
+        for topic, subscribed in self._subscriptions.items():
+            taken = subscribed.take_into(batch, topic == CLOCK_TOPIC)
+            self._count_losses(topic, subscribed, taken)
         batch.sort(key=lambda message: message[0])
         write, sim_time = self.recording.write, self._sim_time
         for received_ns, published_ns, clock, channel, data in batch:
@@ -124,14 +138,63 @@ class TopicRecorder:
             return self._skip(topic, f"type {type_name} not available here ({err})")
         qos = subscriber_qos(self.node, topic)
         qos.depth = QUEUE_DEPTH
+        if self.reliability == "best_effort" and qos.durability == DurabilityPolicy.VOLATILE:
+            qos.reliability = ReliabilityPolicy.BEST_EFFORT
         channel = self.recording.add_topic(topic, type_name, definition, offered_qos_yaml(publishers))
-        self._subscriptions[topic] = (self.node.create_subscription(
-            cls, topic, lambda _: None, qos, raw=True, callback_group=self._group), channel)
-        self.node.get_logger().info(f"recording {topic} [{type_name}]")
+        self._subscriptions[topic] = Subscribed(self.node, cls, topic, qos, self._group, channel)
+        self.node.get_logger().info(f"recording {topic} [{type_name}, {qos.reliability.name.lower()}]")
+
+    def _count_losses(self, topic: str, subscribed: "Subscribed", taken: int) -> None:
+        if taken >= QUEUE_DEPTH:
+            self.queue_full[topic] = self.queue_full.get(topic, 0) + 1
+            self.node.get_logger().warning(f"{topic}: the queue was full ({QUEUE_DEPTH}); messages may be lost",
+                                           throttle_duration_sec=5.0)
+        if lost := subscribed.lost_since_last():
+            self.lost[topic] = self.lost.get(topic, 0) + lost
+            self.node.get_logger().warning(f"{topic}: {lost} messages lost (the recorder fell behind)",
+                                           throttle_duration_sec=5.0)
 
     def _skip(self, topic: str, why: str) -> None:
         self.skipped[topic] = why
         self.node.get_logger().warning(f"not recording {topic}: {why}")
+
+
+class Subscribed:
+    """One topic's raw subscription (in TakenInBatches), its channel in the recording (None: /clock, read for the
+    sim time only) and its message-lost status. The status is read at each take, not waited on: event handlers in
+    the executor's wait set made each of its wake-ups ~15 us a topic dearer (scratch probe: 19 topics, 0.57 ->
+    0.85 ms a spin). It is rclpy's own handler, so it goes with the subscription when the node is destroyed."""
+
+    def __init__(self, node, msg_type, topic: str, qos, group: CallbackGroup, channel):
+        self.subscription = node.create_subscription(
+            msg_type, topic, lambda _: None, qos, raw=True, callback_group=group,
+            event_callbacks=SubscriptionEventCallbacks(message_lost=lambda _: None))
+        self.channel = channel
+        self._lost = next(h for h in self.subscription.event_handlers
+                          if h.event_type == QoSSubscriptionEventType.RCL_SUBSCRIPTION_MESSAGE_LOST)
+
+    def take_into(self, batch: list, clock: bool) -> int:
+        """Append (received ns, published ns, clock, channel, data) for each message waiting; returns how many."""
+        subscription, channel, before = self.subscription, self.channel, len(batch)
+        with subscription.handle:
+            # The take rclpy's executor and wait_for_message make; still valid after the context's shutdown.
+            while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+                data, info = taken
+                batch.append((info["received_timestamp"], info["source_timestamp"], clock, channel, data))
+        return len(batch) - before
+
+    def lost_since_last(self) -> int:
+        """Messages the middleware saw sent and never delivered since the last call (its sequence-number gaps)."""
+        self._lost._ready_to_take_data = True  # what a wait set would set; the status is current without one
+        status = self._lost.take_data()
+        return status.total_count_change if status is not None else 0
+
+
+def losses(recorder: TopicRecorder) -> str:
+    """One line: what the recorder lost, per topic ("none lost" when nothing)."""
+    parts = [f"{topic} {n} lost" for topic, n in sorted(recorder.lost.items())]
+    parts += [f"{topic} queue full {n} times" for topic, n in sorted(recorder.queue_full.items())]
+    return ", ".join(parts) or "none lost"
 
 
 def offered_qos_yaml(publishers) -> str:

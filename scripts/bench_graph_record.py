@@ -1,12 +1,14 @@
 #!/usr/bin/env python3
 """What recording every topic costs the full training graph: its ticks/s without and with the recorder node.
 
-    .venv/bin/python scripts/bench_graph_record.py [--rounds 20] [--seconds 6] [--algorithm qlearning] [--json FILE]
+    .venv/bin/python scripts/bench_graph_record.py [--rounds 20] [--seconds 6] [--algorithm qlearning]
+        [--reliability best_effort match] [--json FILE]
 
 One run of the sim graph (sim, discretiser, recovery, agent: `qpicar launch sim`, each node its own process,
 lockstep, learning) in a ROS domain of its own. While it trains, windows without and with the recorder
 alternate: the recorder node (what `record:=true` adds; every topic) is started, measured once it subscribes to
-every topic of the graph, and stopped with Ctrl-C before the next window without it. Side by side in one run,
+every topic of the graph, and stopped with Ctrl-C before the next window. Each round holds a window without it
+and one with it at each --reliability (its parameter), in an order that turns each round. Side by side in one run,
 a slow drift of the machine's speed hits both alike, which separate runs of the graph would not ensure (their
 rates ranged 215-323 ticks/s over 28 launches here). Ticks come from the sim's /diagnostics (its tick count,
 once a wall second); CPU from /proc, per process. Each recording is checked for loss: the sim's per-tick topics
@@ -32,6 +34,7 @@ from qpicar_ros import launcher, ros_env  # noqa: E402
 from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
 from qpicar_ros.stats import bootstrap_ci  # noqa: E402
+from qpicar_ros.topic_recorder import RELIABILITIES  # noqa: E402
 
 # The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).
 PER_TICK_TOPICS = ["/clock", *(f"/{s.topic}" for s in SONARS), f"/{SONAR_SET_TOPIC}", "/sim/odom", "/sim/contact"]
@@ -111,10 +114,12 @@ def recording_counts(path: Path) -> dict[str, int]:
     return {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
 
 
-def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], out: Path, env: dict) -> dict:
+def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], out: Path, env: dict,
+                    reliability: str) -> dict:
     """One window with the recorder node running (started before, stopped after it); its recording checked."""
     recorder = subprocess.Popen([sys.executable, "-m", "qpicar_ros.recorder_node", "--ros-args", "-p",
-                                 f"output:={out}"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 f"output:={out}", "-p", f"reliability:={reliability}"],
+                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         if not observer.spin_for(30.0, until=lambda: observer.recorded_by("recorder")):
             raise RuntimeError("the recorder did not subscribe to every topic within 30 s")
@@ -129,7 +134,7 @@ def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], ou
     return measured
 
 
-def bench(rounds: int, seconds: float, algorithm: str) -> list[dict]:
+def bench(rounds: int, seconds: float, algorithm: str, reliabilities: list[str]) -> list[dict]:
     data = Path(tempfile.mkdtemp(prefix="qpicar_bench_record_"))
     env = ros_env.isolated_env(dict(os.environ, QPICAR_DATA_DIR=str(data)))
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]  # the observer's domain is the graph's
@@ -142,25 +147,35 @@ def bench(rounds: int, seconds: float, algorithm: str) -> list[dict]:
         observer.spin_for(10.0)  # start-up (imports, the first episodes) out of the measurement
         results = []
         for k in range(rounds):
-            without = window(observer, seconds, pids)
-            observer.spin_for(SETTLE_S)
-            recording = recorded_window(observer, seconds, pids, data / f"round{k}.mcap", env)
-            observer.spin_for(SETTLE_S)  # the recorder's exit stays out of the next window
+            arms = [None, *reliabilities]
+            arms = arms[k % len(arms):] + arms[:k % len(arms)]  # each arm first, second, ... as often
+            result = {}
+            for arm in arms:
+                if arm is None:
+                    result["without"] = window(observer, seconds, pids)
+                else:
+                    result[arm] = recorded_window(observer, seconds, pids, data / f"round{k}_{arm}.mcap", env, arm)
+                observer.spin_for(SETTLE_S)  # a recorder's exit stays out of the next window
             if not graph.alive():
                 raise RuntimeError(f"the graph stopped: {graph.returncodes()}")
-            results.append({"without": without, "recording": recording})
-            ratio = recording["ticks_per_s"] / without["ticks_per_s"] - 1
-            print(f"round {k + 1}: without {without['ticks_per_s']:,.0f} ticks/s, recording every topic "
-                  f"{recording['ticks_per_s']:,.0f} ticks/s ({ratio:+.1%}); graph CPU "
-                  f"{loop_cpu(without):,.0f} -> {loop_cpu(recording):,.0f} us/tick, the recorder's "
-                  f"{recording['cpu_us_per_tick']['recorder']:,.0f}; {recording['messages']} messages on "
-                  f"{recording['topics']} topics, ticks lost {recording['lost']}",
-                  flush=True)
+            results.append(result)
+            print(f"round {k + 1}: without {result['without']['ticks_per_s']:,.0f} ticks/s, graph CPU "
+                  f"{loop_cpu(result['without']):,.0f} us/tick", flush=True)
+            for arm in reliabilities:
+                r = result[arm]
+                print(f"  recording every topic, {arm}: {r['ticks_per_s']:,.0f} ticks/s "
+                      f"({change(result, arm):+.1%}); graph CPU {loop_cpu(r):,.0f} us/tick, the recorder's "
+                      f"{r['cpu_us_per_tick']['recorder']:,.0f}; {r['messages']} messages on {r['topics']} topics, "
+                      f"ticks lost {r['lost']}", flush=True)
         return results
     finally:
         graph.stop(timeout=20.0)
         observer.close()
         shutil.rmtree(data, ignore_errors=True)
+
+
+def change(result: dict, arm: str) -> float:
+    return result[arm]["ticks_per_s"] / result["without"]["ticks_per_s"] - 1
 
 
 def loop_cpu(measured: dict) -> float:
@@ -173,21 +188,25 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=20, help="pairs of windows without / with the recorder")
     parser.add_argument("--seconds", type=float, default=6.0, help="wall s of each window")
     parser.add_argument("--algorithm", default="qlearning", choices=["qlearning", "dqn"])
+    parser.add_argument("--reliability", nargs="+", default=list(RELIABILITIES), choices=RELIABILITIES,
+                        help="the recorder's reliability parameter: one window each a round")
     parser.add_argument("--json", type=Path, help="write the numbers and run info here")
     parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
-    results = bench(args.rounds, args.seconds, args.algorithm)
-    ratios = [r["recording"]["ticks_per_s"] / r["without"]["ticks_per_s"] - 1 for r in results]
-    without = statistics.median(r["without"]["ticks_per_s"] for r in results)
-    recording = statistics.median(r["recording"]["ticks_per_s"] for r in results)
-    low, high = bootstrap_ci(ratios)
-    print(f"{len(results)} rounds: median without {without:,.0f} ticks/s, recording {recording:,.0f} ticks/s; change "
-          f"per round: mean {statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
+    results = bench(args.rounds, args.seconds, args.algorithm, args.reliability)
+    median = {arm: statistics.median(r[arm]["ticks_per_s"] for r in results) for arm in ["without", *args.reliability]}
+    changes = {}
+    print(f"{len(results)} rounds: median without {median['without']:,.0f} ticks/s")
+    for arm in args.reliability:
+        ratios = [change(r, arm) for r in results]
+        low, high = bootstrap_ci(ratios)
+        changes[arm] = {"mean": statistics.mean(ratios), "ci": [low, high]}
+        print(f"  recording, {arm}: median {median[arm]:,.0f} ticks/s; change per round: mean "
+              f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
     write_record(args.json, "graph_record", {
-        "algorithm": args.algorithm, "seconds": args.seconds, "rounds": results,
-        "median_without_ticks_per_s": without, "median_recording_ticks_per_s": recording,
-        "mean_change": statistics.mean(ratios), "mean_change_ci": [low, high],
-        "ticks_lost": sum(r["recording"]["lost"] for r in results)}, args.quick)
+        "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability, "rounds": results,
+        "median_ticks_per_s": median, "change": changes,
+        "ticks_lost": {arm: sum(r[arm]["lost"] for r in results) for arm in args.reliability}}, args.quick)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 Ctrl-C. Every recording is read back with rosbags, a reader independent of the `mcap` library that wrote it
 (it decodes from the message definitions stored in the file, not from the installed message packages)."""
 import os
+import re
 import signal
 import statistics
 import subprocess
@@ -14,6 +15,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
@@ -264,3 +266,42 @@ def test_launch_with_record_true_adds_the_recorder_node(capsys, tmp_path):
     assert qpicar(["launch", "--dry-run", "sim", f"recorder.output:={out}"]) == 2  # no recorder in the graph
     assert qpicar(["launch", "--dry-run", "sim", "record:=false"]) == 0
     assert "recorder --ros-args" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("reliability", ["best_effort", "match"])
+def test_a_recorder_that_falls_behind_counts_every_message_it_lost(ros_context, executor, spin_until, tmp_path,
+                                                                   reliability):
+    # The recorder stopped (SIGSTOP) while 3,000 messages go out: its middleware queue overflows and it gets
+    # only what its writer still holds. The middleware's message-lost count names all the rest, best-effort or
+    # reliable: every message sent is in the file or in the count, and the summary says which topic lost them.
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    node = Node("talker", context=ros_context)
+    pub = node.create_publisher(String, "chatter", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    executor.add_node(node)
+    path = tmp_path / "lost.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "qpicar_ros.cli", "record", "chatter", "-o", str(path),
+                             "--reliability", reliability], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sent = 0
+    try:
+        assert spin_until(lambda: pub.get_subscription_count() == 1, timeout=30.0), "the recorder never came"
+        message = String(data="x" * 100)
+        for burst, stopped in ((100, False), (3000, True), (100, False)):
+            if stopped:
+                proc.send_signal(signal.SIGSTOP)
+            for _ in range(burst):
+                pub.publish(message)
+                sent += 1
+            proc.send_signal(signal.SIGCONT)
+            assert pub.wait_for_all_acked(Duration(seconds=10)) or reliability == "best_effort"
+            executor.spin_once(timeout_sec=0.5)  # best-effort: no acknowledgement to wait on; let the last arrive
+        proc.send_signal(signal.SIGINT)
+        out = proc.communicate(timeout=20)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    recorded = read_back(path)["_connections"][0][2]
+    lost = int(re.search(r"/chatter (\d+) lost", out).group(1))
+    assert lost > 2000 and recorded + lost == sent, out

@@ -16,7 +16,7 @@ from rclpy.executors import ExternalShutdownException
 
 from qpicar_ros.commands.topics import probe_node, resolve_topic
 from qpicar_ros.recording import COMPRESSIONS, McapRecording
-from qpicar_ros.topic_recorder import TopicRecorder
+from qpicar_ros.topic_recorder import RELIABILITIES, TopicRecorder, losses
 
 
 def register(subparsers) -> None:
@@ -32,6 +32,9 @@ def register(subparsers) -> None:
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock instead of the wall clock")
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="chunk compression")
     p.add_argument("--include-hidden", action="store_true", help="with no TOPIC: also hidden topics (_name)")
+    p.add_argument("--reliability", choices=RELIABILITIES, default="best_effort",
+                   help="best_effort (default): best-effort subscriptions to volatile topics, latched ones reliable; "
+                        "match: the publishers' reliability, as ros2 bag record (over a network)")
     p.set_defaults(func=run)
 
 
@@ -43,16 +46,16 @@ def run(args) -> int:
         return 1
     try:
         with recording:  # closed (index, summary, final name) however the loop below ends
-            recorded, skipped = record(recording, args)
+            recorder = record(recording, args)
     except FileExistsError as err:
         print(f"qpicar record: {err}", file=sys.stderr)
         return 1
-    print(summary(recording, recorded, skipped, args.topics))
+    print(summary(recording, recorder, args.topics))
     return 0
 
 
-def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
-    """Spin a recorder until the duration ends or Ctrl-C / SIGTERM; returns the topics recorded and skipped.
+def record(recording: McapRecording, args) -> TopicRecorder:
+    """Spin a recorder until the duration ends or Ctrl-C / SIGTERM; returns it (what it recorded, skipped, lost).
 
     Ctrl-C and SIGTERM only set a flag (installed before rclpy's handlers, which chain to it): a KeyboardInterrupt
     raised inside a subscription callback could stop the MCAP writer in the middle of a record and corrupt the
@@ -66,10 +69,10 @@ def record(recording: McapRecording, args) -> tuple[list[str], dict[str, str]]:
             signal.signal(sig, handler)
 
 
-def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> tuple[list[str], dict[str, str]]:
+def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> TopicRecorder:
     with probe_node("record") as (node, executor):
         recorder = TopicRecorder(node, recording, args.topics or None, use_sim_time=args.use_sim_time,
-                                 include_hidden=args.include_hidden)
+                                 include_hidden=args.include_hidden, reliability=args.reliability)
         print(f"qpicar record: recording {', '.join(args.topics) or 'all topics'} to {args.output}; Ctrl-C stops",
               file=sys.stderr, flush=True)
         deadline = math.inf if args.duration is None else time.monotonic() + args.duration
@@ -79,13 +82,15 @@ def _spin_recorder(recording: McapRecording, args, stop: threading.Event) -> tup
         except ExternalShutdownException:  # rclpy's own handler shut the context down: between callbacks
             pass
         recorder.take()  # what arrived since the last batch
-        return recorder.topics, dict(recorder.skipped)
+        return recorder
 
 
-def summary(recording: McapRecording, recorded, skipped, wanted) -> str:
-    lines = [f"{recording.path}: {recording.message_count} messages on {len(recorded)} topics"]
+def summary(recording: McapRecording, recorder: TopicRecorder, wanted) -> str:
+    recorded, skipped = recorder.topics, recorder.skipped
+    lines = [f"{recording.path}: {recording.message_count} messages on {len(recorded)} topics; {losses(recorder)}"]
     for topic in recorded:
-        lines.append(f"  {topic:<30} [{recording.types[topic]}]  {recording.counts[recording.channels[topic]]}")
+        lost = f", {recorder.lost[topic]} lost" if recorder.lost.get(topic) else ""
+        lines.append(f"  {topic:<30} [{recording.types[topic]}]  {recording.counts[recording.channels[topic]]}{lost}")
     for topic, why in sorted(skipped.items()):
         lines.append(f"  {topic:<30} not recorded: {why}")
     missing = sorted({resolve_topic(t) for t in wanted} - set(recorded) - set(skipped))
