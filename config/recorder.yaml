@@ -4,5 +4,5 @@ recorder:
     output: ""          # MCAP file; empty: <data dir>/recordings/<date-time>.mcap (never overwritten)
     overwrite: false
     compression: zstd   # zstd | lz4 | none
-    reliability: best_effort   # best_effort | match (the publishers' own, as ros2 bag record: over a network)
+    reliability: match  # match (the publishers', as ros2 bag record) | best_effort (volatile topics; a little cheaper)
     # topics: [sonar/front, sim/odom]   # leave out for every topic

@@ -83,8 +83,8 @@ class RecorderParams:
     output: str = params.field("", "MCAP file to write (empty: <data dir>/recordings/<date-time>.mcap)")
     overwrite: bool = params.field(False, "replace the output if it exists")
     compression: str = params.field("zstd", "chunk compression", choices=("lz4", "none", "zstd"))
-    reliability: str = params.field("best_effort", "best_effort: best-effort subscriptions to volatile topics "
-                                    "(latched ones reliable); match: the publishers' reliability, as ros2 bag "
-                                    "record, for a recording made over a network", choices=("best_effort", "match"))
+    reliability: str = params.field("match", "match: the publishers' reliability, as ros2 bag record; "
+                                    "best_effort: best-effort subscriptions to volatile topics (latched ones "
+                                    "reliable), a little cheaper for the graph", choices=("best_effort", "match"))
     topics: tuple[str, ...] = params.field((), "topics to record (empty: every topic, also those that appear later)",
                                            array=str)

@@ -1,7 +1,7 @@
 """Live topics into an McapRecording: raw CDR subscriptions on an rclpy node (the thin ROS side of recording).
 
     recorder = TopicRecorder(node, recording, topics=None)   # None: every topic, as `ros2 bag record -a`
-    ... spin the node's executor: a 0.05 s wall timer takes what arrived, a 0.1 s one picks up new topics ...
+    ... spin the node's executor: a 0.1 s wall timer takes what arrived and picks up new topics ...
     recorder.take()                                           # the rest, before recording.close()
 
 Messages arrive as the serialized bytes rclpy received (subscription raw=True): nothing is decoded or
@@ -13,15 +13,14 @@ timestamps, as rosbag2 writes them), not at the time it was taken. Each topic is
 it exists, with the QoS the publishers offer (reliable / transient local only if all of them offer it, as
 rosbag2 does) and a deep queue (QUEUE_DEPTH messages a topic: seconds of a lockstep graph between two takes).
 
-Reliability (RELIABILITIES): `best_effort` (the default) subscribes best-effort to every volatile topic; latched
-ones stay reliable, as a late joiner gets a latched message only over the reliable protocol. On one machine a
-reliable reader re-sends nothing that matters: a reader that falls behind loses what its writers' histories (10
-messages here) no longer hold either way (scratch probe, 3,400 messages, the reader stopped for 3,000: 2,490
-lost best-effort, 2,489 reliable), while its acknowledgements cost every publisher of the training graph CPU
-on each message. `match` takes the publishers' reliability, as `ros2 bag record`: for a recording made over a
-network, which drops packets a reliable writer re-sends. Either way nothing is lost unseen: the middleware's
-message-lost events count each message a writer sent that the recorder never got (`lost`), and a take that
-finds a topic's queue full counts it in `queue_full` (older messages may have been dropped without an event).
+Reliability (RELIABILITIES): `match` (the default) is the publishers', as above. `best_effort` subscribes
+best-effort to every volatile topic (latched ones stay reliable: a late joiner gets a latched message only over
+the reliable protocol). On one machine a reliable reader that falls behind gets little more: what its writers'
+histories (10 messages here) no longer hold is gone either way (scratch probe, 3,400 messages, the reader
+stopped for 3,000: 2,490 lost best-effort, 2,489 reliable); best-effort spares the acknowledgements, ~6 % of
+the recorder's CPU in the training graph (README, "Benchmarks"). Either way nothing is lost unseen: the
+middleware's message-lost status counts each message a writer sent that the recorder never got (`lost`), and a
+take that finds a topic's queue full counts it in `queue_full` (older messages may have gone without a count).
 """
 
 from rclpy.callback_groups import CallbackGroup
@@ -37,10 +36,12 @@ from qpicar_ros.msgdefs import DefinitionNotFound, full_definition
 from qpicar_ros.recording import McapRecording
 
 QUEUE_DEPTH = 1000
-TAKE_PERIOD = 0.05  # wall s between batches
-DISCOVERY_PERIOD = 0.1  # wall s between looks for new topics
+# Wall s between batches, each also a look for new topics. One timer, woken 10 times a second: each wake-up of
+# rclpy's executor costs ~0.5 ms here, so an idle recorder woken ~31 times a second (a take every 0.05 s,
+# discovery every 0.1 s) used 17 ms of CPU a second, a fifth of what it used recording the training graph.
+TAKE_PERIOD = 0.1
 CLOCK_TOPIC = "/clock"
-RELIABILITIES = ("best_effort", "match")
+RELIABILITIES = ("match", "best_effort")
 
 
 class TakenInBatches(CallbackGroup):
@@ -70,7 +71,7 @@ class SimTimeAtReceipt:
 
 class TopicRecorder:
     def __init__(self, node, recording: McapRecording, topics=None, use_sim_time: bool = False,
-                 include_hidden: bool = False, reliability: str = "best_effort"):
+                 include_hidden: bool = False, reliability: str = "match"):
         if reliability not in RELIABILITIES:
             raise ValueError(f"reliability {reliability!r} is not one of {', '.join(RELIABILITIES)}")
         self.node = node
@@ -86,14 +87,17 @@ class TopicRecorder:
         self._sim_time = SimTimeAtReceipt() if use_sim_time else None
         if use_sim_time and not self._wants(CLOCK_TOPIC):
             self._subscriptions[CLOCK_TOPIC] = Subscribed(node, ClockMsg, CLOCK_TOPIC, QUEUE_DEPTH, self._group, None)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.take_timer = node.create_timer(TAKE_PERIOD, self.take, clock=steady)
-        self.timer = node.create_timer(DISCOVERY_PERIOD, self.discover, clock=steady)
+        self.timer = node.create_timer(TAKE_PERIOD, self._take_and_discover,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.discover()
 
     @property
     def topics(self) -> list[str]:
         return sorted(t for t, subscribed in self._subscriptions.items() if subscribed.channel is not None)
+
+    def _take_and_discover(self) -> None:
+        self.take()
+        self.discover()
 
     def take(self) -> int:
         """Write every message received since the last take, in the order received; returns how many."""

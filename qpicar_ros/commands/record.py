@@ -32,9 +32,9 @@ def register(subparsers) -> None:
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock instead of the wall clock")
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="chunk compression")
     p.add_argument("--include-hidden", action="store_true", help="with no TOPIC: also hidden topics (_name)")
-    p.add_argument("--reliability", choices=RELIABILITIES, default="best_effort",
-                   help="best_effort (default): best-effort subscriptions to volatile topics, latched ones reliable; "
-                        "match: the publishers' reliability, as ros2 bag record (over a network)")
+    p.add_argument("--reliability", choices=RELIABILITIES, default="match",
+                   help="match (default): the publishers' reliability, as ros2 bag record; best_effort: best-effort "
+                        "subscriptions to volatile topics (latched ones reliable), a little cheaper for the graph")
     p.set_defaults(func=run)
 
 
