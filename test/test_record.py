@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
@@ -230,6 +230,7 @@ def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spi
     assert spin_until(lambda: statuses, timeout=10.0)
     values = {v.key: v.value for v in statuses[-1].values}
     assert str(path) in statuses[-1].message and int(values["messages"]) > 0
+    assert statuses[-1].level == DiagnosticStatus.OK and values["lost"] == values["queue_full"] == "0"
     executor.remove_node(recorder)
     recorder.destroy_node()
     got = read_back(path)
