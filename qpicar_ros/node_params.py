@@ -11,6 +11,10 @@ from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds
 from qpicar_ros.recovery import RecoveryConfig
 
+# The recorder's subscriptions (qpicar_ros/topic_recorder.py): the publishers' reliability (the default, as
+# ros2 bag record), or best-effort.
+RELIABILITIES = ("match", "best_effort")
+
 
 @dataclass(frozen=True)
 class CmdVelParams:
@@ -83,8 +87,8 @@ class RecorderParams:
     output: str = params.field("", "MCAP file to write (empty: <data dir>/recordings/<date-time>.mcap)")
     overwrite: bool = params.field(False, "replace the output if it exists")
     compression: str = params.field("zstd", "chunk compression", choices=("lz4", "none", "zstd"))
-    reliability: str = params.field("match", "match: the publishers' reliability, as ros2 bag record; "
+    reliability: str = params.field(RELIABILITIES[0], "match: the publishers' reliability, as ros2 bag record; "
                                     "best_effort: best-effort subscriptions to volatile topics (latched ones "
-                                    "reliable), a little cheaper for the graph", choices=("best_effort", "match"))
+                                    "reliable), a little cheaper for the graph", choices=RELIABILITIES)
     topics: tuple[str, ...] = params.field((), "topics to record (empty: every topic, also those that appear later)",
                                            array=str)

@@ -14,9 +14,8 @@ import os
 import sys
 from pathlib import Path
 
-from qpicar_ros import params
 from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.node_params import RecorderParams
+from qpicar_ros.node_params import RELIABILITIES
 from qpicar_ros.results_report import (
     REPORT_TABLE1,
     beats,
@@ -156,7 +155,7 @@ def _sim_lines(numbers: dict) -> list[str]:
 
 def _graph_record_lines(numbers: dict) -> list[str]:
     rounds, arms = numbers["rounds"], numbers["reliabilities"]
-    default = params.defaults(RecorderParams)["reliability"]
+    default = RELIABILITIES[0]  # as RecorderParams
     alone = [sum(r["without"]["cpu_us_per_tick"].values()) for r in rounds]
     lines = [f"What recording every topic costs the full training graph (sim, discretiser, recovery, agent: "
              f"{numbers['algorithm']}, each its own process, lockstep): one run of the graph, {len(rounds)} rounds, "

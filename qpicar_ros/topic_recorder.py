@@ -33,6 +33,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from qpicar_ros.commands.topics import message_class, resolve_topic, subscriber_qos
 from qpicar_ros.msgdefs import DefinitionNotFound, full_definition
+from qpicar_ros.node_params import RELIABILITIES
 from qpicar_ros.recording import McapRecording
 
 QUEUE_DEPTH = 1000
@@ -41,7 +42,6 @@ QUEUE_DEPTH = 1000
 # discovery every 0.1 s) used 17 ms of CPU a second, a fifth of what it used recording the training graph.
 TAKE_PERIOD = 0.1
 CLOCK_TOPIC = "/clock"
-RELIABILITIES = ("match", "best_effort")
 
 
 class TakenInBatches(CallbackGroup):
@@ -71,7 +71,7 @@ class SimTimeAtReceipt:
 
 class TopicRecorder:
     def __init__(self, node, recording: McapRecording, topics=None, use_sim_time: bool = False,
-                 include_hidden: bool = False, reliability: str = "match"):
+                 include_hidden: bool = False, reliability: str = RELIABILITIES[0]):
         if reliability not in RELIABILITIES:
             raise ValueError(f"reliability {reliability!r} is not one of {', '.join(RELIABILITIES)}")
         self.node = node

@@ -2,7 +2,7 @@
 """What recording every topic costs the full training graph: its ticks/s without and with the recorder node.
 
     .venv/bin/python scripts/bench_graph_record.py [--rounds 20] [--seconds 6] [--algorithm qlearning]
-        [--reliability best_effort match] [--json FILE]
+        [--reliability match best_effort] [--json FILE]
 
 One run of the sim graph (sim, discretiser, recovery, agent: `qpicar launch sim`, each node its own process,
 lockstep, learning) in a ROS domain of its own. While it trains, windows without and with the recorder
@@ -33,8 +33,8 @@ from bench_sim import process_cpu_seconds  # noqa: E402
 from qpicar_ros import launcher, ros_env  # noqa: E402
 from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
+from qpicar_ros.node_params import RELIABILITIES  # noqa: E402
 from qpicar_ros.stats import bootstrap_ci  # noqa: E402
-from qpicar_ros.topic_recorder import RELIABILITIES  # noqa: E402
 
 # The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).
 PER_TICK_TOPICS = ["/clock", *(f"/{s.topic}" for s in SONARS), f"/{SONAR_SET_TOPIC}", "/sim/odom", "/sim/contact"]
@@ -185,7 +185,8 @@ def loop_cpu(measured: dict) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--rounds", type=int, default=20, help="pairs of windows without / with the recorder")
+    parser.add_argument("--rounds", type=int, default=20,
+                        help="rounds: a window without the recorder and one per --reliability")
     parser.add_argument("--seconds", type=float, default=6.0, help="wall s of each window")
     parser.add_argument("--algorithm", default="qlearning", choices=["qlearning", "dqn"])
     parser.add_argument("--reliability", nargs="+", default=list(RELIABILITIES), choices=RELIABILITIES,

@@ -296,7 +296,7 @@ def test_a_recorder_that_falls_behind_counts_every_message_it_lost(ros_context, 
                 sent += 1
             proc.send_signal(signal.SIGCONT)
             assert pub.wait_for_all_acked(Duration(seconds=10)) or reliability == "best_effort"
-            executor.spin_once(timeout_sec=0.5)  # best-effort: no acknowledgement to wait on; let the last arrive
+            executor.spin_once(timeout_sec=0.5)  # one more turn before the next burst (best-effort: nothing to wait on)
         proc.send_signal(signal.SIGINT)
         out = proc.communicate(timeout=20)[0]
     finally:

@@ -15,8 +15,9 @@ import time
 from rclpy.executors import ExternalShutdownException
 
 from qpicar_ros.commands.topics import probe_node, resolve_topic
+from qpicar_ros.node_params import RELIABILITIES
 from qpicar_ros.recording import COMPRESSIONS, McapRecording
-from qpicar_ros.topic_recorder import RELIABILITIES, TopicRecorder, losses
+from qpicar_ros.topic_recorder import TopicRecorder, losses
 
 
 def register(subparsers) -> None:
@@ -32,7 +33,7 @@ def register(subparsers) -> None:
     p.add_argument("--use-sim-time", action="store_true", help="log times from /clock instead of the wall clock")
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="chunk compression")
     p.add_argument("--include-hidden", action="store_true", help="with no TOPIC: also hidden topics (_name)")
-    p.add_argument("--reliability", choices=RELIABILITIES, default="match",
+    p.add_argument("--reliability", choices=RELIABILITIES, default=RELIABILITIES[0],
                    help="match (default): the publishers' reliability, as ros2 bag record; best_effort: best-effort "
                         "subscriptions to volatile topics (latched ones reliable), a little cheaper for the graph")
     p.set_defaults(func=run)
@@ -89,8 +90,7 @@ def summary(recording: McapRecording, recorder: TopicRecorder, wanted) -> str:
     recorded, skipped = recorder.topics, recorder.skipped
     lines = [f"{recording.path}: {recording.message_count} messages on {len(recorded)} topics; {losses(recorder)}"]
     for topic in recorded:
-        lost = f", {recorder.lost[topic]} lost" if recorder.lost.get(topic) else ""
-        lines.append(f"  {topic:<30} [{recording.types[topic]}]  {recording.counts[recording.channels[topic]]}{lost}")
+        lines.append(f"  {topic:<30} [{recording.types[topic]}]  {recording.counts[recording.channels[topic]]}")
     for topic, why in sorted(skipped.items()):
         lines.append(f"  {topic:<30} not recorded: {why}")
     missing = sorted({resolve_topic(t) for t in wanted} - set(recorded) - set(skipped))
