@@ -26,6 +26,8 @@ fi
 $py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
 $py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"
 $py -u scripts/bench_graph_record.py "${graph_record[@]}" --json "$out/graph_record.json" "${quick[@]}"
+$py -u scripts/bench_graph_record.py "${graph_record[@]}" --recorder-cpu 1 --json "$out/graph_record_own_cpu.json" \
+  "${quick[@]}"
 $py -u scripts/bench_agent.py "${agent[@]}" --json "$out/agent.json" "${quick[@]}"
 $py -u scripts/bench_sweep.py "${sweep[@]}" --json "$out/sweep.json" "${quick[@]}"
 $py -u scripts/bench_processes.py "${processes[@]}" --json "$out/processes.json" "${quick[@]}"

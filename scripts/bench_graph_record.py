@@ -2,7 +2,7 @@
 """What recording every topic costs the full training graph: its ticks/s without and with the recorder node.
 
     .venv/bin/python scripts/bench_graph_record.py [--rounds 20] [--seconds 6] [--algorithm qlearning]
-        [--reliability match best_effort] [--json FILE]
+        [--reliability match best_effort] [--recorder-cpu -1] [--json FILE]
 
 One run of the sim graph (sim, discretiser, recovery, agent: `qpicar launch sim`, each node its own process,
 lockstep, learning) in a ROS domain of its own. While it trains, windows without and with the recorder
@@ -10,9 +10,12 @@ alternate: the recorder node (what `record:=true` adds; every topic) is started,
 every topic of the graph, and stopped with Ctrl-C before the next window. Each round holds a window without it
 and one with it at each --reliability (its parameter), in an order that turns each round. Side by side in one run,
 a slow drift of the machine's speed hits both alike, which separate runs of the graph would not ensure (their
-rates ranged 215-323 ticks/s over 28 launches here). Ticks come from the sim's /diagnostics (its tick count,
-once a wall second); CPU from /proc, per process. Each recording is checked for loss: the sim's per-tick topics
-hold as many messages as each other over the span where all of them are subscribed.
+rates ranged 215-323 ticks/s over 28 launches here). With --recorder-cpu N the recorder (and the bench's own node)
+run on CPU N and the graph on the others, both arms alike: what recording costs where the recorder has a core the
+graph does not use, i.e. the graph's own share of the cost (its writers delivering to one more reader). Ticks
+come from the sim's /diagnostics (its tick count, once a wall second); CPU from /proc, per process. Each
+recording is checked for loss: the sim's per-tick topics hold as many messages as each other over the span where
+all of them are subscribed.
 """
 import argparse
 import os
@@ -134,14 +137,19 @@ def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], ou
     return measured
 
 
-def bench(rounds: int, seconds: float, algorithm: str, reliabilities: list[str]) -> list[dict]:
+def bench(rounds: int, seconds: float, algorithm: str, reliabilities: list[str], pinning=None) -> list[dict]:
+    """pinning: None, or (the graph's CPUs, the recorder's CPU)."""
     data = Path(tempfile.mkdtemp(prefix="qpicar_bench_record_"))
     env = ros_env.isolated_env(dict(os.environ, QPICAR_DATA_DIR=str(data)))
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]  # the observer's domain is the graph's
     overrides = {"agent": {"algorithm": algorithm, "checkpoint": str(data / "agent.ckpt")},
                  "recovery": {"crash_log": str(data / "crash_log.csv")}}
-    observer = Observer()
+    if pinning:  # children inherit the affinity of the thread that starts them, threads too
+        os.sched_setaffinity(0, pinning[0])
     graph = launcher.launch_graph("sim", overrides, env=env, output=None)
+    if pinning:
+        os.sched_setaffinity(0, {pinning[1]})  # the observer's threads and each recorder
+    observer = Observer()
     try:
         pids = {p.name: p.pid for p in graph.processes}
         observer.spin_for(10.0)  # start-up (imports, the first episodes) out of the measurement
@@ -191,10 +199,17 @@ def main() -> None:
     parser.add_argument("--algorithm", default="qlearning", choices=["qlearning", "dqn"])
     parser.add_argument("--reliability", nargs="+", default=list(RELIABILITIES), choices=RELIABILITIES,
                         help="the recorder's reliability parameter: one window each a round")
+    parser.add_argument("--recorder-cpu", type=int, default=-1,
+                        help="the recorder and the bench's node on this CPU, the graph on the others (-1: unpinned)")
     parser.add_argument("--json", type=Path, help="write the numbers and run info here")
     parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
     args = parser.parse_args()
-    results = bench(args.rounds, args.seconds, args.algorithm, args.reliability)
+    cpus = os.sched_getaffinity(0)
+    if args.recorder_cpu >= 0 and (args.recorder_cpu not in cpus or len(cpus) < 2):
+        parser.error(f"--recorder-cpu {args.recorder_cpu}: needs that CPU and another of {sorted(cpus)}")
+    graph_cpus = cpus - {args.recorder_cpu}
+    results = bench(args.rounds, args.seconds, args.algorithm, args.reliability,
+                    (graph_cpus, args.recorder_cpu) if args.recorder_cpu >= 0 else None)
     median = {arm: statistics.median(r[arm]["ticks_per_s"] for r in results) for arm in ["without", *args.reliability]}
     changes = {}
     print(f"{len(results)} rounds: median without {median['without']:,.0f} ticks/s")
@@ -205,7 +220,8 @@ def main() -> None:
         print(f"  recording, {arm}: median {median[arm]:,.0f} ticks/s; change per round: mean "
               f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
     write_record(args.json, "graph_record", {
-        "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability, "rounds": results,
+        "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability,
+        "recorder_cpu": args.recorder_cpu, "graph_cpus": sorted(graph_cpus), "rounds": results,
         "median_ticks_per_s": median, "change": changes,
         "ticks_lost": {arm: sum(r[arm]["lost"] for r in results) for arm in args.reliability}}, args.quick)
 
