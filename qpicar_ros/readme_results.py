@@ -183,8 +183,9 @@ def _pinning(numbers: dict) -> str:
     cpu = numbers.get("recorder_cpu", -1)
     if cpu < 0:
         return " Nothing pinned: the recorder takes its CPU from the graph's cores."
-    return (f" The graph on CPU {', '.join(map(str, numbers['graph_cpus']))}, the recorder (and the bench's node) on CPU {cpu}, "
-            "a core of its own: what is left is the graph's own share, its writers delivering to one more reader.")
+    graph = ", ".join(map(str, numbers["graph_cpus"]))
+    return (f" The graph on CPU {graph}, the recorder (and the bench's node) on CPU {cpu}, a core of its own: what "
+            "is left is the graph's own share, its writers delivering to one more reader.")
 
 
 def _record_lines(numbers: dict) -> list[str]:
