@@ -11,6 +11,7 @@ experiment or the benchmarks comes from committed files; test/test_docs.py check
 import argparse
 import json
 import os
+import statistics
 import sys
 from pathlib import Path
 
@@ -175,7 +176,19 @@ def _graph_record_lines(numbers: dict) -> list[str]:
                      f"| {numbers['change'][arm]['mean']:+.1%} ({low:+.1%} to {high:+.1%}) "
                      f"| {_span(changes, '{:+.0%}')} | {_span(graph)} / {_span(recorder)} "
                      f"| {numbers['ticks_lost'][arm]} |")
+    per_process = "; ".join(f"{arm}: {_cpu_changes(rounds, arm)}" for arm in arms)
+    lines += ["", f"Where it goes: each graph process's CPU per tick with the recorder, median change per round: "
+                  f"{per_process}."]
     return lines
+
+
+def _cpu_changes(rounds: list[dict], arm: str) -> str:
+    """Each graph process's CPU per tick with the recorder over without it: the median of the rounds' ratios."""
+    def median_change(name: str) -> float:
+        return statistics.median(r[arm]["cpu_us_per_tick"][name] / r["without"]["cpu_us_per_tick"][name] - 1
+                                 for r in rounds)
+
+    return ", ".join(f"{name} {median_change(name):+.0%}" for name in rounds[0]["without"]["cpu_us_per_tick"])
 
 
 def _pinning(numbers: dict) -> str:

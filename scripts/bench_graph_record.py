@@ -219,7 +219,8 @@ def main() -> None:
         changes[arm] = {"mean": statistics.mean(ratios), "ci": [low, high]}
         print(f"  recording, {arm}: median {median[arm]:,.0f} ticks/s; change per round: mean "
               f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
-    write_record(args.json, "graph_record", {
+    name = "graph_record" if args.recorder_cpu < 0 else "graph_record_own_cpu"  # as docs/bench names them
+    write_record(args.json, name, {
         "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability,
         "recorder_cpu": args.recorder_cpu, "graph_cpus": sorted(graph_cpus), "rounds": results,
         "median_ticks_per_s": median, "change": changes,
