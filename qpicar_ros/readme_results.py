@@ -188,7 +188,9 @@ def _cpu_changes(rounds: list[dict], arm: str) -> str:
         return statistics.median(r[arm]["cpu_us_per_tick"][name] / r["without"]["cpu_us_per_tick"][name] - 1
                                  for r in rounds)
 
-    return ", ".join(f"{name} {median_change(name):+.0%}" for name in rounds[0]["without"]["cpu_us_per_tick"])
+    names = rounds[0]["without"]["cpu_us_per_tick"]
+    # round(..) + 0.0: a change that rounds to 0 reads "+0%", not "-0%"
+    return ", ".join(f"{name} {round(median_change(name), 2) + 0.0:+.0%}" for name in names)
 
 
 def _pinning(numbers: dict) -> str:
