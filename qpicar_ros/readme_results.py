@@ -164,7 +164,8 @@ def _graph_record_lines(numbers: dict) -> list[str]:
              f"each a {numbers['seconds']:g}-s window without the recorder node and one with it at each reliability "
              f"(`record:=true`'s node, started and stopped between windows; the order turns each round). Median "
              f"{numbers['median_ticks_per_s']['without']:,.0f} ticks/s without; the graph's own CPU per tick "
-             f"{_span(alone)} us. Target: recording costs no more than 10 % of ticks/s.{_pinning(numbers)}", "",
+             f"{_span(alone)} us. Target: recording costs no more than {-RECORDING_TARGET:.0%} of ticks/s."
+             f"{_pinning(numbers)}", "",
              "| recorder `reliability` | median ticks/s | change per round: mean (95% bootstrap CI) | single rounds "
              "| CPU us per tick: graph / recorder | ticks missing from the recordings |", "|---|---|---|---|---|---|"]
     for arm in arms:
@@ -176,10 +177,23 @@ def _graph_record_lines(numbers: dict) -> list[str]:
                      f"| {numbers['change'][arm]['mean']:+.1%} ({low:+.1%} to {high:+.1%}) "
                      f"| {_span(changes, '{:+.0%}')} | {_span(graph)} / {_span(recorder)} "
                      f"| {numbers['ticks_lost'][arm]} |")
+    verdicts = "; ".join(f"{arm}: {_against_target(*numbers['change'][arm]['ci'])}" for arm in arms)
+    lines += ["", f"Against the target: {verdicts}."]
     per_process = "; ".join(f"{arm}: {_cpu_changes(rounds, arm)}" for arm in arms)
     lines += ["", f"Where it goes: each graph process's CPU per tick with the recorder, median change per round: "
                   f"{per_process}."]
     return lines
+
+
+RECORDING_TARGET = -0.10  # the most ticks/s recording may cost (issue 14's acceptance)
+
+
+def _against_target(low: float, high: float) -> str:
+    if low >= RECORDING_TARGET:
+        return f"met (the whole interval is above {RECORDING_TARGET:.0%})"
+    if high < RECORDING_TARGET:
+        return f"not met (the whole interval is below {RECORDING_TARGET:.0%})"
+    return f"not settled (the interval spans {RECORDING_TARGET:.0%})"
 
 
 def _cpu_changes(rounds: list[dict], arm: str) -> str:
@@ -188,9 +202,15 @@ def _cpu_changes(rounds: list[dict], arm: str) -> str:
         return statistics.median(r[arm]["cpu_us_per_tick"][name] / r["without"]["cpu_us_per_tick"][name] - 1
                                  for r in rounds)
 
+    def graph(measured: dict) -> float:
+        return sum(v for k, v in measured["cpu_us_per_tick"].items() if k != "recorder")
+
     names = rounds[0]["without"]["cpu_us_per_tick"]
     # round(..) + 0.0: a change that rounds to 0 reads "+0%", not "-0%"
-    return ", ".join(f"{name} {round(median_change(name), 2) + 0.0:+.0%}" for name in names)
+    changes = ", ".join(f"{name} {round(median_change(name), 2) + 0.0:+.0%}" for name in names)
+    together = statistics.median(graph(r[arm]) / graph(r["without"]) - 1 for r in rounds)
+    recorder = statistics.median(r[arm]["cpu_us_per_tick"]["recorder"] / graph(r["without"]) for r in rounds)
+    return f"{changes} (together {together:+.0%}), and the recorder's own {recorder:.0%} of the graph's without it"
 
 
 def _pinning(numbers: dict) -> str:
