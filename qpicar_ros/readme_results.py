@@ -35,6 +35,7 @@ BENCH_END = "<!-- benchmarks: end -->"
 # The files bash scripts/bench.sh writes, one per benchmark run, in the order the section shows them.
 BENCH_FILES = ("sim", "graph_record", "graph_record_own_cpu", "sim_record", "agent", "sweep", "processes")
 AGENT_ROWS = {"qlearning": "Q-learning", "dqn-thesis": "DQN thesis", "dqn-modern": "DQN modern"}
+RECORDING_TARGET = -0.10  # the most ticks/s recording may cost (issue 14's acceptance); the benches print it too
 BEST_DQN_NOTE = " (against the report's best DQN)"  # a row the report does not have
 PATH_WORDS = {"ros": "through the full ROS graph, every node its own process",
               "ros-single": "through the ROS graph, every node in one executor",
@@ -158,7 +159,7 @@ def _sim_lines(numbers: dict) -> list[str]:
 def _graph_record_lines(numbers: dict) -> list[str]:
     rounds, arms = numbers["rounds"], numbers["reliabilities"]
     default = RELIABILITIES[0]  # as RecorderParams
-    alone = [sum(r["without"]["cpu_us_per_tick"].values()) for r in rounds]
+    alone = [graph_cpu(r["without"]) for r in rounds]
     lines = [f"What recording every topic costs the full training graph (sim, discretiser, recovery, agent: "
              f"{numbers['algorithm']}, each its own process, lockstep): one run of the graph, {len(rounds)} rounds, "
              f"each a {numbers['seconds']:g}-s window without the recorder node and one with it at each reliability "
@@ -170,7 +171,7 @@ def _graph_record_lines(numbers: dict) -> list[str]:
              "| CPU us per tick: graph / recorder | ticks missing from the recordings |", "|---|---|---|---|---|---|"]
     for arm in arms:
         changes = [r[arm]["ticks_per_s"] / r["without"]["ticks_per_s"] - 1 for r in rounds]
-        graph = [sum(v for k, v in r[arm]["cpu_us_per_tick"].items() if k != "recorder") for r in rounds]
+        graph = [graph_cpu(r[arm]) for r in rounds]
         recorder = [r[arm]["cpu_us_per_tick"]["recorder"] for r in rounds]
         low, high = numbers["change"][arm]["ci"]
         lines.append(f"| {arm}{' (default)' if arm == default else ''} | {numbers['median_ticks_per_s'][arm]:,.0f} "
@@ -185,9 +186,6 @@ def _graph_record_lines(numbers: dict) -> list[str]:
     return lines
 
 
-RECORDING_TARGET = -0.10  # the most ticks/s recording may cost (issue 14's acceptance)
-
-
 def _against_target(low: float, high: float) -> str:
     if low >= RECORDING_TARGET:
         return f"met (the whole interval is above {RECORDING_TARGET:.0%})"
@@ -196,20 +194,23 @@ def _against_target(low: float, high: float) -> str:
     return f"not settled (the interval spans {RECORDING_TARGET:.0%})"
 
 
+def graph_cpu(measured: dict) -> float:
+    """CPU us per tick of the graph's own processes in one window of scripts/bench_graph_record.py (the recorder
+    aside)."""
+    return sum(v for k, v in measured["cpu_us_per_tick"].items() if k != "recorder")
+
+
 def _cpu_changes(rounds: list[dict], arm: str) -> str:
     """Each graph process's CPU per tick with the recorder over without it: the median of the rounds' ratios."""
     def median_change(name: str) -> float:
         return statistics.median(r[arm]["cpu_us_per_tick"][name] / r["without"]["cpu_us_per_tick"][name] - 1
                                  for r in rounds)
 
-    def graph(measured: dict) -> float:
-        return sum(v for k, v in measured["cpu_us_per_tick"].items() if k != "recorder")
-
     names = rounds[0]["without"]["cpu_us_per_tick"]
     # round(..) + 0.0: a change that rounds to 0 reads "+0%", not "-0%"
     changes = ", ".join(f"{name} {round(median_change(name), 2) + 0.0:+.0%}" for name in names)
-    together = statistics.median(graph(r[arm]) / graph(r["without"]) - 1 for r in rounds)
-    recorder = statistics.median(r[arm]["cpu_us_per_tick"]["recorder"] / graph(r["without"]) for r in rounds)
+    together = statistics.median(graph_cpu(r[arm]) / graph_cpu(r["without"]) - 1 for r in rounds)
+    recorder = statistics.median(r[arm]["cpu_us_per_tick"]["recorder"] / graph_cpu(r["without"]) for r in rounds)
     return f"{changes} (together {together:+.0%}), and the recorder's own {recorder:.0%} of the graph's without it"
 
 
@@ -229,7 +230,7 @@ def _record_lines(numbers: dict) -> list[str]:
     lines = [f"The two-process closed loop without and with `qpicar record` of all topics (its own process, on CPU "
              f"{numbers['recorder_cpu']}), alternating, {numbers['rounds']} round(s) of {numbers['seconds']:g} s: "
              f"median {without:,.0f} ticks/s without, {recording:,.0f} with ({recording / without - 1:+.1%}; "
-             f"target >= -10%); single rounds {_span(changes, '{:+.0%}')}."]
+             f"target >= {RECORDING_TARGET:.0%}); single rounds {_span(changes, '{:+.0%}')}."]
     if "median_without_loop_cpu_us_per_tick" in numbers:  # records from before the CPU figure lack it
         cpu_without, cpu_recording = (numbers[f"median_{k}_loop_cpu_us_per_tick"] for k in ("without", "recording"))
         lines[0] += (f" The loop's own CPU (sim + responder) per tick: median {cpu_without:,.0f} us without, "

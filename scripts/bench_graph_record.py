@@ -37,6 +37,7 @@ from qpicar_ros import launcher, ros_env  # noqa: E402
 from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
 from qpicar_ros.node_params import RELIABILITIES  # noqa: E402
+from qpicar_ros.readme_results import RECORDING_TARGET, graph_cpu  # noqa: E402
 from qpicar_ros.stats import bootstrap_ci  # noqa: E402
 
 # The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).
@@ -168,11 +169,11 @@ def bench(rounds: int, seconds: float, algorithm: str, reliabilities: list[str],
                 raise RuntimeError(f"the graph stopped: {graph.returncodes()}")
             results.append(result)
             print(f"round {k + 1}: without {result['without']['ticks_per_s']:,.0f} ticks/s, graph CPU "
-                  f"{loop_cpu(result['without']):,.0f} us/tick", flush=True)
+                  f"{graph_cpu(result['without']):,.0f} us/tick", flush=True)
             for arm in reliabilities:
                 r = result[arm]
                 print(f"  recording every topic, {arm}: {r['ticks_per_s']:,.0f} ticks/s "
-                      f"({change(result, arm):+.1%}); graph CPU {loop_cpu(r):,.0f} us/tick, the recorder's "
+                      f"({change(result, arm):+.1%}); graph CPU {graph_cpu(r):,.0f} us/tick, the recorder's "
                       f"{r['cpu_us_per_tick']['recorder']:,.0f}; {r['messages']} messages on {r['topics']} topics, "
                       f"ticks lost {r['lost']}", flush=True)
         return results
@@ -184,11 +185,6 @@ def bench(rounds: int, seconds: float, algorithm: str, reliabilities: list[str],
 
 def change(result: dict, arm: str) -> float:
     return result[arm]["ticks_per_s"] / result["without"]["ticks_per_s"] - 1
-
-
-def loop_cpu(measured: dict) -> float:
-    """CPU us per tick of the graph's own processes (the recorder aside)."""
-    return sum(v for k, v in measured["cpu_us_per_tick"].items() if k != "recorder")
 
 
 def main() -> None:
@@ -218,7 +214,7 @@ def main() -> None:
         low, high = bootstrap_ci(ratios)
         changes[arm] = {"mean": statistics.mean(ratios), "ci": [low, high]}
         print(f"  recording, {arm}: median {median[arm]:,.0f} ticks/s; change per round: mean "
-              f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= -10%)")
+              f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= {RECORDING_TARGET:.0%})")
     name = "graph_record" if args.recorder_cpu < 0 else "graph_record_own_cpu"  # as docs/bench names them
     write_record(args.json, name, {
         "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability,
