@@ -5,9 +5,9 @@
 agent:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
-    algorithm: qlearning        # qlearning | dqn
+    algorithm: qlearning        # qlearning | dqn | cem (policy search over input=car: msg_notes/agent.md)
     policy: learner             # learner | random | full_left | reactive (a fixed baseline, never learns)
-    reward: report_text         # report_text | original (msg_notes/agent.md: why report_text)
+    reward: report_text         # report_text | original | task (msg_notes/agent.md: why report_text; task for cem)
     learn: true                 # false: greedy evaluation of the loaded policy (no updates, no saves)
     seed: 0
     checkpoint: ""              # empty: <user data dir>/agent_<algorithm>.npz|.pt; loaded if present
@@ -21,7 +21,7 @@ agent:
     q_gamma: 0.1
     dqn_mode: thesis            # thesis (online SGD, no replay) | modern (replay, Double DQN, Huber, Adam)
     activation: relu            # relu | tanh | softplus
-    input: levels               # levels | ranges (dqn only)
+    input: levels               # levels | ranges (dqn only) | car (cem, dqn: ranges, their ages, last actions)
     hidden: [15]
     dqn_learning_rate: 0.01
     dqn_gamma: 0.3
@@ -31,6 +31,12 @@ agent:
     batch_size: 32              # modern only
     learning_starts: 200        # modern only
     max_grad_norm: 10.0         # modern only
+    n_step: 1                   # modern only: n-step returns
+    cem_population: 16          # cem: candidates per generation
+    cem_elite: 4                # cem: the best candidates the next generation is fitted to
+    cem_initial_std: 1.0        # cem: std of the first generation's weights
+    cem_noise: 0.01             # cem: added to the elite's weight variance each generation
+    cem_candidate_steps: 240    # cem, learn=true: a candidate drives until a crash or this many steps (60 s)
     # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m

@@ -16,6 +16,8 @@ COMMANDS = (
     "qpicar_ros.commands.hardware_check",
     "sim_bridge.commands.sweep",
     "sim_bridge.commands.calibrate",
+    "sim_bridge.commands.evaluate",
+    "sim_bridge.commands.train_policy",
 )
 
 

@@ -127,6 +127,11 @@ class SonarSet:
                 self._entry(name, captures[name])[2] += 1
         return True
 
+    @property
+    def captures(self) -> dict:
+        """Set mode: the capture stamp of each sensor's reading in the newest set (None: no reading in it)."""
+        return self._names
+
     def collecting(self, name: str) -> bool:
         """Whether a reading of `name` would complete the set being collected rather than start the next one."""
         return not self.by_tick and self.stamp is not None and not self._taken and name not in self._fresh

@@ -119,7 +119,7 @@ class AgentSide:
         self.core, self.car, self.out, self.clock = core, car, out, clock
         # recovery_timeout: a recovery without recovery/end for this long (sensor s) is silent (msg_notes/faults.md)
         self.gate = RecoveryGate(silence_ns=None if recovery_timeout is None else round(recovery_timeout * 1e9))
-        self.lineup = RangeLineup(ranges_window) if core.config.input == "ranges" else None
+        self.lineup = RangeLineup(ranges_window) if core.needs_ranges else None
         self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
         self._held = None  # (record, received) of a state waiting for its ranges
         self._early = None  # (record, received) of the newest state seen while recovering
@@ -184,10 +184,11 @@ class AgentSide:
         self._held = None
         ranges = self.lineup.ranges() if self.lineup is not None else None
         if self.lineup is not None and ranges is None and not record.crash:
-            self.out.bad("input=ranges: no reading yet from every state sonar")
+            self.out.bad(f"input={self.core.config.input}: no reading yet from every state sonar")
             return
+        ages = self.lineup.ages(record.stamp_ns) if ranges is not None else None
         episode = self.core.episode
-        action = self.core.act(record.levels, record.crash, ranges, self.clock())
+        action = self.core.act(record.levels, record.crash, ranges, self.clock(), ages)
         if action is not None:  # the command goes out before the transition is learned
             self.out.command(*self.car.action_twist(action), record.stamp_ns, received)
         self.core.learn_pending()

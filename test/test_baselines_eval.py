@@ -10,7 +10,8 @@ from sim_bridge.experiment import baseline_specs, evaluate_policy, report_specs,
 from sim_bridge.headless import HeadlessRun
 
 BASELINES = {s.name: s for s in baseline_specs()}
-METRICS = {"forward_share", "laps", "coverage", "mean_wall_distance", "reward_original", "reward_report_text"}
+METRICS = {"forward_share", "laps", "coverage", "mean_wall_distance", "reward_original", "reward_report_text",
+           "reward_task"}
 
 
 def test_the_reward_parameter_reaches_the_core_and_the_headless_runner(tmp_path):

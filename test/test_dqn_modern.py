@@ -149,13 +149,14 @@ def test_buffer_wraps_around_overwriting_the_oldest():
 
 def test_sample_draws_only_filled_slots_and_keeps_transitions_whole():
     buffer = filled(10, 3)
-    obs, actions, rewards, next_obs, terminals = buffer.sample(600, np.random.default_rng(1))
+    obs, actions, rewards, next_obs, terminals, discounts = buffer.sample(600, np.random.default_rng(1))
     i = obs[:, 0]
     assert set(i.tolist()) == {0.0, 1.0, 2.0}
     # An empty slot is all zeros, which transition 0 cannot be: its next_obs is 0.5.
     assert np.all(obs == i[:, None]) and np.all(next_obs == i[:, None] + 0.5)
     assert np.array_equal(actions, i.astype(np.int64) % 3)
     assert np.array_equal(rewards, i) and np.array_equal(terminals, (i % 2 == 1).astype(np.float32))
+    assert np.all(discounts == 1.0)  # add()'s default: filled() gives none
 
 
 def test_sample_after_wrap_around_covers_every_slot_and_only_live_transitions():
@@ -174,7 +175,8 @@ def test_sample_is_reproducible_from_the_generator_seed():
 
 
 def test_sample_shapes_and_dtypes_feed_the_network():
-    obs, actions, rewards, next_obs, terminals = filled(8, 8).sample(5, np.random.default_rng(0))
-    assert obs.shape == next_obs.shape == (5, 5) and actions.shape == rewards.shape == terminals.shape == (5,)
-    assert obs.dtype == next_obs.dtype == rewards.dtype == terminals.dtype == np.float32
+    obs, actions, rewards, next_obs, terminals, discounts = filled(8, 8).sample(5, np.random.default_rng(0))
+    assert obs.shape == next_obs.shape == (5, 5)
+    assert actions.shape == rewards.shape == terminals.shape == discounts.shape == (5,)
+    assert obs.dtype == next_obs.dtype == rewards.dtype == terminals.dtype == discounts.dtype == np.float32
     assert actions.dtype == np.int64  # torch's gather needs int64 indices

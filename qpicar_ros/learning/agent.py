@@ -3,7 +3,7 @@
 The agent node and the headless runner both drive it, one call per learning state:
 
     core = AgentCore(AgentConfig(algorithm="dqn"))
-    action = core.act(levels, crash, ranges, now)   # None on a crash state or while recovering
+    action = core.act(levels, crash, ranges, now, ages)   # None on a crash state or while recovering
     ...publish the action...
     core.learn_pending()                            # learn after the command is out (act also flushes first)
     core.set_recovering(True / False)               # from recovery/active
@@ -23,96 +23,29 @@ from pathlib import Path
 
 import numpy as np
 
-from qpicar_ros import params
 from qpicar_ros.learning import checkpoint
+from qpicar_ros.learning.agent_config import (  # noqa: F401 - the agent's public names, importable from here
+    ALGORITHMS,
+    DQN_ARCHITECTURE,
+    KIND_OF,
+    LEARNER,
+    POLICIES,
+    AgentConfig,
+)
 from qpicar_ros.learning.baselines import BASELINES
-from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, DQNConfig, DQNLearner
-from qpicar_ros.learning.observation import INPUTS, STATE_ENCODING_VERSION, level_vector, range_vector, table_index
-from qpicar_ros.learning.qlearning import N_ACTIONS, QLearningConfig, QTableLearner
-from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS
-from qpicar_ros.learning.schedule import EpsilonSchedule
-
-ALGORITHMS = ("qlearning", "dqn")
-LEARNER = "learner"
-POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
-KIND_OF = {"qlearning": "qtable", "dqn": "dqn"}
-# A DQN checkpoint only fits a network of the same shape and optimiser.
-DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
-
-
-@dataclass(frozen=True)
-class AgentConfig:
-    """Every agent hyperparameter, each an agent node parameter (qpicar_ros/params.py) of the field's name.
-
-    The learners' defaults are read from their own configs (QLearningConfig, DQNConfig): one place each.
-    """
-
-    algorithm: str = params.field("qlearning", "qlearning (the report's 243 x 3 Q-table) or dqn", choices=ALGORITHMS)
-    policy: str = params.field(LEARNER, "what drives: learner (the algorithm's policy) or a fixed baseline of "
-                               "qpicar_ros.learning.baselines (random, full_left, reactive; never learns)",
-                               choices=POLICIES)
-    reward: str = params.field(DEFAULT_REWARD, "report_text (forward earns the most, turns the same, a wall "
-                               "penalty) or original (the original code's state-only reward)", choices=tuple(REWARDS))
-    learn: bool = params.field(True, "true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, "
-                               "no updates")
-    seed: int = params.field(0, "seed of exploration, tie-breaking, network initialisation and replay sampling",
-                             low=0, high=2**31 - 1)
-    epsilon_start: float = params.field(0.7, "epsilon of the first episode", low=0.0, high=1.0)
-    epsilon_decay: float = params.field(0.005, "subtracted from epsilon after every episode", low=0.0, high=1.0)
-    epsilon_min: float = params.field(0.005, "floor of epsilon", low=0.0, high=1.0)
-    stats_window: int = params.field(10, "episodes in the progress mean", low=1, high=100_000)
-    q_learning_rate: float = params.field(QLearningConfig.learning_rate, "Q-learning alpha", low=0.0, high=1.0)
-    q_gamma: float = params.field(QLearningConfig.gamma, "Q-learning discount", low=0.0, high=1.0)
-    dqn_mode: str = params.field(DQNConfig.mode, "thesis (online SGD, no replay, as the report) or modern (replay, "
-                                 "Double DQN, Huber, Adam)", choices=MODES)
-    activation: str = params.field(DQNConfig.activation, "hidden-layer activation of the DQN", choices=ACTIVATIONS)
-    input: str = params.field("levels", "DQN input: levels (the five levels, as the report) or ranges (five ranges "
-                              "/ 2.55 m)", choices=INPUTS)
-    hidden: tuple[int, ...] = params.field(DQNConfig.hidden, "widths of the DQN's hidden layers", array=int)
-    dqn_learning_rate: float = params.field(DQNConfig.learning_rate, "DQN optimiser learning rate", low=0.0,
-                                            high=1.0)
-    dqn_gamma: float = params.field(DQNConfig.gamma, "DQN discount", low=0.0, high=1.0)
-    target_sync_steps: int = params.field(DQNConfig.target_sync_steps, "copy the policy network to the target "
-                                          "network every this many learning steps", low=1, high=10_000_000)
-    reward_scale: float = params.field(DQNConfig.reward_scale, "rewards are multiplied by this before the DQN "
-                                       "learns them", low=1e-6, high=1e3)
-    buffer_size: int = params.field(DQNConfig.buffer_size, "modern: replay buffer capacity (transitions)", low=1,
-                                    high=10_000_000)
-    batch_size: int = params.field(DQNConfig.batch_size, "modern: mini-batch size", low=1, high=65_536)
-    learning_starts: int = params.field(DQNConfig.learning_starts, "modern: transitions collected before the first "
-                                        "mini-batch", low=0, high=10_000_000)
-    max_grad_norm: float = params.field(DQNConfig.max_grad_norm, "modern: gradient-norm clipping", low=1e-6,
-                                        high=1e6)
-
-    def __post_init__(self):
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        for name, allowed in (("algorithm", ALGORITHMS), ("dqn_mode", MODES), ("activation", tuple(ACTIVATIONS)),
-                              ("input", INPUTS), ("policy", POLICIES), ("reward", tuple(REWARDS))):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
-        if self.algorithm == "qlearning" and self.input != "levels":
-            raise ValueError("the Q-table indexes levels; input=ranges needs algorithm=dqn")
-        self.schedule()
-        self.dqn_config()
-
-    def schedule(self) -> EpsilonSchedule:
-        return EpsilonSchedule(self.epsilon_start, self.epsilon_decay, self.epsilon_min)
-
-    def qlearning_config(self) -> QLearningConfig:
-        return QLearningConfig(learning_rate=self.q_learning_rate, gamma=self.q_gamma)
-
-    def dqn_config(self) -> DQNConfig:
-        return DQNConfig(
-            mode=self.dqn_mode, activation=self.activation, hidden=self.hidden,
-            learning_rate=self.dqn_learning_rate, gamma=self.dqn_gamma, target_sync_steps=self.target_sync_steps,
-            reward_scale=self.reward_scale, buffer_size=self.buffer_size, batch_size=self.batch_size,
-            learning_starts=self.learning_starts, max_grad_norm=self.max_grad_norm,
-        )
-
-    @classmethod
-    def from_mapping(cls, values: Mapping) -> "AgentConfig":
-        """An AgentConfig from any mapping of parameters (params.build); unknown keys are ignored."""
-        return params.build(cls, values)
+from qpicar_ros.learning.dqn import DQNLearner
+from qpicar_ros.learning.observation import (
+    CAR_OBSERVATION,
+    RANGE_INPUTS,
+    STATE_ENCODING_VERSION,
+    ObservationHistory,
+    level_vector,
+    range_vector,
+    table_index,
+)
+from qpicar_ros.learning.policy_search import PolicySearchLearner
+from qpicar_ros.learning.qlearning import N_ACTIONS, QTableLearner
+from qpicar_ros.learning.reward import REWARDS
 
 
 @dataclass(frozen=True)
@@ -135,11 +68,15 @@ class AgentCore:
 
             torch.set_num_threads(1)  # a 5-15-3 net is fastest single-threaded; the car has few cores
             self.learner = DQNLearner(config.dqn_config(), config.seed, self.rng)
+        elif config.algorithm == "cem":
+            self.learner = PolicySearchLearner(config.cem_config(), CAR_OBSERVATION.size, self.rng,
+                                               learning=config.learn and config.policy == LEARNER)
         else:
             self.learner = QTableLearner(config.qlearning_config(), self.rng)
         # A baseline drives instead of the learner (its own Generator from the agent's seed) and learns nothing.
         self.baseline = BASELINES[config.policy](config.seed) if config.policy != LEARNER else None
         self.learning = config.learn and self.baseline is None
+        self.history = ObservationHistory() if config.input == "car" else None  # the car input's memory
         self.reward = REWARDS[config.reward]  # what the learner learns (scored with the others in _score)
         # Every reward of every completed transition, learning or not: what a greedy run's behaviour earns per step
         # under each reward (msg_notes/agent.md compares spinning, a wall lap and the learned policies with it).
@@ -162,24 +99,38 @@ class AgentCore:
 
     @property
     def epsilon(self) -> float:
-        return self.schedule.value(self.episode) if self.learning else 0.0
+        return self.schedule.value(self.episode) if self.learning and not self._explores_itself else 0.0
 
-    def observe(self, levels: Sequence[int], ranges: Mapping[str, float] | None = None):
+    @property
+    def _explores_itself(self) -> bool:
+        return getattr(self.learner, "explores", False)
+
+    @property
+    def needs_ranges(self) -> bool:
+        """Each state's own ranges (and, for input=car, their ages) must come with it."""
+        return self.config.input in RANGE_INPUTS
+
+    def observe(self, levels: Sequence[int], ranges: Mapping[str, float] | None = None,
+                ages: Mapping[str, float] | None = None):
         if self.config.algorithm == "qlearning":
             return table_index(levels)
+        if self.needs_ranges and ranges is None:
+            raise ValueError(f"input={self.config.input} needs the five ranges with every state")
+        if self.config.input == "car":
+            if ages is None:
+                raise ValueError("input=car needs the age of every range")
+            return CAR_OBSERVATION.encode(ranges, ages, self.history)
         if self.config.input == "ranges":
-            if ranges is None:
-                raise ValueError("input=ranges needs the five ranges with every state")
             return range_vector(ranges)
         return level_vector(levels)
 
     def act(self, levels: Sequence[int], crash: bool, ranges: Mapping[str, float] | None = None,
-            now: float = 0.0) -> int | None:
+            now: float = 0.0, ages: Mapping[str, float] | None = None) -> int | None:
         """The action for this state, or None (crash state: learn the terminal step; recovering: drop)."""
         self.learn_pending()
         if crash:
             if self._pending is not None:
-                self._enqueue(self._score(levels), None, terminal=True)
+                self._enqueue(self._score(levels, crash=True), None, terminal=True)
                 self.learn_pending()  # before the episode closes, so its loss counts for it
                 self._end_episode(now)
             elif self._no_state_yet:
@@ -191,7 +142,9 @@ class AgentCore:
         if self.recovering:
             self.dropped_states += 1
             return None
-        obs = self.observe(levels, ranges)
+        if self._pending is None and self.history is not None:
+            self.history.reset()  # a new episode: no previous state or action
+        obs = self.observe(levels, ranges, ages)
         self._no_state_yet = False
         if self._pending is None:
             self._episode_start = now
@@ -199,6 +152,8 @@ class AgentCore:
             self._enqueue(self._score(levels), obs, terminal=False)
         action = self.baseline(levels) if self.baseline is not None else self._choose(obs)
         self._pending = (obs, action)
+        if self.history is not None:
+            self.history.push(obs, action)
         return action
 
     def learn_pending(self) -> None:
@@ -238,7 +193,7 @@ class AgentCore:
         return EpisodeStats(self.episode, self.epsilon, self.last_duration, mean, self.last_loss, self.steps)
 
     def _choose(self, obs) -> int:
-        if self.learning and self.rng.random() < self.epsilon:
+        if self.learning and not self._explores_itself and self.rng.random() < self.epsilon:
             return int(self.rng.integers(N_ACTIONS))
         return self.learner.greedy(obs)
 
@@ -247,10 +202,10 @@ class AgentCore:
         return {name: total / self.scored_steps if self.scored_steps else math.nan
                 for name, total in self.reward_sums.items()}
 
-    def _score(self, next_levels) -> float:
+    def _score(self, next_levels, crash: bool = False) -> float:
         """Add the pending transition's reward under every reward to the sums; return the configured one's."""
         action = self._pending[1]
-        rewards = {name: reward(action, next_levels) for name, reward in REWARDS.items()}
+        rewards = {name: reward(action, next_levels, crash) for name, reward in REWARDS.items()}
         for name, r in rewards.items():
             self.reward_sums[name] += r
         self.scored_steps += 1
@@ -338,4 +293,4 @@ def load_or_create(path, config: AgentConfig, overwrite: bool = False) -> tuple[
 
 
 def default_checkpoint_name(algorithm: str) -> str:
-    return f"agent_{algorithm}.npz" if algorithm == "qlearning" else f"agent_{algorithm}.pt"
+    return f"agent_{algorithm}.pt" if algorithm == "dqn" else f"agent_{algorithm}.npz"

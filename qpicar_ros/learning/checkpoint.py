@@ -1,4 +1,5 @@
-"""Checkpoint files: a Q-table as plain .npz, a DQN as a torch state_dict file; both with one metadata record.
+"""Checkpoint files: a Q-table or a policy search's distribution as plain .npz, a DQN as a torch state_dict file;
+each with one metadata record.
 
 Neither format can execute code on load: numpy reads with allow_pickle=False (the metadata is a
 JSON string in a unicode array), torch with weights_only=True. Writes are atomic (temp file,
@@ -21,7 +22,8 @@ from qpicar_ros.atomic_io import atomic_write_bytes
 
 FORMAT = "qpicar_ros.checkpoint"
 FORMAT_VERSION = 1
-KINDS = ("qtable", "dqn")
+KINDS = ("qtable", "dqn", "policy")
+NPZ_KINDS = ("qtable", "policy")  # payload: float arrays by name
 COUNTERS = ("episode", "steps", "learn_steps")  # metadata fields that count something: whole numbers >= 0
 # No run makes more: 10^12 control steps at 10 Hz are 3,000 years. Larger means a damaged or hand-made file.
 MAX_COUNTER = 10**12
@@ -32,7 +34,8 @@ class CheckpointError(ValueError):
 
 
 def save(path: str | os.PathLike, kind: str, metadata: dict, payload: dict, overwrite: bool = False) -> None:
-    """Write a checkpoint atomically. `payload`: {"q": ndarray} for qtable, state_dicts for dqn."""
+    """Write a checkpoint atomically. `payload`: {"q": ndarray} for qtable, {"mean", "std"} for policy,
+    state_dicts for dqn."""
     path = Path(path)
     try:
         _save(path, kind, metadata, payload, overwrite)
@@ -47,8 +50,9 @@ def _save(path: Path, kind: str, metadata: dict, payload: dict, overwrite: bool)
     if path.exists() and not overwrite:
         _check_same_run(path, metadata.get("run_id"))
     buf = io.BytesIO()
-    if kind == "qtable":
-        np.savez(buf, metadata=np.array([json.dumps(metadata)]), q=np.asarray(payload["q"], dtype=np.float64))
+    if kind in NPZ_KINDS:
+        np.savez(buf, metadata=np.array([json.dumps(metadata)]),
+                 **{name: np.asarray(values, dtype=np.float64) for name, values in payload.items()})
     elif kind == "dqn":
         torch.save({"metadata": json.dumps(metadata), **payload}, buf)
     else:
@@ -116,9 +120,10 @@ def _read(path: Path) -> tuple[dict, dict]:
     errors = []
     try:
         with np.load(path, allow_pickle=False) as data:
-            if "metadata" in data.files and "q" in data.files:
-                return _parse(path, str(data["metadata"][0])), {"q": data["q"].copy()}
-            errors.append(f"npz without metadata/q arrays ({', '.join(data.files) or 'empty'})")
+            if "metadata" in data.files and len(data.files) > 1:
+                return _parse(path, str(data["metadata"][0])), {k: data[k].copy() for k in data.files
+                                                                if k != "metadata"}
+            errors.append(f"npz without metadata and payload arrays ({', '.join(data.files) or 'empty'})")
     except Exception as e:  # noqa: BLE001 - any failure means "not this format"; the message says why
         errors.append(f"not an npz file ({type(e).__name__}: {e})")
     try:

@@ -9,7 +9,10 @@ the policy network re-synced every `target_sync_steps` transitions. No replay me
 `modern` adds the stabilisers the report names as future work: a replay buffer sampled in
 mini-batches, the Double DQN target (the policy network picks a', the target network rates
 it), Huber loss, Adam and gradient-norm clipping. Read top to bottom like CleanRL's dqn.py.
+With n_step > 1 (modern only) the buffer holds n-step transitions: the discounted sum of the next n
+rewards and the state n steps on, bootstrapped with gamma^n (fewer steps where an episode ended first).
 """
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -38,6 +41,8 @@ class DQNConfig:
     batch_size: int = 32
     learning_starts: int = 200  # transitions collected before the first mini-batch
     max_grad_norm: float = 10.0
+    n_step: int = 1
+    n_inputs: int = N_INPUTS
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -46,12 +51,14 @@ class DQNConfig:
             raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)}, got {self.activation!r}")
         if not self.hidden or any(h < 1 for h in self.hidden):
             raise ValueError(f"hidden must list at least one positive layer width, got {self.hidden}")
+        if self.n_step < 1 or (self.n_step > 1 and self.mode != "modern"):
+            raise ValueError(f"n_step must be 1, or more in modern mode (replay), got {self.n_step}")
 
 
 class QNetwork(nn.Module):
-    def __init__(self, hidden: tuple[int, ...], activation: str):
+    def __init__(self, hidden: tuple[int, ...], activation: str, n_inputs: int = N_INPUTS):
         super().__init__()
-        layers, width = [], N_INPUTS
+        layers, width = [], n_inputs
         for h in hidden:
             layers += [nn.Linear(width, h), ACTIVATIONS[activation]()]
             width = h
@@ -65,24 +72,53 @@ class QNetwork(nn.Module):
 class ReplayBuffer:
     """A ring buffer of transitions in numpy arrays, sampled uniformly with the agent's own Generator."""
 
-    def __init__(self, size: int):
-        self.obs = np.zeros((size, N_INPUTS), dtype=np.float32)
-        self.next_obs = np.zeros((size, N_INPUTS), dtype=np.float32)
+    def __init__(self, size: int, n_inputs: int = N_INPUTS):
+        self.obs = np.zeros((size, n_inputs), dtype=np.float32)
+        self.next_obs = np.zeros((size, n_inputs), dtype=np.float32)
         self.actions = np.zeros(size, dtype=np.int64)
         self.rewards = np.zeros(size, dtype=np.float32)
         self.terminals = np.zeros(size, dtype=np.float32)
+        self.discounts = np.zeros(size, dtype=np.float32)  # gamma^k of the bootstrap, k the steps it spans
         self.size, self.count, self.pos = size, 0, 0
 
-    def add(self, obs, action, reward, next_obs, terminal) -> None:
+    def add(self, obs, action, reward, next_obs, terminal, discount: float = 1.0) -> None:
         i = self.pos
         self.obs[i], self.actions[i], self.rewards[i] = obs, action, reward
-        self.next_obs[i], self.terminals[i] = next_obs, float(terminal)
+        self.next_obs[i], self.terminals[i], self.discounts[i] = next_obs, float(terminal), discount
         self.pos = (i + 1) % self.size
         self.count = min(self.count + 1, self.size)
 
     def sample(self, batch_size: int, rng: np.random.Generator):
         idx = rng.integers(0, self.count, size=batch_size)
-        return self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.terminals[idx]
+        return (self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.terminals[idx],
+                self.discounts[idx])
+
+
+class NStep:
+    """Turns 1-step transitions into n-step ones: (s_t, a_t, r_t + g r_t+1 + ... + g^(k-1) r_t+k-1, s_t+k, done,
+    g^k) with k = n, or fewer where the episode ended (a terminal) before n steps."""
+
+    def __init__(self, n: int, gamma: float):
+        self.n, self.gamma = n, gamma
+        self.window: deque = deque()
+
+    def push(self, obs, action, reward, next_obs, terminal) -> list[tuple]:
+        """The n-step transitions completed by this step (none, one, or all that are left at a terminal)."""
+        self.window.append((obs, action, reward))
+        out = []
+        if len(self.window) == self.n:
+            out.append(self._first(next_obs, terminal))
+        if terminal:
+            while self.window:
+                out.append(self._first(next_obs, True))
+        return out
+
+    def _first(self, next_obs, terminal: bool) -> tuple:
+        ret = sum(self.gamma**k * r for k, (_, _, r) in enumerate(self.window))
+        obs, action, _ = self.window[0]
+        k = len(self.window)
+        self.window.popleft()
+        return obs, action, ret, next_obs, terminal, self.gamma**k
 
 
 class DQNLearner:
@@ -90,15 +126,16 @@ class DQNLearner:
         self.config = config
         self.rng = rng
         torch.manual_seed(seed)  # network initialisation is the only use of torch's global RNG
-        self.q_network = QNetwork(config.hidden, config.activation)
-        self.target_network = QNetwork(config.hidden, config.activation)
+        self.q_network = QNetwork(config.hidden, config.activation, config.n_inputs)
+        self.target_network = QNetwork(config.hidden, config.activation, config.n_inputs)
         self.target_network.load_state_dict(self.q_network.state_dict())
         if config.mode == "thesis":
             self.optimizer = torch.optim.SGD(self.q_network.parameters(), lr=config.learning_rate)
             self.buffer = None
         else:
             self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=config.learning_rate)
-            self.buffer = ReplayBuffer(config.buffer_size)
+            self.buffer = ReplayBuffer(config.buffer_size, config.n_inputs)
+        self.n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
         self.learn_steps = 0
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
@@ -114,13 +151,18 @@ class DQNLearner:
         reward *= cfg.reward_scale
         if self.buffer is None:
             batch = (obs[None], np.array([action]), np.array([reward], dtype=np.float32), next_obs[None],
-                     np.array([float(terminal)], dtype=np.float32))
+                     np.array([float(terminal)], dtype=np.float32), np.array([cfg.gamma], dtype=np.float32))
         else:
-            self.buffer.add(obs, action, reward, next_obs, terminal)
+            if self.n_step is None:
+                self.buffer.add(obs, action, reward, next_obs, terminal, cfg.gamma)
+            else:
+                for transition in self.n_step.push(obs, action, reward, next_obs, terminal):
+                    self.buffer.add(*transition)
             if self.buffer.count < max(cfg.learning_starts, cfg.batch_size):
                 return None
             batch = self.buffer.sample(cfg.batch_size, self.rng)
-        obs_b, actions_b, rewards_b, next_obs_b, terminals_b = (torch.from_numpy(np.asarray(x)) for x in batch)
+        obs_b, actions_b, rewards_b, next_obs_b, terminals_b, discounts_b = (torch.from_numpy(np.asarray(x))
+                                                                             for x in batch)
 
         # The TD target: no bootstrap past a terminal (crash) transition.
         with torch.no_grad():
@@ -129,7 +171,7 @@ class DQNLearner:
             else:  # Double DQN: the policy network chooses a', the target network values it
                 next_actions = self.q_network(next_obs_b).argmax(dim=1, keepdim=True)
                 next_q = self.target_network(next_obs_b).gather(1, next_actions).squeeze(1)
-            td_target = rewards_b + cfg.gamma * next_q * (1.0 - terminals_b)
+            td_target = rewards_b + discounts_b * next_q * (1.0 - terminals_b)
         q_taken = self.q_network(obs_b).gather(1, actions_b.unsqueeze(1)).squeeze(1)
         if self.buffer is None:
             loss = nn.functional.mse_loss(q_taken, td_target)

@@ -1,6 +1,15 @@
-"""What a learner sees of a state: a Q-table row index, or the DQN's five-number input vector."""
+"""What a learner sees of a state: a Q-table row index, the DQN's five-number input vector, or the car
+observation (CAR_OBSERVATION: ranges, their previous values, their ages and the last commanded actions).
+
+The car observation is declared once here and encoded by one function (CarObservation.encode), which the agent
+core (so the agent node and the headless runner) and the Gymnasium env call alike. It holds only what the real car
+has: its sonars' ranges, each reading's age (the state's stamp minus the reading's capture stamp), the ranges of
+the state before, and the actions it commanded itself; no simulator ground truth (pose, servo angle, speed).
+"""
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -9,7 +18,8 @@ from qpicar_ros.layout import SONAR_MAX_RANGE, STATE_SENSORS
 from qpicar_ros.sonar_input import SonarSet
 
 STATE_ENCODING_VERSION = 1  # bump when state_index, the level table or the input vectors change
-INPUTS = ("levels", "ranges")
+INPUTS = ("levels", "ranges", "car")
+RANGE_INPUTS = ("ranges", "car")  # inputs that need each state's own ranges (the agent subscribes the sonars)
 
 
 def table_index(levels: Sequence[int]) -> int:
@@ -50,6 +60,7 @@ class RangeLineup:
         self.latest: dict[str, tuple[float, int]] = {}  # without sonar/set: name -> (range, stamp)
         self.sets = SonarSet(STATE_SENSORS)
         self._set: tuple[dict[str, float], int] | None = None  # (ranges, tick) of the newest complete set
+        self._captured: dict[str, int] = {}  # with sonar/set: capture stamp of each sensor's reading in use
 
     def update(self, name: str, distance: float | None, stamp_ns: int) -> None:
         """A reading of `name`; None (invalid) keeps the last valid range but counts as arrived."""
@@ -78,7 +89,88 @@ class RangeLineup:
             return None
         return {name: self.latest[name][0] for name in STATE_SENSORS}
 
+    def ages(self, stamp_ns: int) -> dict[str, float] | None:
+        """Each range's age (s) at the state stamped `stamp_ns`: the stamp minus its reading's capture stamp."""
+        if self.sets.by_tick:
+            if self._newest_set() is None:
+                return None
+            stamp_ns, captured = self._set[1], self._captured
+        else:
+            if not all(name in self.latest for name in STATE_SENSORS):
+                return None
+            captured = {name: self.latest[name][1] for name in STATE_SENSORS}
+        return {name: (stamp_ns - captured.get(name, stamp_ns)) * 1e-9 for name in STATE_SENSORS}
+
     def _newest_set(self):
         if self.sets.complete():
             self._set = self.sets.take()
+            # A sensor the set names no reading of keeps the capture stamp of the reading that stands for it.
+            self._captured.update({n: c for n, c in self.sets.captures.items() if c is not None})
         return self._set
+
+
+@dataclass(frozen=True)
+class CarObservation:
+    """The `car` input, in this order (names()): per state sensor (STATE_SENSORS order) its range, then per sensor
+    the previous state's range, then per sensor the reading's age, then the last `actions` commanded actions
+    one-hot, newest first.
+
+    range: min(r, range_clip) / range_clip (+inf and NaN: 1, -inf: 0), so the near field, where the car must
+    turn, keeps its resolution; age: min(age, 2 * age_scale) / age_scale, age_scale one Octasonic board cycle
+    (8 slots of about 60 ms). An episode's first state repeats its ranges as the previous ones and has no
+    previous action (all zeros).
+    """
+
+    range_clip: float = 1.5  # m: at 0.25 m/s the car needs six seconds to reach a wall this far away
+    age_scale: float = 0.5  # s
+    actions: int = 2
+
+    def names(self) -> tuple[str, ...]:
+        return (*(f"range.{n}" for n in STATE_SENSORS), *(f"previous_range.{n}" for n in STATE_SENSORS),
+                *(f"age.{n}" for n in STATE_SENSORS),
+                *(f"action[-{k + 1}].{a}" for k in range(self.actions) for a in ("left", "forward", "right")))
+
+    @property
+    def size(self) -> int:
+        return len(self.names())
+
+    def scaled_ranges(self, ranges: Mapping[str, float]) -> np.ndarray:
+        out = np.empty(len(STATE_SENSORS), dtype=np.float32)
+        for i, name in enumerate(STATE_SENSORS):
+            r = ranges[name]
+            out[i] = 1.0 if math.isnan(r) else min(self.range_clip, max(0.0, r)) / self.range_clip
+        return out
+
+    def encode(self, ranges: Mapping[str, float], ages: Mapping[str, float], history: "ObservationHistory"
+               ) -> np.ndarray:
+        """The observation of a state with these ranges (m) and reading ages (s), after `history`; the history
+        is not changed (ObservationHistory.push does that once the action is chosen)."""
+        now = self.scaled_ranges(ranges)
+        previous = now if history.previous_ranges is None else history.previous_ranges
+        age = np.array([min(max(ages[n], 0.0), 2 * self.age_scale) / self.age_scale for n in STATE_SENSORS],
+                       dtype=np.float32)
+        actions = np.zeros(3 * self.actions, dtype=np.float32)
+        for k, a in enumerate(history.actions):
+            actions[3 * k + a] = 1.0
+        return np.concatenate([now, previous, age, actions])
+
+
+CAR_OBSERVATION = CarObservation()
+
+
+class ObservationHistory:
+    """What the car observation remembers within an episode: the last state's scaled ranges and the last
+    actions commanded (newest first). reset() at every episode start."""
+
+    def __init__(self, spec: CarObservation = CAR_OBSERVATION):
+        self.spec = spec
+        self.reset()
+
+    def reset(self) -> None:
+        self.previous_ranges: np.ndarray | None = None
+        self.actions: deque[int] = deque(maxlen=self.spec.actions)
+
+    def push(self, observation: np.ndarray, action: int) -> None:
+        """After choosing `action` on `observation` (CarObservation.encode's)."""
+        self.previous_ranges = observation[:len(STATE_SENSORS)].copy()
+        self.actions.appendleft(action)

@@ -12,7 +12,16 @@ penalty per state sensor that grows as it nears the crash distance. Spinning in 
 step; driving forward earns FORWARD_REWARD (10), so a lap with forward steps that keeps every sonar at least at
 level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
 
-Every reward has the signature reward(action, next_levels) in REWARDS. The agent parameter `reward` picks one for
+`task` (the car learner's, algorithm=cem; msg_notes/agent.md "Policy search"): what the user wants of the car,
+and nothing about how: TASK_STEP for every control step without a crash, TASK_FORWARD more when that step drove
+straight ahead, TASK_CRASH for the step that ends in a crash. It reads neither the levels nor the ranges, so a
+policy cannot earn by hugging a level threshold. Per control step, a policy crashing every c seconds at forward
+share f earns TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c: at 0.25 s a step, halving the crashes
+from one a minute to one in two minutes (0.104 a step) is worth about as much as driving every step forward
+(0.1): time without a crash comes first, forward driving breaks the ties.
+
+Every reward has the signature reward(action, next_levels, crash=False) in REWARDS (`crash`: the step ended in a
+crash; the report's rewards see it in the levels instead). The agent parameter `reward` picks one for
 AgentCore, the headless runner and the gym env (default DEFAULT_REWARD; msg_notes/agent.md says why).
 """
 from collections.abc import Sequence
@@ -29,6 +38,10 @@ SIDE_OTHERWISE = -20.0
 FORWARD_REWARD = 10.0
 TURN_REWARD = 0.0
 PROXIMITY_PENALTY = {-1: -100.0, 0: -5.0, 1: -1.0, 2: 0.0}  # per state sensor, by level
+
+TASK_STEP = 1.0
+TASK_FORWARD = 0.1
+TASK_CRASH = -50.0
 
 
 def _check(next_levels: Sequence[int]) -> None:
@@ -48,16 +61,23 @@ def reward(next_levels: Sequence[int]) -> float:
     return total
 
 
-def original_reward(_action: int, next_levels: Sequence[int]) -> float:
+def original_reward(_action: int, next_levels: Sequence[int], _crash: bool = False) -> float:
     return reward(next_levels)
 
 
-def report_text_reward(action: int, next_levels: Sequence[int]) -> float:
+def report_text_reward(action: int, next_levels: Sequence[int], _crash: bool = False) -> float:
     """The report text's reward of taking `action` and arriving in the state with these five levels."""
     _check(next_levels)
     action_term = FORWARD_REWARD if action == ACTION_FORWARD else TURN_REWARD
     return action_term + sum(PROXIMITY_PENALTY[lv] for lv in next_levels)
 
 
-REWARDS = {"original": original_reward, "report_text": report_text_reward}
+def task_reward(action: int, _next_levels: Sequence[int], crash: bool = False) -> float:
+    """Time without a crash, and forward driving (see the module)."""
+    if crash:
+        return TASK_CRASH
+    return TASK_STEP + (TASK_FORWARD if action == ACTION_FORWARD else 0.0)
+
+
+REWARDS = {"original": original_reward, "report_text": report_text_reward, "task": task_reward}
 DEFAULT_REWARD = "report_text"  # spinning in place is not optimal under it (msg_notes/agent.md)

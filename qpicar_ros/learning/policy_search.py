@@ -1,0 +1,133 @@
+"""Policy search: a linear policy over the car observation, its weights searched by the cross-entropy method.
+
+    policy = LinearPolicy(n_inputs)
+    action = policy.act(weights, observation)         # argmax of W @ [observation, 1]
+    search = CrossEntropySearch(CEMConfig(), policy.n_params, rng)
+    candidates = search.ask()                          # population x n_params
+    search.tell(fitness)                               # one number per candidate, higher is better
+
+CEM keeps a diagonal Gaussian over the weights: sample a population, keep the elite fraction with the best
+fitness, refit mean and standard deviation to the elite, and add `noise` to the variance so the search does not
+collapse before it has found a good region (Szita and Lorincz 2006, "noisy CEM"). It needs no gradient, no value
+function and no discount: a candidate is judged by what it did over its whole evaluation (msg_notes/agent.md,
+"Policy search").
+
+Two users: the offline trainer (sim_bridge/policy_training.py) evaluates whole populations in parallel simulator
+runs; PolicySearchLearner, the agent's learner for algorithm=cem, runs the same search online on the car, one
+candidate after another, each judged by its own stretch of driving (`candidate_steps`).
+"""
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from qpicar_ros.learning.qlearning import N_ACTIONS
+
+
+@dataclass(frozen=True)
+class CEMConfig:
+    population: int = 16
+    elite: int = 4
+    initial_std: float = 1.0
+    noise: float = 0.01  # added to the elite's variance each generation
+    candidate_steps: int = 240  # online: a candidate drives until a crash or this many control steps (60 s)
+
+    def __post_init__(self):
+        if not 1 <= self.elite <= self.population:
+            raise ValueError(f"elite must be in 1..population ({self.population}), got {self.elite}")
+
+
+class LinearPolicy:
+    """Scores = W @ [observation, 1] (W: N_ACTIONS x (n_inputs + 1), flattened row by row); the action is the
+    best score, the lowest index on a tie."""
+
+    def __init__(self, n_inputs: int):
+        self.n_inputs = n_inputs
+        self.n_params = N_ACTIONS * (n_inputs + 1)
+
+    def act(self, weights: np.ndarray, observation: np.ndarray) -> int:
+        w = weights.reshape(N_ACTIONS, self.n_inputs + 1)
+        return int(np.argmax(w[:, :-1] @ observation + w[:, -1]))
+
+
+class CrossEntropySearch:
+    def __init__(self, config: CEMConfig, n_params: int, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.mean = np.zeros(n_params)
+        self.std = np.full(n_params, config.initial_std)
+        self.generation = 0
+
+    def ask(self) -> np.ndarray:
+        """A population of candidates (rows), drawn around the mean."""
+        noise = self.rng.standard_normal((self.config.population, self.mean.size))
+        return self.mean + self.std * noise
+
+    def tell(self, candidates: np.ndarray, fitness) -> None:
+        """Refit the distribution to the elite of `candidates` (higher fitness is better)."""
+        fitness = np.asarray(fitness, dtype=float)
+        if fitness.shape != (len(candidates),) or not np.all(np.isfinite(fitness)):
+            raise ValueError(f"expected {len(candidates)} finite fitness values, got {fitness}")
+        elite = candidates[np.argsort(-fitness, kind="stable")[:self.config.elite]]
+        self.mean = elite.mean(axis=0)
+        self.std = np.sqrt(elite.var(axis=0) + self.config.noise)
+        self.generation += 1
+
+    def state(self) -> dict:
+        return {"mean": self.mean, "std": self.std}
+
+    def restore(self, payload: Mapping, generation: int) -> None:
+        for name in ("mean", "std"):
+            if payload[name].shape != self.mean.shape:
+                raise ValueError(f"policy {name} shape {payload[name].shape}, expected {self.mean.shape}")
+        self.mean, self.std = np.array(payload["mean"], dtype=float), np.array(payload["std"], dtype=float)
+        self.generation = generation
+
+
+class PolicySearchLearner:
+    """The agent's learner for algorithm=cem. Greedy (learn=false): the search's mean. Learning: each candidate of
+    the current population drives in turn until its first crash or `candidate_steps` control steps, and its fitness
+    is its mean reward per step (the agent's `reward`: task by default for cem); after the last, the search
+    refits (tell) and draws the next population."""
+
+    explores = True  # the candidates are the exploration: no epsilon on top
+
+    def __init__(self, config: CEMConfig, n_inputs: int, rng: np.random.Generator, learning: bool):
+        self.config = config
+        self.policy = LinearPolicy(n_inputs)
+        self.search = CrossEntropySearch(config, self.policy.n_params, rng)
+        self.learning = learning
+        self._population = None
+        self._fitness: list[float] = []
+        self._steps, self._return = 0, 0.0
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The weights that drive now: the current candidate while learning, else the mean."""
+        if not self.learning:
+            return self.search.mean
+        if self._population is None:
+            self._population = self.search.ask()
+        return self._population[len(self._fitness)]
+
+    def greedy(self, observation: np.ndarray) -> int:
+        return self.policy.act(self.weights, observation)
+
+    def learn(self, obs, action: int, reward: float, next_obs, terminal: bool) -> None:
+        """Count the transition for the candidate that drove it; its evaluation ends on a crash or its time."""
+        self._steps += 1
+        self._return += reward
+        if terminal or self._steps >= self.config.candidate_steps:
+            self._fitness.append(self._return / self._steps)
+            self._steps, self._return = 0, 0.0
+            if len(self._fitness) == self.config.population:
+                self.search.tell(self._population, self._fitness)
+                self._population, self._fitness = None, []
+        return None
+
+    def state(self) -> tuple[dict, dict]:
+        """(payload, metadata) of a checkpoint: the search's distribution (an unfinished population is dropped)."""
+        return self.search.state(), {"generation": self.search.generation}
+
+    def restore(self, payload: Mapping, meta: Mapping) -> None:
+        self.search.restore(payload, int(meta.get("generation", 0)))

@@ -1,0 +1,55 @@
+"""`qpicar train-policy`: sim-to-car training of the cem policy, with domain randomisation (msg_notes/agent.md)."""
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    from sim_bridge.policy_training import TrainingConfig
+
+    d = TrainingConfig()
+    p = subparsers.add_parser(
+        "train-policy",
+        help="train the car's cem policy in the simulator (cross-entropy method, domain randomisation)",
+        description="Search the weights of the cem policy (a linear policy over the car observation) by the "
+        "cross-entropy method over whole greedy drives of the headless sim graph, with the car profile's "
+        "uncertain parameters randomised; validate every few generations and keep the best. Writes "
+        "OUT/policy.npz (a checkpoint the agent node runs with algorithm:=cem input:=car learn:=false) and "
+        "OUT/training.json. See msg_notes/agent.md, 'Policy search'.",
+    )
+    p.add_argument("--out", type=Path, required=True, help="folder for policy.npz and training.json")
+    p.add_argument("--wall-minutes", type=float, default=d.wall_minutes, help="wall-time budget (%(default)s)")
+    p.add_argument("--generations", type=int, default=d.max_generations, help="at most this many generations")
+    p.add_argument("--population", type=int, default=d.population, help="candidates per generation (%(default)s)")
+    p.add_argument("--elite", type=int, default=d.elite, help="candidates the next generation fits (%(default)s)")
+    p.add_argument("--drives", type=int, default=d.drives, help="drives per candidate (%(default)s)")
+    p.add_argument("--drive-seconds", type=float, default=d.drive_seconds, help="simulated s per drive")
+    p.add_argument("--validate-every", type=int, default=d.validate_every, help="generations between validations")
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
+    p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from sim_bridge.policy_training import TrainingConfig, train
+
+    config = TrainingConfig(wall_minutes=args.wall_minutes, max_generations=args.generations,
+                            population=args.population, elite=args.elite, drives=args.drives,
+                            drive_seconds=args.drive_seconds, validate_every=args.validate_every, seed=args.seed,
+                            workers=args.workers)
+
+    def progress(record: dict) -> None:
+        valid = record.get("validation")
+        line = (f"generation {record['generation']}: fitness best {record['fitness_best']:.3f} median "
+                f"{record['fitness_median']:.3f}, {record['wall_s']:.0f} s")
+        if valid is not None:
+            line += f"; validation {valid:.3f} ({record['validation_seconds_per_crash']:.1f} s per crash)"
+        print(line, flush=True)
+
+    try:
+        result = train(config, args.out, args.overwrite, progress)
+    except FileExistsError as err:
+        print(f"qpicar train-policy: {err}")
+        return 2
+    print(f"best validated generation {result['best_generation']} ({result['best_validation']:.3f}); "
+          f"wrote {args.out / 'policy.npz'} and {args.out / 'training.json'}")
+    return 0

@@ -1,0 +1,126 @@
+"""Sim-to-car training of the cem policy: the cross-entropy method over whole simulated drives
+(`qpicar train-policy`; msg_notes/agent.md, "Policy search").
+
+    result = train(TrainingConfig(wall_minutes=30), Path("docs/results/best"))
+
+Every generation, each candidate of the search (qpicar_ros.learning.policy_search) drives `drives` greedy drives
+of `drive_seconds` through the headless sim graph (sim_bridge.evaluation.drive: the agent core and tick path the
+agent node runs), all candidates on the same freshly drawn sim seeds, so they are compared on the same rooms and
+draws. Its fitness is its mean task reward per step (qpicar_ros.learning.reward.task_reward). The simulator draws
+the `car` profile's uncertain parameters anew at every crash episode; RANDOMISATION widens those ranges and adds
+the ones the profile holds fixed, so the policy does not fit one guess of the real car (domain randomisation; the
+stress set, sim_bridge/stress.py, lies beyond these ranges). Every `validate_every` generations the search's mean
+drives the plain `car` profile on the validation seeds, and the best validated mean is the result.
+
+Seeds: training drives draw sim seeds from TRAINING_SEEDS, validation uses VALIDATION_SEEDS; neither meets the
+evaluation seeds of `qpicar evaluate` (100-109) or the sweeps' greedy curves (1000 on).
+"""
+import json
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.learning.agent import AgentConfig, AgentCore
+from qpicar_ros.learning.observation import CAR_OBSERVATION
+from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy
+from sim_bridge import evaluation
+
+AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
+CHECKPOINT_NAME = "policy.npz"
+TRAINING_SEEDS = (1_000_000, 2**31 - 1)
+VALIDATION_SEEDS = tuple(range(300, 305))
+# sim parameters drawn per crash episode in training: the car profile's ranges widened, and its fixed values
+# given a range (config/sim.yaml's fidelity block; the car profile's values in the comments).
+RANDOMISATION = {
+    "sensing_ping_period": [0.05, 0.07],  # car [0.055, 0.065]
+    "sensing_crosstalk_probability": [0.0, 0.002],  # car 0.0005
+    "sensing_dropout": [0.01, 0.04],  # car 0.02
+    "actuation_servo_slew_rate": [4.2, 6.3],  # car 5.24 rad/s
+    "actuation_max_wheel_angle": [0.35, 0.52],  # car [0.384, 0.489] rad (22-28 deg)
+    "actuation_motor_time_constant": [0.1, 0.22],  # car 0.15 s
+    "actuation_battery": [0.8, 1.1],  # car [0.85, 1.05]
+    "actuation_yaw_rate_scale": [0.8, 1.0],  # car [0.85, 1.0]
+    "actuation_yaw_rate_noise_std": [0.1, 0.2],  # car 0.15 rad/s
+}
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    wall_minutes: float = 30.0  # the budget: stop starting generations after this much wall time
+    max_generations: int = 1_000_000
+    population: int = 24
+    elite: int = 6
+    initial_std: float = 1.0
+    noise: float = 0.01
+    drives: int = 3  # per candidate and generation, on the generation's seeds
+    drive_seconds: float = 600.0
+    validate_every: int = 5
+    validation_seconds: float = 600.0
+    seed: int = 0
+    workers: int = 2
+    randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
+
+    def cem(self) -> CEMConfig:
+        return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
+                         noise=self.noise)
+
+
+def _fitness(runs: list[dict]) -> float:
+    return float(np.mean([r["reward_per_step"]["task"] for r in runs]))
+
+
+def train(config: TrainingConfig, out: Path, overwrite: bool = False,
+          progress: Callable[[dict], None] | None = None) -> dict:
+    """Search, validate, write out/policy.npz and out/training.json; the training record."""
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / CHECKPOINT_NAME
+    if checkpoint.exists() and not overwrite:
+        raise FileExistsError(f"{checkpoint} exists: pass overwrite (--overwrite) to replace it")
+    rng = np.random.default_rng(config.seed)
+    search = CrossEntropySearch(config.cem(), LinearPolicy(CAR_OBSERVATION.size).n_params, rng)
+    history, best = [], {"validation": -np.inf, "generation": None, "weights": search.mean.copy()}
+    started = time.monotonic()
+    with ProcessPoolExecutor(config.workers, mp_context=get_context("spawn")) as pool:
+        def run(jobs):
+            return list(pool.map(evaluation._drive, jobs))
+
+        while search.generation < config.max_generations and time.monotonic() - started < config.wall_minutes * 60:
+            candidates = search.ask()
+            seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
+            runs = run([(AGENT, s, config.drive_seconds, config.randomisation, c) for c in candidates for s in seeds])
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives]) for i in range(len(candidates))]
+            search.tell(candidates, fitness)
+            record = {"generation": search.generation, "wall_s": time.monotonic() - started,
+                      "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
+                      "sim_s": len(runs) * config.drive_seconds}
+            if search.generation % config.validate_every == 0:
+                valid = run([(AGENT, s, config.validation_seconds, {}, search.mean) for s in VALIDATION_SEEDS])
+                record["validation"] = _fitness(valid)
+                record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in valid]))
+                if record["validation"] > best["validation"]:
+                    best = {"validation": record["validation"], "generation": search.generation,
+                            "weights": search.mean.copy()}
+            history.append(record)
+            if progress is not None:
+                progress(record)
+    result = {"config": asdict(config), "agent": AGENT, "observation": list(CAR_OBSERVATION.names()),
+              "best_generation": best["generation"], "best_validation": best["validation"],
+              "wall_s": time.monotonic() - started, "generations": history}
+    _save(checkpoint, best["weights"], search, overwrite)
+    atomic_write_bytes(out / "training.json", (json.dumps(result, indent=1) + "\n").encode())
+    return result
+
+
+def _save(path: Path, weights: np.ndarray, search: CrossEntropySearch, overwrite: bool) -> None:
+    """The best validated weights as a cem checkpoint the agent node loads (learn=false drives its mean)."""
+    core = AgentCore(AgentConfig(**AGENT, learn=False))
+    core.learner.search.mean = weights
+    core.learner.search.std = search.std
+    core.learner.search.generation = search.generation
+    core.save(path, overwrite=overwrite)
