@@ -48,6 +48,7 @@ sim:
     sensing_crosstalk_max_range: []    # m (car: 0.30)
     sensing_dropout: []         # per ping, NaN (car: 0.02)
     sensing_integer_cm: []      # truncate to whole cm (car: true)
+    sensing_delay: []           # s a reading reaches the car later, capture times kept (car: 0; the stress set's sonar_delay)
     actuation_servo_slew_rate: []      # rad/s (car: 5.24, 60 deg per 0.2 s)
     actuation_max_wheel_angle: []      # rad at the servo's full lock (car: 0.384-0.489, 22-28 deg; ideal: max_steering)
     actuation_motor_time_constant: []  # s (car: 0.15)

@@ -15,7 +15,8 @@ whenever it likes. So each reading has its own capture time, the start of its ch
 and is the range seen from the car's pose at that time. A surface hit at an incidence beyond `grazing_angle`
 sends no echo back (the ray reports the next surface or nothing), a ping may catch another sonar's echo (a
 spurious short reading) or get no echo line at all (the firmware's 0: NaN), and the firmware truncates the echo
-time to integer centimetres (count / 58).
+time to integer centimetres (count / 58). A `delay` (0 on both profiles; the stress set's sonar_delay,
+sim_bridge/stress.py) hands the car each reading that much later: what the board held `delay` ago.
 
 Actuation: the steering servo turns at most `servo_slew_rate`; the wheels turn `max_wheel_angle` at the servo's
 full lock (the linkage); the motor speed follows the PWM duty the driver would send (hardware/drive.py) through
@@ -64,6 +65,9 @@ class SensingFidelity:
     crosstalk_max_range: Param = 0.30  # m; a spurious echo reads uniformly in [sonar_min_range, this]
     dropout: Param = 0.0  # per ping: no echo line (firmware 0, NaN); on top of WorldConfig.sonar_dropout
     integer_cm: bool = False  # truncate to whole centimetres like the firmware (False: round, the ideal World's)
+    # s from the end of a reading's slot until the car has it (a stress perturbation: msg_notes/sim.md "Stress set");
+    # the reading delivered at time t is the board's reading held at t - delay, its capture time kept
+    delay: Param = 0.0
 
     def problems(self) -> list[str]:
         return (_check("ping_period", self.ping_period, lambda v: 0.0 <= v <= 1.0)
@@ -71,7 +75,8 @@ class SensingFidelity:
                 + _check("grazing_angle", self.grazing_angle, lambda v: 0.0 < v <= math.pi / 2)
                 + _check("crosstalk_probability", self.crosstalk_probability, lambda v: 0.0 <= v <= 1.0)
                 + _check("crosstalk_max_range", self.crosstalk_max_range, lambda v: v > 0.0)
-                + _check("dropout", self.dropout, lambda v: 0.0 <= v <= 1.0))
+                + _check("dropout", self.dropout, lambda v: 0.0 <= v <= 1.0)
+                + _check("delay", self.delay, lambda v: 0.0 <= v <= 5.0))
 
     @cached_property
     def is_ideal(self) -> bool:
@@ -191,6 +196,8 @@ PARAMETER_DESCRIPTIONS = {
         "crosstalk_max_range": "m; a spurious echo reads uniformly in [sonar_min_range, this]",
         "dropout": "per ping: no echo line (NaN); on top of sonar_dropout",
         "integer_cm": "truncate to whole centimetres like the firmware (false: round to 1 cm)",
+        "delay": "s a reading reaches the car later: at time t it gets the reading the board held at t - delay "
+                 "(capture times kept); 0: at once",
     },
     "actuation": {
         "servo_slew_rate": "rad/s the steering servo turns at most",

@@ -71,8 +71,9 @@ class World:
         self._reversing = False  # the last moving command was a reverse (a recovery): see step()
 
     def _history_span(self) -> float:
-        """s of poses the board's readings can need: a whole cycle, one slot and one control period."""
-        return self._board.cycle + self._board.s.ping_period + self.config.control_period
+        """s of poses the board's readings can need: a whole cycle, one slot, one control period and the delay."""
+        s = self._board.s
+        return self._board.cycle + s.ping_period + self.config.control_period + s.delay
 
     def _next_episode(self) -> None:
         """The car drives forward again after a recovery's reverse: a new episode of the same run draws every range
@@ -287,11 +288,15 @@ class World:
                           dict.fromkeys(self.sonars.names, self.time))
 
     def _board_result(self, moved: tuple[float, float]) -> StepResult:
-        """The Octasonic's held readings now: each sonar's latest finished ping, seen from the pose at its time."""
+        """The Octasonic's held readings now: each sonar's latest finished ping, seen from the pose at its time.
+        With a sensing delay the car gets now what the board held `delay` earlier (the capture times stay true)."""
         cfg, board, now = self.config, self._board, self.time
-        slots = board.slots(now)
-        times = [board.capture_time(k, now) for k in slots]
-        new = [i for i, k in enumerate(slots) if k != board.slot_of[i]]  # pinged since the last step
+        held_at = now - board.s.delay  # now itself without a delay
+        slots = board.slots(held_at)
+        times = [board.capture_time(k, held_at) for k in slots]
+        # Pinged since the last step; only a newer slot replaces a held reading (a delay drawn longer at a new
+        # episode shows the held readings until newer pings reach the car, never an older one again).
+        new = [i for i, k in enumerate(slots) if k > board.slot_of[i]]
         if new:
             poses = [self._history.at(times[i]) for i in new]
             if self._has_obstacles:
