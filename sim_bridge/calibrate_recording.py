@@ -266,7 +266,8 @@ def profile_parameters(est: Estimate) -> dict:
     return out
 
 
-LEFT_AT_CAR = ("sensing_grazing_angle", "sensing_crosstalk_max_range", "sensing_integer_cm", "actuation_*")
+LEFT_AT_CAR = ("sensing_grazing_angle", "sensing_crosstalk_max_range", "sensing_integer_cm", "sensing_delay",
+               "actuation_*")
 
 
 def profile_yaml(est: Estimate, sources: list[str]) -> str:
