@@ -9,6 +9,7 @@ graphs and `qpicar launch` take), for evaluating a driving policy on conditions 
 scales a car-profile value is computed from `fidelity.CAR` here, not retyped, so a recalibrated profile moves the
 stress set with it. What each case changes and its values: msg_notes/sim.md, "Stress set".
 """
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -22,7 +23,7 @@ class StressCase:
     sim: dict = field(default_factory=dict)  # sim node parameters (flat lists for obstacles and ranges)
 
     def overrides(self) -> dict[str, dict]:
-        return {"sim": dict(self.sim)}
+        return {"sim": copy.deepcopy(self.sim)}  # the lists too: a caller may change its copy
 
 
 def _scaled(value, factor: float):

@@ -28,7 +28,8 @@ def test_the_set_names_its_cases_and_hands_out_fresh_overrides():
         assert case.doc and stress.overrides(name) == {"sim": case.sim} and case.sim["profile"] == "car"
         params.build(WorldConfig, case.sim)  # every value is a valid sim parameter
     stress.overrides("motor_lag")["sim"]["seed"] = 3
-    assert "seed" not in stress.overrides("motor_lag")["sim"]
+    stress.overrides("room")["sim"]["circle_obstacles"].clear()
+    assert "seed" not in stress.overrides("motor_lag")["sim"] and stress.overrides("room")["sim"]["circle_obstacles"]
     with pytest.raises(ValueError, match="unknown stress case"):
         stress.overrides("fog")
 
