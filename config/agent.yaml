@@ -16,6 +16,7 @@ agent:
     epsilon_start: 0.7
     epsilon_decay: 0.005        # per episode
     epsilon_min: 0.005
+    exploration: uniform        # uniform (the report's epsilon-greedy) | reactive (half the reactive controller's)
     stats_window: 10            # episodes in the progress mean
     q_learning_rate: 0.01       # Q-learning alpha
     q_gamma: 0.1

@@ -5,13 +5,18 @@
     result = evaluate("reactive", seeds=range(100, 110), minutes=10.0, workers=2)
 
 A drive is one HeadlessRun (the nodes' own tick path: sonar inputs, crash rule, recovery, agent core) with
-learn=false, so a checkpoint is only read, never written. Seconds per crash is the drive's simulated time over its
-crashes; a drive without a crash counts as one crash at its end (a lower bound), so every drive has a finite value
-and the mean over seeds can only understate a policy that never crashes. The same holds for the crash-free time
-(the mean crash-free duration of the drive's crashed episodes; the whole drive when none crashed).
+learn=false, from the same node parameters and seeds as a greedy run of the experiment
+(sim_bridge.experiment.specs.node_overrides: sim seed s, recovery s + 1, agent s + 2), on a copy of the checkpoint;
+drive_ros is the same run through the ROS graph, every node its own process.
+
+Seconds per crash is the drive's simulated time over its crashes; a drive without a crash counts as one crash at
+its end (a lower bound), so every drive has a finite value and the mean over seeds can only understate a policy
+that never crashes. The same holds for the crash-free time (the mean crash-free duration of the drive's crashed
+episodes; the whole drive when none crashed).
 """
 import math
 import tempfile
+import time
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -38,18 +43,33 @@ def policy_overrides(policy: str) -> dict:
     return {**kept, "algorithm": _ALGORITHM_OF[metadata["kind"]], "checkpoint": str(path)}
 
 
-def drive(agent: Mapping, seed: int, seconds: float, sim: Mapping | None = None, weights=None) -> dict:
+def discounted_returns(trace: list[tuple[float, bool]], gamma: float) -> float:
+    """The mean over a drive's decisions of the discounted return from each, sum_k gamma^k r_t+k up to the
+    episode's crash (terminal) or the drive's end; trace: (reward, crash) of every transition in order."""
+    if not trace:
+        return math.nan
+    total, following = 0.0, 0.0
+    for reward, crash in reversed(trace):
+        following = reward + (0.0 if crash else gamma * following)
+        total += following
+    return total / len(trace)
+
+
+def drive(agent: Mapping, seed: int, seconds: float, sim: Mapping | None = None, weights=None,
+          returns: Iterable[tuple[str, float]] = ()) -> dict:
     """One greedy drive of `seconds` simulated seconds on sim seed `seed` (agent: policy_overrides' parameters;
-    sim: sim parameter overrides, e.g. a stress case; weights: a cem policy's weights in place of its file's)."""
+    sim: sim parameter overrides, e.g. a stress case; weights: a cem policy's weights in place of its file's;
+    returns: (reward name, discount) pairs whose mean discounted return to report, under "returns")."""
+    from sim_bridge.experiment.specs import node_overrides
     from sim_bridge.headless import HeadlessRun
 
+    cpu = time.process_time()
     with tempfile.TemporaryDirectory(prefix="qpicar-eval-") as tmp:
-        agent = {"checkpoint": str(Path(tmp) / "untrained.npz"), **agent, "learn": False, "seed": seed}
-        run = HeadlessRun({"sim": {**(sim or {}), "seed": seed},
-                           "recovery": {"seed": seed, "crash_log": str(Path(tmp) / "crash_log.csv")},
-                           "agent": agent})
+        run = HeadlessRun(node_overrides(_spec(agent, seed, seconds), Path(tmp), {"sim": dict(sim or {})}))
         if weights is not None:
             run.agent.learner.search.mean = weights
+        trace = []
+        run.agent.on_transition = lambda rewards, crash: trace.append((rewards, crash))
         run.run_until(seconds)
     crashes, duration = run.crashes, run.sim_time
     actions = run.log.actions
@@ -61,7 +81,31 @@ def drive(agent: Mapping, seed: int, seconds: float, sim: Mapping | None = None,
         "seconds_per_crash": duration / max(crashes, 1),
         "crash_free_s": run.mean_duration if crashes else duration,
         "reward_per_step": run.agent.reward_per_step(),
+        "returns": {f"{name}@{gamma:g}": discounted_returns([(r[name], c) for r, c in trace], gamma)
+                    for name, gamma in returns},
+        "cpu_s": time.process_time() - cpu,
     }
+
+
+def drive_ros(agent: Mapping, seed: int, seconds: float, sim: Mapping | None = None) -> dict:
+    """drive()'s run through the ROS graph (sim, discretiser, recovery, agent: each its own process)."""
+    from sim_bridge.experiment.run import train
+
+    with tempfile.TemporaryDirectory(prefix="qpicar-eval-") as tmp:
+        outcome = train(_spec(agent, seed, seconds), Path(tmp), "ros", extra_overrides={"sim": dict(sim or {})})
+    crashes = outcome.summary.crashes
+    return {"seed": seed, "crashes": crashes, "duration_s": seconds,
+            "forward_share": outcome.metrics["forward_share"], "seconds_per_crash": seconds / max(crashes, 1),
+            "crash_free_s": outcome.summary.mean_duration if crashes else seconds,
+            "reward_per_step": {}, "returns": {}, "wall_s": outcome.wall_time}
+
+
+def _spec(agent: Mapping, seed: int, seconds: float):
+    from sim_bridge.experiment.specs import RunSpec
+
+    agent = dict(agent)
+    return RunSpec("eval", "greedy evaluation", seconds / 60.0, agent, seed, learn=False,
+                   checkpoint_in=agent.pop("checkpoint", None))
 
 
 def _drive(args) -> dict:
@@ -94,9 +138,16 @@ def summary(runs: list[dict]) -> dict:
 
 
 def evaluate(policy: str, seeds: Iterable[int], minutes: float, sim: Mapping | None = None,
-             workers: int = 2) -> dict:
-    """Greedy drives of `policy` on every seed; {"policy", "minutes", "sim", "runs": [...], "summary": {...}}."""
-    agent = policy_overrides(policy)
-    runs = drives([(agent, int(s), minutes * 60.0, dict(sim or {})) for s in seeds], workers)
-    return {"policy": policy, "minutes": minutes, "sim": dict(sim or {}), "runs": runs, "summary": summary(runs)}
+             workers: int = 2, returns: Iterable[tuple[str, float]] = (), path: str = "headless") -> dict:
+    """Greedy drives of `policy` on every seed, headless (in parallel) or through the ROS graph (one graph at a
+    time); {"policy", "minutes", "sim", "path", "runs": [...], "summary": {...}}."""
+    agent, returns, sim = policy_overrides(policy), tuple(returns), dict(sim or {})
+    if path == "ros":
+        runs = [drive_ros(agent, int(s), minutes * 60.0, sim) for s in seeds]
+    else:
+        runs = drives([(agent, int(s), minutes * 60.0, sim, None, returns) for s in seeds], workers)
+    result = {"policy": policy, "minutes": minutes, "sim": sim, "path": path, "runs": runs, "summary": summary(runs)}
+    for key in runs[0]["returns"] if runs else ():
+        result["summary"][f"return:{key}"] = stats.estimate([r["returns"][key] for r in runs]).as_dict()
+    return result
 

@@ -1,17 +1,18 @@
 """The headless simulator as a Gymnasium environment (gymnasium is an optional extra; msg_notes/report.md).
 
-    env = QPiCarEnv(observation="levels")      # or "ranges"
+    env = QPiCarEnv(observation="levels")      # or "ranges", or "car"
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(1)   # 0 left, 1 forward, 2 right
 
-One step is one control period of the World with the action's Twist (CarModel.action_twist). The observation
-is what the agent node's learner sees: the five levels (-1..2) or the five ranges scaled by the sonar's max
-range to [0, 1] (qpicar_ros.learning.observation). The reward is the agent parameter `reward`'s
-(qpicar_ros.learning.reward.REWARDS, from `parameters` as for the agent node: {"agent": {"reward": "original"}}).
-The World's readings go through the nodes' own tick path (qpicar_ros.tick.ControlTick: the same SonarInputs,
-crash rule and RecoveryController as the discretiser and recovery nodes; the agent's part is the caller's).
-An episode terminates on the report's crash rule (discretise.is_crash, decided by the same RecoveryController
-as the recovery node) and is truncated after `time_limit` simulated seconds.
+One step is one control period of the World with the action's Twist (CarModel.action_twist). The observation is
+what the agent node's learner sees: the five levels (-1..2), the five ranges scaled by the sonar's max range to [0,
+1], or the car observation (ranges, previous ranges, reading ages from the capture times, last two actions;
+CAR_OBSERVATION, encoded by the agent core's own function) (qpicar_ros.learning.observation). The reward is the
+agent parameter `reward`'s (qpicar_ros.learning.reward.REWARDS, from `parameters` as for the agent node: {"agent":
+{"reward": "original"}}). The World's readings go through the nodes' own tick path (qpicar_ros.tick.ControlTick:
+the same SonarInputs, crash rule and RecoveryController as the discretiser and recovery nodes; the agent's part is
+the caller's). An episode terminates on the report's crash rule (discretise.is_crash, decided by the same
+RecoveryController as the recovery node) and is truncated after `time_limit` simulated seconds.
 
 reset() after a crash runs the report's recovery inside the World (stop, three random reverse steps, stop) and
 the next episode starts where the car stands then, as in the experiment; the first reset, a reset with a seed,
@@ -25,7 +26,7 @@ from gymnasium import spaces
 
 from qpicar_ros.discretise import Thresholds
 from qpicar_ros.layout import STATE_SENSORS
-from qpicar_ros.learning.observation import INPUTS, level_vector, range_vector
+from qpicar_ros.learning.observation import CAR_OBSERVATION, INPUTS, ObservationHistory, level_vector, range_vector
 from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
 from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
@@ -65,8 +66,11 @@ class QPiCarEnv(gym.Env):
             raise ValueError("recovery_config.thresholds must equal thresholds: one crash rule for both")
         self.stale_timeouts = (graph.discretiser.stale_timeout, graph.recovery.stale_timeout)
         self.action_space = spaces.Discrete(3)
+        self.history = ObservationHistory()  # observation="car": the last state's ranges and the last actions
         if observation == "levels":
             self.observation_space = spaces.Box(-1.0, 2.0, shape=(len(STATE_SENSORS),), dtype=np.float32)
+        elif observation == "car":
+            self.observation_space = spaces.Box(0.0, 2.0, shape=(CAR_OBSERVATION.size,), dtype=np.float32)
         else:
             self.observation_space = spaces.Box(0.0, 1.0, shape=(len(STATE_SENSORS),), dtype=np.float32)
         self.recovery: RecoveryController | None = None
@@ -92,6 +96,7 @@ class QPiCarEnv(gym.Env):
             self._random_pose(seed, options.get("recovery_seed"))
         self.crashed = False
         self.episode_start = self.result.time
+        self.history.reset()
         # reset_crashes: (episode start, crash time) of each crash declared while recovering, as the crash log has them
         return self._observation(), self._info(crashes_during_reset=max(recovered - 1, 0),
                                                reset_crashes=list(self._reset_crashes))
@@ -103,6 +108,8 @@ class QPiCarEnv(gym.Env):
             raise RuntimeError("the episode ended in a crash: call reset() (it runs the recovery)")
         if not self.action_space.contains(action):
             raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
+        if self.observation_kind == "car":
+            self.history.push(self._observation(), int(action))
         self._advance(self.car.action_twist(int(action)))
         self._wait_for_a_state()
         crash = self.tick.crash
@@ -171,6 +178,10 @@ class QPiCarEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         if self.observation_kind == "levels":
             return level_vector(self.state.levels)
+        if self.observation_kind == "car":
+            t, captured = self.result.time, self.result.capture_times or {}
+            ages = {name: t - captured.get(name, t) for name in STATE_SENSORS}
+            return CAR_OBSERVATION.encode(self.ranges, ages, self.history)
         return range_vector(self.ranges)
 
     def _info(self, **extra) -> dict:

@@ -1,7 +1,7 @@
 """Sim-to-car training of the cem policy: the cross-entropy method over whole simulated drives
 (`qpicar train-policy`; msg_notes/agent.md, "Policy search").
 
-    result = train(TrainingConfig(wall_minutes=30), Path("docs/results/best"))
+    result = train(TrainingConfig(budget_minutes=30), Path("docs/results/best"))
 
 Every generation, each candidate of the search (qpicar_ros.learning.policy_search) drives `drives` greedy drives
 of `drive_seconds` through the headless sim graph (sim_bridge.evaluation.drive: the agent core and tick path the
@@ -52,19 +52,28 @@ RANDOMISATION = {
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    wall_minutes: float = 30.0  # the budget: stop starting generations after this much wall time
+    # The budget: minutes of `workers` cores. Counted as the drives' CPU time (at most budget_minutes x 60 x workers
+    # s), which on an idle machine is the wall time; on a shared one the wall time is longer, the work the same.
+    budget_minutes: float = 30.0
     max_generations: int = 1_000_000
     population: int = 24
     elite: int = 6
     initial_std: float = 1.0
-    noise: float = 0.01
+    noise: float = 0.02
     drives: int = 3  # per candidate and generation, on the generation's seeds
-    drive_seconds: float = 600.0
+    drive_seconds: float = 600.0  # the longest drive; the first generations drive first_drive_seconds
+    first_drive_seconds: float = 150.0  # doubled every `lengthen_every` generations up to drive_seconds
+    lengthen_every: int = 5
     validate_every: int = 5
     validation_seconds: float = 600.0
     seed: int = 0
     workers: int = 2
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
+
+    def seconds(self, generation: int) -> float:
+        """Drive length in `generation` (from 0): early candidates crash within seconds, so short drives tell
+        them apart; better ones crash rarely and need longer drives for the same number of crashes."""
+        return min(self.drive_seconds, self.first_drive_seconds * 2 ** (generation // self.lengthen_every))
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -85,22 +94,25 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     rng = np.random.default_rng(config.seed)
     search = CrossEntropySearch(config.cem(), LinearPolicy(CAR_OBSERVATION.size).n_params, rng)
     history, best = [], {"validation": -np.inf, "generation": None, "weights": search.mean.copy()}
-    started = time.monotonic()
+    started, cpu = time.monotonic(), 0.0
     with ProcessPoolExecutor(config.workers, mp_context=get_context("spawn")) as pool:
         def run(jobs):
             return list(pool.map(evaluation._drive, jobs))
 
-        while search.generation < config.max_generations and time.monotonic() - started < config.wall_minutes * 60:
+        while search.generation < config.max_generations and cpu < config.budget_minutes * 60 * config.workers:
             candidates = search.ask()
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
-            runs = run([(AGENT, s, config.drive_seconds, config.randomisation, c) for c in candidates for s in seeds])
+            seconds = config.seconds(search.generation)
+            runs = run([(AGENT, s, seconds, config.randomisation, c) for c in candidates for s in seeds])
+            cpu += sum(r["cpu_s"] for r in runs)
             fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives]) for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
-                      "sim_s": len(runs) * config.drive_seconds}
+                      "sim_s": len(runs) * seconds, "cpu_s": cpu}
             if search.generation % config.validate_every == 0:
                 valid = run([(AGENT, s, config.validation_seconds, {}, search.mean) for s in VALIDATION_SEEDS])
+                cpu += sum(r["cpu_s"] for r in valid)
                 record["validation"] = _fitness(valid)
                 record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in valid]))
                 if record["validation"] > best["validation"]:
@@ -111,7 +123,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                 progress(record)
     result = {"config": asdict(config), "agent": AGENT, "observation": list(CAR_OBSERVATION.names()),
               "best_generation": best["generation"], "best_validation": best["validation"],
-              "wall_s": time.monotonic() - started, "generations": history}
+              "wall_s": time.monotonic() - started, "cpu_s": cpu, "generations": history}
     _save(checkpoint, best["weights"], search, overwrite)
     atomic_write_bytes(out / "training.json", (json.dumps(result, indent=1) + "\n").encode())
     return result

@@ -1,5 +1,10 @@
 """Helpers shared by the CLI tests: receiving from a node in another process, checking processes are gone,
-and running a discovering command until what it reports is there."""
+running a discovering command until what it reports is there, and a `qpicar launch` run as a user runs it."""
+import contextlib
+import signal
+import subprocess
+import sys
+import threading
 import time
 
 from rclpy.node import Node
@@ -45,3 +50,23 @@ def until_discovered(attempt, done, timeout: float = 30.0, first_wait: float = 0
         if done(result) or time.monotonic() + wait >= deadline:
             return result
         wait *= 2
+
+
+@contextlib.contextmanager
+def qpicar_launch(arguments, env):
+    """`qpicar launch ARGUMENTS` as a user runs it; yields (process, its output lines so far). On the way out the
+    launch gets SIGINT (Ctrl-C) if still running, and is killed if it has not ended 30 s later."""
+    proc = subprocess.Popen([sys.executable, "-m", "qpicar_ros.cli", "launch", *arguments],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    try:
+        yield proc, lines
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=5.0)

@@ -1,15 +1,13 @@
 """The launcher (qpicar_ros/launcher.py) and `qpicar launch`: graphs come up as processes and go away completely."""
 import io
 import os
-import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
-from cli_helpers import alive, receive_one, wait_gone
+from cli_helpers import alive, qpicar_launch, receive_one, wait_gone
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Range
@@ -150,14 +148,7 @@ def test_qpicar_launch_dry_run_prints_every_node_command(capsys):
 def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, arguments, tmp_path, executor,
                                                                          spin_until):
     env = dict(os.environ, QPICAR_DATA_DIR=str(tmp_path))  # crash log and checkpoint out of the user's home
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "qpicar_ros.cli", "launch", graph, *arguments],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )
-    lines = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
-    reader.start()
-    try:
+    with qpicar_launch([graph, *arguments], env) as (proc, lines):
         probe = Node("probe", context=executor.context)
         executor.add_node(probe)
         states, commands = [], []
@@ -173,12 +164,6 @@ def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, 
         assert spin_until(lambda: len(states) > 20 and sum(map(driving, commands)) >= 3, timeout=30.0), "".join(lines)
         pids = [int(line.rsplit("[", 1)[1].rstrip("]\n")) for line in lines if "process started with pid [" in line]
         assert len(pids) == len(graphs.GRAPHS[graph]) and all(alive(p) for p in pids)
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=30.0)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        reader.join(timeout=5.0)
     assert proc.returncode == 0, "".join(lines)
     assert wait_gone(pids) == []
     assert any(line.startswith("[agent] [INFO]") for line in lines)  # node output, prefixed with its name

@@ -85,11 +85,11 @@ def test_the_cem_core_sees_the_ages_it_is_given():
 # --- the task reward --------------------------------------------------------------------------------------------
 
 def test_the_task_reward_pays_time_and_forward_driving_and_charges_a_crash():
-    assert task_reward(ACTION_LEFT, OPEN) == TASK_STEP == 1.0
+    assert task_reward(ACTION_LEFT, OPEN) == TASK_STEP == 0.5
     assert task_reward(ACTION_FORWARD, OPEN) == TASK_STEP + TASK_FORWARD > task_reward(ACTION_RIGHT, OPEN)
     assert task_reward(ACTION_FORWARD, CRASH, True) == TASK_CRASH < 0
-    # time first: one crash fewer in two minutes is worth more than driving forward all the time
-    assert -TASK_CRASH / (120 / 0.25) > TASK_FORWARD / 2
+    # a crash costs as much as 100 forward steps (25 s of driving straight instead of turning)
+    assert -TASK_CRASH == 100 * TASK_FORWARD
 
 
 # --- the search -------------------------------------------------------------------------------------------------
@@ -191,3 +191,18 @@ def test_n_step_needs_replay_and_reaches_the_network_input_width():
     assert dqn.q_network.network[0].in_features == CAR_OBSERVATION.size
     core = AgentCore(AgentConfig(algorithm="dqn", dqn_mode="modern", input="car", n_step=3))
     assert core.learner.config.n_step == 3 and core.learner.config.n_inputs == CAR_OBSERVATION.size
+
+
+def test_the_gym_env_serves_the_car_observation_with_its_own_history():
+    pytest.importorskip("gymnasium")
+    from sim_bridge.gym_env import QPiCarEnv
+
+    env = QPiCarEnv(observation="car")
+    first, _ = env.reset(seed=1)
+    assert first.shape == env.observation_space.shape == (CAR_OBSERVATION.size,)
+    assert env.observation_space.contains(first)
+    assert not first[3 * N:].any()  # no action yet
+    second, *_ = env.step(ACTION_RIGHT)
+    np.testing.assert_allclose(second[N:2 * N], first[:N])  # the previous state's ranges
+    assert list(second[3 * N:3 * N + 3]) == [0, 0, 1]
+    assert (second[2 * N:3 * N] > 0).any()  # the car profile's sequential pings: some readings are old

@@ -32,7 +32,7 @@ from qpicar_ros.learning.agent_config import (  # noqa: F401 - the agent's publi
     POLICIES,
     AgentConfig,
 )
-from qpicar_ros.learning.baselines import BASELINES
+from qpicar_ros.learning.baselines import BASELINES, reactive_action
 from qpicar_ros.learning.dqn import DQNLearner
 from qpicar_ros.learning.observation import (
     CAR_OBSERVATION,
@@ -82,6 +82,8 @@ class AgentCore:
         # under each reward (msg_notes/agent.md compares spinning, a wall lap and the learned policies with it).
         self.reward_sums = dict.fromkeys(REWARDS, 0.0)
         self.scored_steps = 0
+        # Called with ({reward name: reward}, crash) of every completed transition (evaluation's discounted returns).
+        self.on_transition = None
         self.schedule = config.schedule()
         self.episode = 0
         self.steps = 0
@@ -150,7 +152,7 @@ class AgentCore:
             self._episode_start = now
         else:
             self._enqueue(self._score(levels), obs, terminal=False)
-        action = self.baseline(levels) if self.baseline is not None else self._choose(obs)
+        action = self.baseline(levels) if self.baseline is not None else self._choose(obs, levels)
         self._pending = (obs, action)
         if self.history is not None:
             self.history.push(obs, action)
@@ -192,8 +194,12 @@ class AgentCore:
         mean = float(np.mean(self._durations)) if self._durations else math.nan
         return EpisodeStats(self.episode, self.epsilon, self.last_duration, mean, self.last_loss, self.steps)
 
-    def _choose(self, obs) -> int:
+    def _choose(self, obs, levels) -> int:
         if self.learning and not self._explores_itself and self.rng.random() < self.epsilon:
+            # guided exploration: half the exploratory actions are the reactive controller's (its data shows
+            # the learner what driving longer looks like), the other half uniform (what the alternatives do)
+            if self.config.exploration == "reactive" and self.rng.random() < 0.5:
+                return reactive_action(levels)
             return int(self.rng.integers(N_ACTIONS))
         return self.learner.greedy(obs)
 
@@ -209,6 +215,8 @@ class AgentCore:
         for name, r in rewards.items():
             self.reward_sums[name] += r
         self.scored_steps += 1
+        if self.on_transition is not None:
+            self.on_transition(rewards, crash)
         return rewards[self.config.reward]  # = self.reward(action, next_levels), computed once
 
     def _enqueue(self, r: float, next_obs, terminal: bool) -> None:

@@ -12,6 +12,7 @@ from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule
 
 ALGORITHMS = ("qlearning", "dqn", "cem")
+EXPLORATIONS = ("uniform", "reactive")
 LEARNER = "learner"
 POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
 KIND_OF = {"qlearning": "qtable", "dqn": "dqn", "cem": "policy"}
@@ -41,6 +42,9 @@ class AgentConfig:
     epsilon_start: float = params.field(0.7, "epsilon of the first episode", low=0.0, high=1.0)
     epsilon_decay: float = params.field(0.005, "subtracted from epsilon after every episode", low=0.0, high=1.0)
     epsilon_min: float = params.field(0.005, "floor of epsilon", low=0.0, high=1.0)
+    exploration: str = params.field("uniform", "what an exploratory (epsilon) action is: uniform (the report's) or "
+                                    "reactive (half of them the reactive controller's, half uniform)",
+                                    choices=EXPLORATIONS)
     stats_window: int = params.field(10, "episodes in the progress mean", low=1, high=100_000)
     q_learning_rate: float = params.field(QLearningConfig.learning_rate, "Q-learning alpha", low=0.0, high=1.0)
     q_gamma: float = params.field(QLearningConfig.gamma, "Q-learning discount", low=0.0, high=1.0)
@@ -80,7 +84,8 @@ class AgentConfig:
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         for name, allowed in (("algorithm", ALGORITHMS), ("dqn_mode", MODES), ("activation", tuple(ACTIVATIONS)),
-                              ("input", INPUTS), ("policy", POLICIES), ("reward", tuple(REWARDS))):
+                              ("input", INPUTS), ("policy", POLICIES), ("reward", tuple(REWARDS)),
+                              ("exploration", EXPLORATIONS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         if self.algorithm == "qlearning" and self.input != "levels":

@@ -16,9 +16,11 @@ level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
 and nothing about how: TASK_STEP for every control step without a crash, TASK_FORWARD more when that step drove
 straight ahead, TASK_CRASH for the step that ends in a crash. It reads neither the levels nor the ranges, so a
 policy cannot earn by hugging a level threshold. Per control step, a policy crashing every c seconds at forward
-share f earns TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c: at 0.25 s a step, halving the crashes
-from one a minute to one in two minutes (0.104 a step) is worth about as much as driving every step forward
-(0.1): time without a crash comes first, forward driving breaks the ties.
+share f earns TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c. At 0.25 s a step a crash costs as much as
+100 forward steps: halving the crashes from one a minute to one in two (0.104 a step) is worth as much as driving
+a fifth more of the steps forward. So the sensorless full-lock circle (one crash in about 34 s, no forward step:
+0.13 a step) loses to the reactive controller (one in about 69 s at 15 % forward: 0.39), and both lose to a policy
+that drives forward where that costs no crash.
 
 Every reward has the signature reward(action, next_levels, crash=False) in REWARDS (`crash`: the step ended in a
 crash; the report's rewards see it in the levels instead). The agent parameter `reward` picks one for
@@ -39,8 +41,8 @@ FORWARD_REWARD = 10.0
 TURN_REWARD = 0.0
 PROXIMITY_PENALTY = {-1: -100.0, 0: -5.0, 1: -1.0, 2: 0.0}  # per state sensor, by level
 
-TASK_STEP = 1.0
-TASK_FORWARD = 0.1
+TASK_STEP = 0.5
+TASK_FORWARD = 0.5
 TASK_CRASH = -50.0
 
 

@@ -21,7 +21,12 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", default="100-109", help="a range 100-109 or a list 1,4,7 (100-109)")
     p.add_argument("--minutes", type=float, default=10.0, help="simulated minutes per seed (10)")
     p.add_argument("--perturb", default=None, metavar="NAME", help="a case of the stress set (sim_bridge/stress.py)")
-    p.add_argument("--workers", type=int, default=2, help="drive processes (2)")
+    p.add_argument("--workers", type=int, default=2, help="headless drive processes (2)")
+    p.add_argument("--ros", action="store_true", help="drive through the ROS graph (every node its own process, "
+                   "one seed at a time) instead of headless")
+    p.add_argument("--returns", nargs="+", default=[], metavar="REWARD:GAMMA",
+                   help="also the mean discounted return per decision under these rewards and discounts, e.g. "
+                   "original:0.3 report_text:0.9 (the diagnosis of msg_notes/evaluate.md)")
     p.add_argument("--json", type=Path, default=None, metavar="OUT", help="write the runs and the summary here")
     p.set_defaults(func=run)
 
@@ -35,6 +40,19 @@ def sim_overrides(profile: str, perturb: str | None) -> dict:
     return sim
 
 
+def parse_returns(items) -> list[tuple[str, float]]:
+    from qpicar_ros.learning.reward import REWARDS
+
+    pairs = []
+    for item in items:
+        name, _, gamma = item.partition(":")
+        if name not in REWARDS or not 0.0 <= float(gamma or "nan") <= 1.0:
+            raise ValueError(f"--returns {item!r}: expected REWARD:GAMMA with REWARD one of {', '.join(REWARDS)} "
+                             "and GAMMA in 0..1")
+        pairs.append((name, float(gamma)))
+    return pairs
+
+
 def run(args) -> int:
     from qpicar_ros.learning.checkpoint import CheckpointError
     from qpicar_ros.stats import Estimate, format_estimate
@@ -43,18 +61,21 @@ def run(args) -> int:
 
     try:
         seeds = parse_seeds(args.seeds)
-        result = evaluate(args.policy, seeds, args.minutes, sim_overrides(args.profile, args.perturb), args.workers)
+        result = evaluate(args.policy, seeds, args.minutes, sim_overrides(args.profile, args.perturb), args.workers,
+                          parse_returns(args.returns), "ros" if args.ros else "headless")
     except (CheckpointError, SweepError, KeyError, ValueError) as err:
         print(f"qpicar evaluate: {err}")
         return 2
     result["perturb"] = args.perturb
     s = result["summary"]
     print(f"{args.policy} on {args.profile}{' + ' + args.perturb if args.perturb else ''}: {len(seeds)} seeds x "
-          f"{args.minutes:g} simulated min, mean ± half-width [95 % CI]")
+          f"{args.minutes:g} simulated min, {result['path']}, mean ± half-width [95 % CI]")
     print("| seconds per crash | crash-free time (s) | crashes (per seed) | forward share |")
     print("|---|---|---|---|")
     cells = [format_estimate(Estimate(**s[key]), digits) for key, digits in COLUMNS]
     print(f"| {' | '.join(cells)} |")
+    for key in (k for k in s if k.startswith("return:")):
+        print(f"mean discounted return per decision, {key[len('return:'):]}: {format_estimate(Estimate(**s[key]))}")
     if args.json is not None:
         from qpicar_ros.atomic_io import atomic_write_bytes
 

@@ -16,12 +16,15 @@ def register(subparsers) -> None:
         "OUT/training.json. See msg_notes/agent.md, 'Policy search'.",
     )
     p.add_argument("--out", type=Path, required=True, help="folder for policy.npz and training.json")
-    p.add_argument("--wall-minutes", type=float, default=d.wall_minutes, help="wall-time budget (%(default)s)")
+    p.add_argument("--budget-minutes", type=float, default=d.budget_minutes,
+                   help="minutes of --workers cores (%(default)s), counted as the drives' CPU time")
     p.add_argument("--generations", type=int, default=d.max_generations, help="at most this many generations")
     p.add_argument("--population", type=int, default=d.population, help="candidates per generation (%(default)s)")
     p.add_argument("--elite", type=int, default=d.elite, help="candidates the next generation fits (%(default)s)")
     p.add_argument("--drives", type=int, default=d.drives, help="drives per candidate (%(default)s)")
-    p.add_argument("--drive-seconds", type=float, default=d.drive_seconds, help="simulated s per drive")
+    p.add_argument("--drive-seconds", type=float, default=d.drive_seconds,
+                   help="simulated s of the longest drive (%(default)s; the first generations drive "
+                   f"{d.first_drive_seconds:g} s, doubled every {d.lengthen_every} generations)")
     p.add_argument("--validate-every", type=int, default=d.validate_every, help="generations between validations")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
     p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
@@ -32,15 +35,17 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from sim_bridge.policy_training import TrainingConfig, train
 
-    config = TrainingConfig(wall_minutes=args.wall_minutes, max_generations=args.generations,
+    config = TrainingConfig(budget_minutes=args.budget_minutes, max_generations=args.generations,
                             population=args.population, elite=args.elite, drives=args.drives,
-                            drive_seconds=args.drive_seconds, validate_every=args.validate_every, seed=args.seed,
+                            drive_seconds=args.drive_seconds,
+                            first_drive_seconds=min(TrainingConfig.first_drive_seconds, args.drive_seconds),
+                            validate_every=args.validate_every, seed=args.seed,
                             workers=args.workers)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
         line = (f"generation {record['generation']}: fitness best {record['fitness_best']:.3f} median "
-                f"{record['fitness_median']:.3f}, {record['wall_s']:.0f} s")
+                f"{record['fitness_median']:.3f}, {record['wall_s']:.0f} s wall, {record['cpu_s']:.0f} s CPU")
         if valid is not None:
             line += f"; validation {valid:.3f} ({record['validation_seconds_per_crash']:.1f} s per crash)"
         print(line, flush=True)

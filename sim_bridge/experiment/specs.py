@@ -68,7 +68,7 @@ def baseline_specs(seed: int = 0) -> list[RunSpec]:
 
 
 def checkpoint_name(spec: RunSpec) -> str:
-    return "checkpoint.npz" if spec.agent.get("algorithm") == "qlearning" else "checkpoint.pt"
+    return "checkpoint.pt" if spec.agent.get("algorithm") == "dqn" else "checkpoint.npz"
 
 
 def node_overrides(spec: RunSpec, run_dir: Path, extra: dict[str, dict] | None = None) -> dict[str, dict]:

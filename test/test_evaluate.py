@@ -1,0 +1,77 @@
+"""`qpicar evaluate`, the drives under it, the discounted returns of the diagnosis, and `qpicar train-policy`."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from qpicar_ros.cli import main
+from qpicar_ros.learning.agent import AgentConfig, AgentCore
+from sim_bridge import evaluation
+from sim_bridge.policy_training import CHECKPOINT_NAME, TrainingConfig, train
+
+
+def test_discounted_returns_stop_at_each_crash_and_at_the_end():
+    trace = [(1.0, False), (2.0, True), (4.0, False), (8.0, False)]
+    # from each decision: 1 + 0.5*2 | 2 (the crash) | 4 + 0.5*8 | 8 (the drive ends)
+    assert evaluation.discounted_returns(trace, 0.5) == pytest.approx((2.0 + 2.0 + 8.0 + 8.0) / 4)
+    assert evaluation.discounted_returns(trace, 0.0) == pytest.approx(15.0 / 4)
+    assert math.isnan(evaluation.discounted_returns([], 0.9))
+
+
+def test_evaluate_writes_a_run_per_seed_and_a_summary(tmp_path, capsys):
+    out = tmp_path / "reactive.json"
+    assert main(["evaluate", "reactive", "--seeds", "100-101", "--minutes", "1", "--workers", "2",
+                 "--returns", "task:0.9", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "seconds per crash" in printed and "task@0.9" in printed
+    result = json.loads(out.read_text())
+    assert [r["seed"] for r in result["runs"]] == [100, 101]
+    for run in result["runs"]:
+        assert {"seed", "crashes", "duration_s", "forward_share"} <= set(run)
+        assert run["duration_s"] == pytest.approx(60.0)
+        assert run["seconds_per_crash"] == pytest.approx(60.0 / max(run["crashes"], 1))
+    s = result["summary"]
+    assert s["seeds"] == 2 and s["total_crashes"] == sum(r["crashes"] for r in result["runs"])
+    assert s["seconds_per_crash"]["low"] <= s["seconds_per_crash"]["mean"] <= s["seconds_per_crash"]["high"]
+    assert "return:task@0.9" in s
+    # the same seed drives the same (parallel or not)
+    again = evaluation.drive(evaluation.policy_overrides("reactive"), 100, 60.0)
+    assert again["crashes"] == result["runs"][0]["crashes"]
+
+
+def test_evaluate_refuses_what_it_cannot_drive(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "missing.npz"), "--minutes", "0.1"]) == 2
+    assert "no such checkpoint" in capsys.readouterr().out
+    assert main(["evaluate", "reactive", "--perturb", "nope", "--minutes", "0.1"]) == 2
+    assert main(["evaluate", "reactive", "--returns", "task:2", "--minutes", "0.1"]) == 2
+
+
+def test_a_cem_checkpoint_drives_its_weights_and_a_perturbation_changes_the_world(tmp_path):
+    core = AgentCore(AgentConfig(algorithm="cem", input="car", reward="task", learn=False))
+    core.learner.search.mean = np.zeros(core.learner.policy.n_params)  # all ties: always action 0, full left
+    path = tmp_path / "left.npz"
+    core.save(path)
+    agent = evaluation.policy_overrides(str(path))
+    assert agent["algorithm"] == "cem" and agent["input"] == "car"
+    as_file = evaluation.drive(agent, 100, 60.0)
+    left = evaluation.drive(evaluation.policy_overrides("full_left"), 100, 60.0)
+    assert as_file["forward_share"] == 0.0 and as_file["crashes"] == left["crashes"]
+    from sim_bridge import stress
+
+    delayed = evaluation.drive(agent, 100, 60.0, stress.overrides("motor_lag")["sim"])
+    assert delayed != as_file
+
+
+def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_overwrite(tmp_path):
+    config = TrainingConfig(population=4, elite=2, drives=1, drive_seconds=20.0, max_generations=2, validate_every=1,
+                            validation_seconds=20.0, workers=1)
+    result = train(config, tmp_path)
+    assert [g["generation"] for g in result["generations"]] == [1, 2]
+    assert result["best_generation"] in (1, 2)
+    assert result["observation"][0] == "range.left_diag"
+    assert (tmp_path / "training.json").exists()
+    agent = evaluation.policy_overrides(str(tmp_path / CHECKPOINT_NAME))
+    assert evaluation.drive(agent, 100, 10.0)["duration_s"] == pytest.approx(10.0)
+    with pytest.raises(FileExistsError):
+        train(config, tmp_path)
