@@ -88,8 +88,8 @@ def test_the_task_reward_pays_time_and_forward_driving_and_charges_a_crash():
     assert task_reward(ACTION_LEFT, OPEN) == TASK_STEP == 0.5
     assert task_reward(ACTION_FORWARD, OPEN) == TASK_STEP + TASK_FORWARD > task_reward(ACTION_RIGHT, OPEN)
     assert task_reward(ACTION_FORWARD, CRASH, True) == TASK_CRASH < 0
-    # a crash costs as much as 100 forward steps (25 s of driving straight instead of turning)
-    assert -TASK_CRASH == 100 * TASK_FORWARD
+    # a crash costs as much as 1000 forward steps (250 s of driving straight instead of turning)
+    assert -TASK_CRASH == 1000 * TASK_FORWARD
 
 
 # --- the search -------------------------------------------------------------------------------------------------

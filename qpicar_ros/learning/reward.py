@@ -12,15 +12,15 @@ penalty per state sensor that grows as it nears the crash distance. Spinning in 
 step; driving forward earns FORWARD_REWARD (10), so a lap with forward steps that keeps every sonar at least at
 level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
 
-`task` (the car learner's, algorithm=cem; msg_notes/agent.md "Policy search"): what the user wants of the car,
-and nothing about how: TASK_STEP for every control step without a crash, TASK_FORWARD more when that step drove
-straight ahead, TASK_CRASH for the step that ends in a crash. It reads neither the levels nor the ranges, so a
-policy cannot earn by hugging a level threshold. Per control step, a policy crashing every c seconds at forward
-share f earns TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c. At 0.25 s a step a crash costs as much as
-100 forward steps: halving the crashes from one a minute to one in two (0.104 a step) is worth as much as driving
-a fifth more of the steps forward. So the sensorless full-lock circle (one crash in about 34 s, no forward step:
-0.13 a step) loses to the reactive controller (one in about 69 s at 15 % forward: 0.39), and both lose to a policy
-that drives forward where that costs no crash.
+`task` (the car learner's, algorithm=cem; msg_notes/car_learner.md): what the user wants of the car, and nothing
+about how: TASK_STEP for every control step without a crash, TASK_FORWARD more when that step drove straight
+ahead, TASK_CRASH for the step that ends in a crash. It reads neither the levels nor the ranges, so a policy cannot
+earn by hugging a level threshold. Per control step, a policy crashing every c seconds at forward share f earns
+TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c. At 0.25 s a step a crash costs as much as 1000 forward
+steps (250 s of driving straight instead of turning), so time without a crash comes first and forward driving
+breaks the ties: the reactive controller (a crash every ~69 s at 15 % forward) earns -1.24 a step, the full-lock
+circle (every ~34 s, never forward) -3.18, and driving straight into a crash every 30 s -3.17; a policy that
+crashes every 300 s at 20 % forward earns 0.18.
 
 Every reward has the signature reward(action, next_levels, crash=False) in REWARDS (`crash`: the step ended in a
 crash; the report's rewards see it in the levels instead). The agent parameter `reward` picks one for
@@ -43,7 +43,7 @@ PROXIMITY_PENALTY = {-1: -100.0, 0: -5.0, 1: -1.0, 2: 0.0}  # per state sensor, 
 
 TASK_STEP = 0.5
 TASK_FORWARD = 0.5
-TASK_CRASH = -50.0
+TASK_CRASH = -500.0
 
 
 def _check(next_levels: Sequence[int]) -> None:
