@@ -11,6 +11,11 @@ keeps its own config value. A command-line argument that is neither declared nor
 graph (a typo such as `sed:=1`) stops the launch with the message `qpicar launch` prints for it.
 The launch files are meant to be launched themselves: an including launch file's own command-line
 arguments would be refused too.
+
+launch_ros carries only non-empty scalars and lists, so `carried` leaves out the parameters whose value is
+`[]` or None (the sim's fidelity fields, an empty obstacle list): the node then keeps its declared default,
+which is that same empty value (test_cli_launchfiles.py checks it for every node), just as the `[]` of a
+params file, which `qpicar launch` writes, declares nothing.
 """
 from qpicar_ros import graphs
 
@@ -60,7 +65,7 @@ def launch_description(graph_name: str):
             Node(
                 package=graphs.PACKAGE, executable=spec.executable, name=spec.name,
                 namespace=launch_args.get("namespace", ""),
-                parameters=[graphs.node_parameters(spec, overrides.get(spec.name))],
+                parameters=[carried(graphs.node_parameters(spec, overrides.get(spec.name)))],
                 output="screen", emulate_tty=True, on_exit=Shutdown(),
             )
             for spec in specs
@@ -71,6 +76,11 @@ def launch_description(graph_name: str):
           for name, text in launch_arguments(declared).items()),
         OpaqueFunction(function=nodes),
     ])
+
+
+def carried(parameters: dict) -> dict:
+    """`parameters` without the values launch_ros cannot pass ([] and None: "keep the declared default")."""
+    return {name: value for name, value in parameters.items() if value is not None and value != []}
 
 
 def _is_assignment(key: str, specs) -> bool:

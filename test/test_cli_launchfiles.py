@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros import graphs, launcher
+from qpicar_ros import graphs, launch_files, launcher
 
 LAUNCH_DIR = Path(__file__).resolve().parents[1] / "launch"
 FILES = {"sim_train.launch.py": "sim", "sim_eval.launch.py": "eval", "car.launch.py": "car"}
@@ -72,7 +72,7 @@ def test_launch_file_builds_its_graph_from_graphs_py(file_name, fake_launch):
         assert (graphs.config_dir() / spec.config).is_file()
         assert node.kwargs["package"] == "qpicar_ros" and node.kwargs["name"] == spec.name
         assert node.kwargs["namespace"] == ""
-        assert node.kwargs["parameters"] == [graphs.node_parameters(spec)]
+        assert node.kwargs["parameters"] == [launch_files.carried(graphs.node_parameters(spec))]
         assert type(node.kwargs["on_exit"]).__name__ == "Shutdown"
 
 
@@ -88,3 +88,21 @@ def test_namespace_and_parameter_arguments_reach_the_nodes(fake_launch):
     assert by_name["sim"]["parameters"][0]["seed"] == 4
     assert by_name["sim"]["parameters"][0]["mode"] == "lockstep"
     assert "some_other_launch_config" not in agent
+
+
+@pytest.mark.parametrize("graph", sorted(graphs.GRAPHS))
+def test_what_launch_ros_cannot_carry_is_left_to_the_nodes_declared_default(graph):
+    # launch_ros refuses [] and None (the TypeError of issue 22); the node's default must mean the same.
+    from test_params import node_specs
+
+    left_out = {}
+    for spec in graphs.graph(graph) + (graphs.RECORDER,):
+        values = graphs.node_parameters(spec)
+        sent = launch_files.carried(values)
+        assert all(value is not None and value != [] for value in sent.values())
+        declared = node_specs(spec.executable)
+        for name in set(values) - set(sent):
+            left_out[f"{spec.name}.{name}"] = declared[name].default
+    assert all(default in ([], (), None) for default in left_out.values()), left_out
+    if graph != "car":  # the sim's fidelity fields: [] is "the profile's value"
+        assert len([n for n in left_out if n.startswith("sim.")]) >= 16, left_out
