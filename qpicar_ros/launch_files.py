@@ -48,7 +48,7 @@ def assignments(configurations: dict, argv, specs) -> list[str]:
 
 def launch_description(graph_name: str):
     """The LaunchDescription of `graph_name`: declared arguments and one Node per NodeSpec; a node's exit ends it."""
-    from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch_ros.actions import Node
 
     from launch import LaunchDescription
@@ -66,7 +66,7 @@ def launch_description(graph_name: str):
                 package=graphs.PACKAGE, executable=spec.executable, name=spec.name,
                 namespace=launch_args.get("namespace", ""),
                 parameters=[carried(graphs.node_parameters(spec, overrides.get(spec.name)))],
-                output="screen", emulate_tty=True, on_exit=Shutdown(),
+                output="screen", emulate_tty=True, on_exit=node_exit(spec.name),
             )
             for spec in specs
         ]
@@ -76,6 +76,28 @@ def launch_description(graph_name: str):
           for name, text in launch_arguments(declared).items()),
         OpaqueFunction(function=nodes),
     ])
+
+
+def node_exit(name: str):
+    """The `on_exit` of node `name`: the launch ends with it, and fails unless it stopped cleanly (exit 0).
+
+    Every node of a graph is needed: no car without its driver, no tick without the sim, no command without the
+    agent. `Shutdown` alone ends `ros2 launch` with 0 even when the hardware driver died; an exception raised by
+    an event handler is what launch turns into its exit code 1 ("Caught exception in launch: ..."), the rule of
+    `qpicar launch` (msg_notes/faults.md).
+    """
+    from launch.actions import Shutdown
+
+    def exited(event, context):
+        if event.returncode != 0:
+            raise NodeFailed(f"node {name} exited with code {event.returncode}: not a clean stop")
+        return [Shutdown(reason=f"node {name} exited")]
+
+    return exited
+
+
+class NodeFailed(RuntimeError):
+    """A node of the graph ended with a non-zero code (ros2 launch then exits 1)."""
 
 
 def carried(parameters: dict) -> dict:

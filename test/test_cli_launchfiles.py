@@ -73,7 +73,15 @@ def test_launch_file_builds_its_graph_from_graphs_py(file_name, fake_launch):
         assert node.kwargs["package"] == "qpicar_ros" and node.kwargs["name"] == spec.name
         assert node.kwargs["namespace"] == ""
         assert node.kwargs["parameters"] == [launch_files.carried(graphs.node_parameters(spec))]
-        assert type(node.kwargs["on_exit"]).__name__ == "Shutdown"
+        assert_exit_ends_the_launch_and_fails_unless_clean(node.kwargs["on_exit"], spec.name)
+
+
+def assert_exit_ends_the_launch_and_fails_unless_clean(on_exit, name):
+    clean = on_exit(types.SimpleNamespace(returncode=0), None)
+    assert [type(a).__name__ for a in clean] == ["Shutdown"]
+    for code in (1, -15):  # died, or had to be sent SIGTERM
+        with pytest.raises(launch_files.NodeFailed, match=f"node {name} exited with code {code}"):
+            on_exit(types.SimpleNamespace(returncode=code), None)
 
 
 def test_namespace_and_parameter_arguments_reach_the_nodes(fake_launch):
