@@ -3,6 +3,10 @@
 - Ctrl-C or SIGTERM is a clean stop: `destroy_node` (where nodes save their files and stop the car)
   runs, then the process ends with `os._exit`, skipping an interpreter teardown that takes seconds
   with torch loaded (the DQN agent: ~4 s, beyond `ros2 launch`'s SIGTERM escalation).
+- Only the first SIGINT stops the node; later ones are ignored, so the save they interrupted finishes.
+  Ctrl-C in a `ros2 launch` terminal reaches every node twice (the terminal signals the process group,
+  and launch signals each node); the second used to raise KeyboardInterrupt inside the agent's final
+  save and lose every episode since the last autosave. SHUTDOWN_DEADLINE still bounds the stop.
 - A node that cannot start (bad file, bad parameter) prints one line naming it and exits 1, no traceback.
 - A signal during start-up ends the process quietly with 0: nothing ran, nothing was lost.
 - Once shutdown has begun the process has SHUTDOWN_DEADLINE seconds; if DDS teardown hangs (seen after
@@ -41,7 +45,7 @@ def spin(node_class, args=None) -> None:
         code = _run(node_class, args)
     except SystemExit as e:  # sys.exit() in a callback: its code is the node's
         code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    except KeyboardInterrupt:  # a second Ctrl-C while stopping: stop now
+    except KeyboardInterrupt:  # Ctrl-C outside spin's handling (at the very start): nothing ran
         code = 0
     except BaseException:  # a bug: the traceback is the useful report
         traceback.print_exc()
@@ -63,6 +67,7 @@ def _ignore_late_interrupts() -> None:
 
 def _run(node_class, args=None) -> int:
     """Everything `spin` does but the checks at the end and the exit; returns the exit code."""
+    signal.signal(signal.SIGINT, _SIGINT)  # before rclpy.init: rclpy's handler calls the one it finds installed
     try:
         rclpy.init(args=args)
     except KeyboardInterrupt:
@@ -93,11 +98,27 @@ def _run(node_class, args=None) -> int:
         if not _context_ends(SHUTDOWN_RACE_S):
             raise
     finally:
+        _SIGINT.stopping = True
         signal.alarm(SHUTDOWN_DEADLINE)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+class _FirstSigint:
+    """The SIGINT handler: KeyboardInterrupt once, as Python's own handler; nothing once the node is stopping."""
+
+    stopping = False  # set by the first SIGINT, and when spinning ends for any other reason (SIGTERM)
+
+    def __call__(self, signum, frame):
+        if self.stopping:
+            return
+        self.stopping = True
+        raise KeyboardInterrupt
+
+
+_SIGINT = _FirstSigint()
 
 
 def _context_ends(within_s: float) -> bool:

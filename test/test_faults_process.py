@@ -128,6 +128,29 @@ def test_a_take_error_during_shutdown_is_a_clean_stop_but_not_while_running(tmp_
     assert out.returncode == 1 and "RuntimeError: Unable to convert" in out.stderr  # a real error stays loud
 
 
+# --- issue 22: Ctrl-C in a ros2 launch terminal reaches a node twice: the second must not cut its save short ----
+def test_a_second_sigint_while_a_node_saves_lets_the_save_finish(tmp_path):
+    saved = tmp_path / "saved.txt"
+    proc = subprocess.Popen([sys.executable, FAULT_NODE, "--ros-args", "-p", f"slow_save:={saved}"],
+                            env=node_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for expected, then in (("spinning", signal.SIGINT), ("saving", signal.SIGINT)):
+            for line in proc.stdout:
+                lines.append(line)
+                if expected in line:
+                    break
+            proc.send_signal(then)  # the second lands inside the 1-s save
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = "".join(lines) + out
+    assert proc.returncode == 0, text
+    assert "KeyboardInterrupt" not in text and "Traceback" not in text, text
+    assert saved.read_text() == "complete", text
+
+
 # --- 9: a file not saved at the end fails the exit code, and the launch ----------------------------------------
 def test_unwritten_crash_log_rows_make_the_node_exit_1_naming_the_file(tmp_path):
     log = tmp_path / "crash_log.csv"
