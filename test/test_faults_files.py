@@ -255,22 +255,24 @@ def test_the_duty_is_clamped_to_the_configured_speed_not_to_full_pwm():
 
 
 # --- 18: the fake devices need no hardware library --------------------------------------------------------------
-def test_the_hardware_driver_on_fake_devices_imports_no_octasonic_spidev_or_smbus2(tmp_path):
-    # A child interpreter where those three libraries cannot be imported (as on the documented ROS route).
+def test_the_hardware_driver_on_fake_devices_imports_no_hardware_library(tmp_path):
+    # A child interpreter where none of the four can be imported (the pip route's requirements.txt and the
+    # documented ROS route install none of them; gpiozero's MockFactory used to be the fakes' pins).
     blocker = tmp_path / "blocked"
-    for name in ("octasonic", "spidev", "smbus2"):
+    for name in ("octasonic", "spidev", "smbus2", "gpiozero"):
         (blocker / name).mkdir(parents=True)
         (blocker / name / "__init__.py").write_text(f"raise ModuleNotFoundError('no module named {name}')\n")
     code = ("from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller\n"
             "c = HardwareConfig(use_fake_devices=True); d = devices_for(c)\n"
             "p = make_poller(c, d); print(sorted(p.poll(0.0))); make_driver(c, d)\n"
-            "import qpicar_ros.hardware_node\n")
+            "import qpicar_ros.hardware_node\n"
+            "from qpicar_ros.cli import main; print('check', main(['hardware-check', '--fake', '--no-sweep']))\n")
     import subprocess
 
     env = dict(os.environ, PYTHONPATH=f"{blocker}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    assert "front" in out.stdout
+    assert "front" in out.stdout and "check 0" in out.stdout, out.stdout  # qpicar hardware-check --fake
 
 
 # --- 19: package.xml's rosdep keys --------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """The hardware driver's core against fake devices at the library boundary (no ROS).
 
 Fakes: an spidev.SpiDev answering like the Octasonic firmware, an smbus2.SMBus holding
-PCA9685 registers, gpiozero's MockFactory pins. Expected counts are computed here from
+PCA9685 registers, direction pins standing in for gpiozero's DigitalOutputDevice. Expected counts are computed here from
 the datasheet formulas, not taken from the code under test.
 """
 import math
@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from gpiozero.pins.mock import MockFactory
 
 from qpicar_ros import params
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices, make_driver, make_poller
@@ -31,7 +30,7 @@ def make(config=None, **overrides):
     config = config or HardwareConfig(use_fake_devices=True, **overrides)
     devices = fake_devices(config.fake_distances_cm)
     driver, resources = make_driver(config, devices)
-    return driver, devices.i2c_factory(1), devices.pin_factory
+    return driver, devices.i2c_factory(1), devices.output_pin
 
 
 # --- PCA9685 ------------------------------------------------------------------------------------------------
@@ -240,7 +239,7 @@ def test_make_driver_closes_what_it_opened_when_the_chip_is_missing():
     with pytest.raises(OSError):
         make_driver(HardwareConfig(use_fake_devices=True), devices)
     assert bus.closed
-    assert isinstance(devices.pin_factory, MockFactory)
+    assert all(pin.closed for pin in devices.output_pin.made.values())  # no GPIO left held
 
 
 def test_fake_board_answers_the_library_like_the_firmware():

@@ -37,7 +37,7 @@ def car(ros_context, executor):
     probe = Node("probe", context=ros_context)
     executor.add_node(node)
     executor.add_node(probe)
-    return node, devices.i2c_factory(1), devices.pin_factory, devices.spi_factory(), probe
+    return node, devices.i2c_factory(1), devices.output_pin, devices.spi_factory(), probe
 
 
 def _publish_twist(probe, spin_until, linear_x, angular_z=0.0):

@@ -110,29 +110,34 @@ class HardwareConfig:
 
 @dataclass
 class Devices:
-    """How to reach the hardware: factories of an spidev.SpiDev and an smbus2.SMBus, and a gpiozero pin factory."""
+    """How to reach the hardware: factories of an spidev.SpiDev, an smbus2.SMBus and a direction pin (a
+    gpiozero.DigitalOutputDevice: `output_pin(gpio number, initial_value)`)."""
 
     spi_factory: Callable[[], object]
     i2c_factory: Callable[[int], object]
-    pin_factory: object = None  # None: gpiozero's default (lgpio / RPi.GPIO on the Pi)
+    output_pin: Callable[[int, bool], object]
 
 
 def real_devices() -> Devices:
     import smbus2
     import spidev
 
-    return Devices(spidev.SpiDev, smbus2.SMBus)
+    return Devices(spidev.SpiDev, smbus2.SMBus, _gpiozero_output_pin)
+
+
+def _gpiozero_output_pin(number: int, initial_value: bool):
+    from gpiozero import DigitalOutputDevice  # its default pin library: lgpio / RPi.GPIO on the Pi
+
+    return DigitalOutputDevice(number, initial_value=initial_value)
 
 
 def fake_devices(distances_cm=None, clock=None) -> Devices:
     """Fake SPI board (its readings advancing `clock`, a FakeReadClock, when given), I2C bus and pins."""
-    from gpiozero.pins.mock import MockFactory
-
-    from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeSMBus
+    from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakePins, FakeSMBus
 
     spi = FakeOctasonicSpi(distances_cm, clock)
     bus = FakeSMBus()
-    return Devices(lambda: spi, lambda _bus: bus, MockFactory())
+    return Devices(lambda: spi, lambda _bus: bus, FakePins())
 
 
 def devices_for(config: HardwareConfig) -> Devices:
@@ -150,8 +155,6 @@ def make_poller(config: HardwareConfig, devices: Devices) -> SonarPoller:
 
 def make_driver(config: HardwareConfig, devices: Devices) -> tuple[CarDriver, list]:
     """A started CarDriver (motors off, wheels straight) and the resources to close afterwards."""
-    from gpiozero import DigitalOutputDevice
-
     bus = devices.i2c_factory(config.i2c_bus)
     pins = []
     try:
@@ -162,8 +165,7 @@ def make_driver(config: HardwareConfig, devices: Devices) -> tuple[CarDriver, li
         car = config.car()
         steering = SteeringServo(pwm, calibration, car.max_steering)
         # Pins start at the level that means "forward", so nothing twitches backward at start-up.
-        pins = [DigitalOutputDevice(pin, initial_value=not config.motor_reversed, pin_factory=devices.pin_factory)
-                for pin in config.motor_direction_pins]
+        pins = [devices.output_pin(pin, not config.motor_reversed) for pin in config.motor_direction_pins]
         motors = RearMotors(pwm, config.motor_pwm_channels, pins, config.motor_reversed)
         driver = CarDriver(steering, motors, car, SpeedMapping(car.forward_speed, config.speed_scale),
                            config.cmd_vel_timeout)

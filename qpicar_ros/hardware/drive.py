@@ -61,7 +61,7 @@ class RearMotors:
         self.pwm = pwm
         # Checked here, before any command: a channel the chip does not have would fail every command later.
         self.pwm_channels = tuple(check_channel(c, "motor_pwm_channels") for c in pwm_channels)
-        self.direction_pins = tuple(direction_pins)  # gpiozero DigitalOutputDevice (or anything with .value)
+        self.direction_pins = tuple(direction_pins)  # gpiozero DigitalOutputDevice (or a fake: .value)
         self.reversed_polarity = reversed_polarity
         self.duty = 0.0  # signed, + = forward
 

@@ -1,8 +1,9 @@
-"""Fake devices at the library boundary: an spidev.SpiDev with the Octasonic firmware behind it and an
-smbus2.SMBus with a PCA9685 behind it. GPIO pins come from gpiozero's own MockFactory.
+"""Fake devices at the library boundary: an spidev.SpiDev with the Octasonic firmware behind it, an
+smbus2.SMBus with a PCA9685 behind it, and gpiozero.DigitalOutputDevice direction pins.
 
 Used by the tests and by `use_fake_devices:=true` / `qpicar hardware-check --fake`, so the driver can be
-tried on a machine without the car.
+tried on a machine without the car, and without any hardware library installed (gpiozero's own MockFactory
+would need gpiozero, which the pip route's requirements.txt does not install).
 """
 from collections import deque
 
@@ -131,3 +132,42 @@ class FakeSMBus:
         base = LED0_ON_L + 4 * channel
         on_l, on_h, off_l, off_h = (self.registers.get((address, base + i), 0) for i in range(4))
         return on_l | (on_h & 0x0F) << 8, off_l | (off_h & 0x0F) << 8, bool(off_h & 0x10)
+
+
+class FakeOutputPin:
+    """What the driver uses of a gpiozero.DigitalOutputDevice: `value` (read and written) and `close()`; like
+    gpiozero, a closed pin refuses to be driven."""
+
+    def __init__(self, number: int, initial_value: bool):
+        self.number, self.state, self.closed = number, bool(initial_value), False
+
+    @property
+    def value(self) -> int:
+        return int(self.state)
+
+    @value.setter
+    def value(self, level) -> None:
+        if self.closed:
+            raise RuntimeError(f"GPIO{self.number} is closed")
+        self.state = bool(level)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class FakePins:
+    """Makes FakeOutputPins (`pins(number, initial_value)`), one open pin per GPIO number as gpiozero allows;
+    `pin(number)` is the last one made on that number."""
+
+    def __init__(self):
+        self.made: dict[int, FakeOutputPin] = {}
+
+    def __call__(self, number: int, initial_value: bool) -> FakeOutputPin:
+        held = self.made.get(number)
+        if held is not None and not held.closed:
+            raise RuntimeError(f"GPIO{number} is already in use")
+        self.made[number] = FakeOutputPin(number, initial_value)
+        return self.made[number]
+
+    def pin(self, number: int) -> FakeOutputPin:
+        return self.made[number]
