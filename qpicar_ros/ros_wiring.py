@@ -153,8 +153,24 @@ def take_sonar_set(node, sonar_input, stamps, now: float) -> bool:
     if sonar_input.bad_sets != bad:
         node.get_logger().warning(f"{SONAR_SET_TOPIC}: tick stamp {stamps.tick_ns * 1e-9:.3f} s is more than "
                                   f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
-                                  f"not used; {sonar_input.bad_sets} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+                                  f"not used; {sonar_input.bad_sets} so far{clock_hint(node)}",
+                                  throttle_duration_sec=LOG_THROTTLE_SEC)
     return used
+
+
+CLOCK_TOPIC = "/clock"
+
+
+def clock_hint(node) -> str:
+    """The fix for readings stamped far from the clock, when it is the usual one: a node started by hand on the
+    wall clock beside the sim, which stamps simulated time (`ros2 run qpicar_ros discretiser` with its defaults).
+    The launch files and `qpicar launch` set use_sim_time on every node of a sim graph themselves."""
+    if node.get_parameter("use_sim_time").value:
+        return ""
+    if node.count_publishers(CLOCK_TOPIC):
+        return f" (this node runs on the wall clock and {CLOCK_TOPIC} is published, by a simulator: start it with " \
+               "--ros-args -p use_sim_time:=true)"
+    return " (beside a simulator, start this node with --ros-args -p use_sim_time:=true)"
 
 
 def sonar_set_status(node, sonar_input, malformed: int) -> DiagnosticStatus:
@@ -201,7 +217,8 @@ def take_range(node, sonar_input, name: str, msg: Range, now: float) -> bool:
     if health.bad_stamps != before[0]:
         node.get_logger().warning(f"{topic}: stamp {stamp * 1e-9:.3f} s is more than "
                                   f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
-                                  f"not used; {health.bad_stamps} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+                                  f"not used; {health.bad_stamps} so far{clock_hint(node)}",
+                                  throttle_duration_sec=LOG_THROTTLE_SEC)
     elif health.unstamped != before[1]:
         node.get_logger().warning(f"{topic}: unstamped reading (stamp 0), dated by its receive time; "
                                   f"{health.unstamped} so far", throttle_duration_sec=LOG_THROTTLE_SEC)

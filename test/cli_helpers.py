@@ -1,5 +1,9 @@
 """Helpers shared by the CLI tests: receiving from a node in another process, checking processes are gone,
-and running a discovering command until what it reports is there."""
+running a discovering command until what it reports is there, and watching a process's output."""
+import os
+import signal
+import subprocess
+import threading
 import time
 
 from rclpy.node import Node
@@ -45,3 +49,56 @@ def until_discovered(attempt, done, timeout: float = 30.0, first_wait: float = 0
         if done(result) or time.monotonic() + wait >= deadline:
             return result
         wait *= 2
+
+
+class Watched:
+    """A process whose output (stdout and stderr) a thread reads line by line, so a test waits on what it says."""
+
+    def __init__(self, cmd, env, **popen):
+        self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     **popen)
+        self.lines: list[str] = []
+        self.ended = False
+        self._changed = threading.Condition()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            with self._changed:
+                self.lines.append(line)
+                self._changed.notify_all()
+        with self._changed:
+            self.ended = True
+            self._changed.notify_all()
+
+    @property
+    def text(self) -> str:
+        return "".join(self.lines)
+
+    def first(self, text: str) -> str | None:
+        """The first line that holds `text`, or None."""
+        return next((line for line in self.lines if text in line), None)
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        """True once a line holds `text`; False if the output ended or `timeout` s passed first."""
+        with self._changed:
+            self._changed.wait_for(lambda: self.first(text) is not None or self.ended, timeout)
+            return self.first(text) is not None
+
+    def stop(self, sig=signal.SIGINT, timeout: float = 20.0, group: bool = False) -> int | None:
+        """Send `sig` (to the process group with `group`, as a terminal's Ctrl-C does) and wait; kill it after
+        `timeout` s. Returns the exit code (None: it had to be killed)."""
+        if self.proc.poll() is None:
+            if group:
+                os.killpg(self.proc.pid, sig)
+            else:
+                self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL) if group else self.proc.kill()
+            self.proc.wait()
+            code = None
+        self._reader.join(5)
+        return code
