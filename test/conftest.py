@@ -48,3 +48,11 @@ def spin_until(executor):
         return predicate()
 
     return _spin_until
+
+
+@pytest.fixture(scope="session")
+def colcon_install(tmp_path_factory):
+    """The package built by colcon in a workspace outside the checkout (test/colcon_ws.py); its install prefix."""
+    from colcon_ws import build
+
+    return build(tmp_path_factory.mktemp("colcon"))

@@ -1,46 +1,20 @@
 """`colcon build` installs the ros2 layout, and an installed executable runs the way `ros2 run` finds it."""
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from cli_helpers import receive_one
+from colcon_ws import REPO, sourced_env
 from sensor_msgs.msg import Range
 
-REPO = Path(__file__).resolve().parents[1]
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "config", "launch", "qpicar_ros", "sim_bridge")
 NODES = ("sim", "discretiser", "recovery", "agent", "hardware")
 
 
 @pytest.fixture(scope="module")
-def install(tmp_path_factory):
-    """Build a copy of the package in a temporary workspace: no build/ install/ log/ in the repo."""
-    ws = tmp_path_factory.mktemp("colcon")
-    src = ws / "src" / "qpicar_ros"
-    src.mkdir(parents=True)
-    for name in SOURCES:
-        if (REPO / name).is_dir():
-            shutil.copytree(REPO / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy2(REPO / name, src / name)
-    colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or "colcon"
-    result = subprocess.run(
-        [colcon, "--log-base", str(ws / "log"), "build", "--base-paths", str(ws / "src"),
-         "--build-base", str(ws / "build"), "--install-base", str(ws / "install")],
-        cwd=ws, capture_output=True, text=True, timeout=120,
-    )
-    assert result.returncode == 0, result.stdout + result.stderr
-    return ws / "install" / "qpicar_ros"
-
-
-def sourced_env(prefix: Path) -> dict:
-    """What `source install/setup.bash` does for this package: the ament index and its Python path."""
-    site = next(prefix.glob("lib/python3*/site-packages"))
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(prefix))
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(site), os.environ.get("PYTHONPATH")]))
-    return env
+def install(colcon_install):
+    return colcon_install
 
 
 def test_install_has_the_ros2_layout(install):
