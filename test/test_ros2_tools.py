@@ -72,12 +72,13 @@ def ctrl_c(proc: Watched) -> int | None:
     return proc.stop(signal.SIGINT, STOP_TIMEOUT, group=True)
 
 
-def wait_for_nodes(executor, spin_until, names, timeout=UP_TIMEOUT) -> set:
-    """The node names of `names` that a probe on the test executor discovers within `timeout` s."""
+def wait_for_nodes(executor, spin_until, names, proc: Watched, timeout=UP_TIMEOUT) -> set:
+    """The node names of `names` that a probe on the test executor discovers within `timeout` s, or before the
+    process `proc` that should start them ends."""
     probe = Node("tools_probe", context=executor.context)
     executor.add_node(probe)
     try:
-        spin_until(lambda: set(names) <= set(probe.get_node_names()), timeout=timeout)
+        spin_until(lambda: set(names) <= set(probe.get_node_names()) or proc.proc.poll() is not None, timeout=timeout)
         return set(names) & set(probe.get_node_names())
     finally:
         executor.remove_node(probe)
@@ -115,7 +116,8 @@ def test_launch_file_runs_its_graph_and_ctrl_c_stops_every_node_cleanly(ros2_env
     launch = started(ros2_env, "launch", "--noninteractive", "qpicar_ros", file_name, *extra, *files)
     specs = graphs.graph(LAUNCH_FILES[file_name])
     try:
-        assert wait_for_nodes(executor, spin_until, [s.name for s in specs]) == {s.name for s in specs}, launch.text
+        up = wait_for_nodes(executor, spin_until, [s.name for s in specs], launch)
+        assert up == {s.name for s in specs}, launch.text
         receive_one(executor, spin_until, Int32MultiArray, "/state", timeout=UP_TIMEOUT)
         receive_one(executor, spin_until, cmd_type, "/cmd_vel", timeout=UP_TIMEOUT)
         if file_name == "sim_train.launch.py":  # something to save: a finished episode
@@ -152,7 +154,7 @@ def test_ros2_run_starts_each_node_with_its_defaults_and_ctrl_c_stops_it(ros2_en
                                                                          spin_until):
     node = started(ros2_env, "run", "qpicar_ros", executable)
     try:
-        assert wait_for_nodes(executor, spin_until, [executable]) == {executable}, node.text
+        assert wait_for_nodes(executor, spin_until, [executable], node) == {executable}, node.text
     finally:
         code = ctrl_c(node)
     assert code == 0, node.text
