@@ -1,4 +1,5 @@
-"""launch/*.launch.py: launch and launch_ros cannot be installed here, so they are replaced by recorders.
+"""launch/*.launch.py with launch and launch_ros replaced by recorders, so these run without the ROS 2 tools
+(test_ros2_tools.py runs the files under the real ones).
 
 What is checked is what could go wrong in our files: they compile, build the
 nodes of the right graph from qpicar_ros/graphs.py with existing executables
