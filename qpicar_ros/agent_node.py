@@ -8,6 +8,7 @@ published before the transition is learned, so learning never delays it.
 import math
 import time
 from collections import deque
+from pathlib import Path
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -78,6 +79,9 @@ class AgentNode(Node):
         ranges_window, diagnostics_period = node.ranges_window, node.diagnostics_period
 
         self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
+        if Path(self.checkpoint).is_dir():  # else refused as "no such checkpoint file", and its lock made beside it
+            raise ValueError(f"{self.checkpoint}: a folder, not a checkpoint file; name a file in it, e.g. "
+                             f"checkpoint:={Path(self.checkpoint) / default_checkpoint_name(config.algorithm)}")
         self.overwrite = overwrite
         self.lock = FileLock(self.checkpoint, "agent")  # one graph per checkpoint: FileInUseError refuses the start
         try:

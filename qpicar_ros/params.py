@@ -49,16 +49,25 @@ class Spec:
             return None if why is None else f"{self.name}={value!r}: {why}"
         kind = type(self.default)
         if kind is list:
-            ok = isinstance(value, list | tuple) and all(_is_a(v, self.array) for v in value)
-        else:
-            ok = _is_a(value, kind)
-        if not ok:
-            return f"{self.name}={value!r}: expected {kind.__name__}"
+            if not isinstance(value, list | tuple):
+                return f"{self.name}={value!r}: expected a list"
+            # The element that is wrong, by index: "expected list" for [0.5, nan, 0.1] did not say which, or why.
+            bad = next((i for i, v in enumerate(value) if not _is_a(v, self.array)), None)
+            if bad is not None:
+                return f"{self.name}[{bad}] = {value[bad]!r}: {_expected(value[bad], self.array)}"
+        elif not _is_a(value, kind):
+            return f"{self.name}={value!r}: {_expected(value, kind)}"
         if (self.low is not None and value < self.low) or (self.high is not None and value > self.high):
             return f"{self.name}={value!r}: outside [{self.low}, {self.high}]"
         if self.choices is not None and value not in self.choices:
             return f"{self.name}={value!r}: not one of {', '.join(self.choices)}"
         return None
+
+
+def _expected(value, kind) -> str:
+    if kind is float and isinstance(value, float) and math.isnan(value):
+        return "not a number (NaN)"
+    return f"expected {kind.__name__}"
 
 
 def _is_a(value, kind) -> bool:

@@ -104,6 +104,16 @@ def test_bad_graph_parameters_are_one_line_naming_the_parameter(tmp_path):
     assert_one_line_refusal(out, "motor_pwm_channels", "99")
     out = run_node("sim", {"circle_obstacles": "[0.5,0.5,-0.1]"}, tmp_path)
     assert_one_line_refusal(out, "circle_obstacles[2]")
+    out = run_node("sim", {"circle_obstacles": "[0.5,.nan,0.1]"}, tmp_path)  # was "...: expected list"
+    assert_one_line_refusal(out, "circle_obstacles[1] = nan: not a number (NaN)")
+
+
+def test_a_folder_given_as_checkpoint_is_one_line_saying_so(tmp_path):
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    out = run_node("agent", {"checkpoint": str(folder)}, tmp_path)  # was "...: no such checkpoint file"
+    assert_one_line_refusal(out, f"{folder}: a folder, not a checkpoint file", f"{folder}/agent_qlearning.npz")
+    assert list(folder.iterdir()) == [] and not (tmp_path / "runs.lock").exists()  # nothing made beside it
 
 
 # --- 21: Ctrl-C before the node is up ----------------------------------------------------------------------------

@@ -55,7 +55,8 @@ def test_the_schema_flattens_groups_builds_checks_and_round_trips():
     assert built == Outer(Inner(1.0, (3, 4)), "b") and isinstance(built.inner.distance, float)
     assert params.build(Outer, params.values(built)) == built
     for bad, why in (({"inner_distance": 2.0}, "outside"), ({"mode": "c"}, "not one of"),
-                     ({"inner_distance": "near"}, "expected float"), ({"widths": [1.5]}, "expected list")):
+                     ({"inner_distance": "near"}, "expected float"), ({"inner_distance": math.nan}, "not a number"),
+                     ({"widths": [1.5]}, r"widths\[0\] = 1.5: expected int"), ({"widths": 3}, "expected a list")):
         with pytest.raises(ValueError, match=why):
             params.build(Outer, bad)
 
