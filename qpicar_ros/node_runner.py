@@ -4,9 +4,10 @@
   runs, then the process ends with `os._exit`, skipping an interpreter teardown that takes seconds
   with torch loaded (the DQN agent: ~4 s, beyond `ros2 launch`'s SIGTERM escalation).
 - Only the first SIGINT stops the node; later ones are ignored, so the save they interrupted finishes.
-  Ctrl-C in a `ros2 launch` terminal reaches every node twice (the terminal signals the process group,
-  and launch signals each node); the second used to raise KeyboardInterrupt inside the agent's final
-  save and lose every episode since the last autosave. SHUTDOWN_DEADLINE still bounds the stop.
+  Ctrl-C reaches every node of a `ros2 launch` twice when launch has no terminal on stdin (scripts, CI):
+  the terminal signals the process group, then launch signals each node. The second used to raise
+  KeyboardInterrupt inside the agent's final save and lose every episode since the last autosave.
+  SHUTDOWN_DEADLINE still bounds the stop.
 - A node that cannot start (bad file, bad parameter) prints one line naming it and exits 1, no traceback.
 - A signal during start-up ends the process quietly with 0: nothing ran, nothing was lost.
 - Once shutdown has begun the process has SHUTDOWN_DEADLINE seconds; if DDS teardown hangs (seen after
