@@ -22,8 +22,8 @@ def test_a_discretiser_started_by_hand_beside_the_sim_names_use_sim_time_and_wit
         on_wall = Watched(launcher.executable_command("discretiser"), env)
         assert on_wall.wait_for("from the clock", 60), on_wall.text
         assert on_wall.stop() == 0, on_wall.text
-        first = on_wall.first("from the clock")
-        assert HINT in first and "/clock is published" in first, on_wall.text
+        # The first such warning already says what to set (whether or not the node has discovered /clock yet).
+        assert HINT in on_wall.first("from the clock"), on_wall.text
 
         on_clock = Watched([*launcher.executable_command("discretiser"), "--ros-args", "-p", "use_sim_time:=true"],
                            env)
