@@ -11,6 +11,11 @@ keeps its own config value. A command-line argument that is neither declared nor
 graph (a typo such as `sed:=1`) stops the launch with the message `qpicar launch` prints for it.
 The launch files are meant to be launched themselves: an including launch file's own command-line
 arguments would be refused too.
+
+launch_ros carries only non-empty scalars and lists, so `carried` leaves out the parameters whose value is
+`[]` or None (the sim's fidelity fields, an empty obstacle list): the node then keeps its declared default,
+which is that same empty value (test_cli_launchfiles.py checks it for every node), just as the `[]` of a
+params file, which `qpicar launch` writes, declares nothing.
 """
 from qpicar_ros import graphs
 
@@ -43,7 +48,7 @@ def assignments(configurations: dict, argv, specs) -> list[str]:
 
 def launch_description(graph_name: str):
     """The LaunchDescription of `graph_name`: declared arguments and one Node per NodeSpec; a node's exit ends it."""
-    from launch.actions import DeclareLaunchArgument, OpaqueFunction, Shutdown
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch_ros.actions import Node
 
     from launch import LaunchDescription
@@ -60,8 +65,8 @@ def launch_description(graph_name: str):
             Node(
                 package=graphs.PACKAGE, executable=spec.executable, name=spec.name,
                 namespace=launch_args.get("namespace", ""),
-                parameters=[graphs.node_parameters(spec, overrides.get(spec.name))],
-                output="screen", emulate_tty=True, on_exit=Shutdown(),
+                parameters=[carried(graphs.node_parameters(spec, overrides.get(spec.name)))],
+                output="screen", emulate_tty=True, on_exit=node_exit(spec.name),
             )
             for spec in specs
         ]
@@ -71,6 +76,33 @@ def launch_description(graph_name: str):
           for name, text in launch_arguments(declared).items()),
         OpaqueFunction(function=nodes),
     ])
+
+
+def node_exit(name: str):
+    """The `on_exit` of node `name`: the launch ends with it, and fails unless it stopped cleanly (exit 0).
+
+    Every node of a graph is needed: no car without its driver, no tick without the sim, no command without the
+    agent. `Shutdown` alone ends `ros2 launch` with 0 even when the hardware driver died; an exception raised by
+    an event handler is what launch turns into its exit code 1 ("Caught exception in launch: ..."), the rule of
+    `qpicar launch` (msg_notes/faults.md).
+    """
+    from launch.actions import Shutdown
+
+    def exited(event, context):
+        if event.returncode != 0:
+            raise NodeFailed(f"node {name} exited with code {event.returncode}: not a clean stop")
+        return [Shutdown(reason=f"node {name} exited")]
+
+    return exited
+
+
+class NodeFailed(RuntimeError):
+    """A node of the graph ended with a non-zero code (ros2 launch then exits 1)."""
+
+
+def carried(parameters: dict) -> dict:
+    """`parameters` without the values launch_ros cannot pass ([] and None: "keep the declared default")."""
+    return {name: value for name, value in parameters.items() if value is not None and value != []}
 
 
 def _is_assignment(key: str, specs) -> bool:

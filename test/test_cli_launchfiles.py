@@ -1,4 +1,5 @@
-"""launch/*.launch.py: launch and launch_ros cannot be installed here, so they are replaced by recorders.
+"""launch/*.launch.py with launch and launch_ros replaced by recorders, so these run without the ROS 2 tools
+(test_ros2_tools.py runs the files under the real ones).
 
 What is checked is what could go wrong in our files: they compile, build the
 nodes of the right graph from qpicar_ros/graphs.py with existing executables
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros import graphs, launcher
+from qpicar_ros import graphs, launch_files, launcher
 
 LAUNCH_DIR = Path(__file__).resolve().parents[1] / "launch"
 FILES = {"sim_train.launch.py": "sim", "sim_eval.launch.py": "eval", "car.launch.py": "car"}
@@ -72,8 +73,16 @@ def test_launch_file_builds_its_graph_from_graphs_py(file_name, fake_launch):
         assert (graphs.config_dir() / spec.config).is_file()
         assert node.kwargs["package"] == "qpicar_ros" and node.kwargs["name"] == spec.name
         assert node.kwargs["namespace"] == ""
-        assert node.kwargs["parameters"] == [graphs.node_parameters(spec)]
-        assert type(node.kwargs["on_exit"]).__name__ == "Shutdown"
+        assert node.kwargs["parameters"] == [launch_files.carried(graphs.node_parameters(spec))]
+        assert_exit_ends_the_launch_and_fails_unless_clean(node.kwargs["on_exit"], spec.name)
+
+
+def assert_exit_ends_the_launch_and_fails_unless_clean(on_exit, name):
+    clean = on_exit(types.SimpleNamespace(returncode=0), None)
+    assert [type(a).__name__ for a in clean] == ["Shutdown"]
+    for code in (1, -15):  # died, or had to be sent SIGTERM
+        with pytest.raises(launch_files.NodeFailed, match=f"node {name} exited with code {code}"):
+            on_exit(types.SimpleNamespace(returncode=code), None)
 
 
 def test_namespace_and_parameter_arguments_reach_the_nodes(fake_launch):
@@ -88,3 +97,21 @@ def test_namespace_and_parameter_arguments_reach_the_nodes(fake_launch):
     assert by_name["sim"]["parameters"][0]["seed"] == 4
     assert by_name["sim"]["parameters"][0]["mode"] == "lockstep"
     assert "some_other_launch_config" not in agent
+
+
+@pytest.mark.parametrize("graph", sorted(graphs.GRAPHS))
+def test_what_launch_ros_cannot_carry_is_left_to_the_nodes_declared_default(graph):
+    # launch_ros refuses [] and None (the TypeError of issue 22); the node's default must mean the same.
+    from test_params import node_specs
+
+    left_out = {}
+    for spec in graphs.graph(graph) + (graphs.RECORDER,):
+        values = graphs.node_parameters(spec)
+        sent = launch_files.carried(values)
+        assert all(value is not None and value != [] for value in sent.values())
+        declared = node_specs(spec.executable)
+        for name in set(values) - set(sent):
+            left_out[f"{spec.name}.{name}"] = declared[name].default
+    assert all(default in ([], (), None) for default in left_out.values()), left_out
+    if graph != "car":  # the sim's fidelity fields: [] is "the profile's value"
+        assert len([n for n in left_out if n.startswith("sim.")]) >= 16, left_out

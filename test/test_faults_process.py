@@ -104,6 +104,16 @@ def test_bad_graph_parameters_are_one_line_naming_the_parameter(tmp_path):
     assert_one_line_refusal(out, "motor_pwm_channels", "99")
     out = run_node("sim", {"circle_obstacles": "[0.5,0.5,-0.1]"}, tmp_path)
     assert_one_line_refusal(out, "circle_obstacles[2]")
+    out = run_node("sim", {"circle_obstacles": "[0.5,.nan,0.1]"}, tmp_path)  # was "...: expected list"
+    assert_one_line_refusal(out, "circle_obstacles[1] = nan: not a number (NaN)")
+
+
+def test_a_folder_given_as_checkpoint_is_one_line_saying_so(tmp_path):
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    out = run_node("agent", {"checkpoint": str(folder)}, tmp_path)  # was "...: no such checkpoint file"
+    assert_one_line_refusal(out, f"{folder}: a folder, not a checkpoint file", f"{folder}/agent_qlearning.npz")
+    assert list(folder.iterdir()) == [] and not (tmp_path / "runs.lock").exists()  # nothing made beside it
 
 
 # --- 21: Ctrl-C before the node is up ----------------------------------------------------------------------------
@@ -126,6 +136,29 @@ def test_a_take_error_during_shutdown_is_a_clean_stop_but_not_while_running(tmp_
     out = subprocess.run([sys.executable, FAULT_NODE, "--ros-args", "-p", "take_error_while_up:=true"],
                          env=node_env(tmp_path), capture_output=True, text=True, timeout=30)
     assert out.returncode == 1 and "RuntimeError: Unable to convert" in out.stderr  # a real error stays loud
+
+
+# --- issue 22: Ctrl-C in a ros2 launch terminal reaches a node twice: the second must not cut its save short ----
+def test_a_second_sigint_while_a_node_saves_lets_the_save_finish(tmp_path):
+    saved = tmp_path / "saved.txt"
+    proc = subprocess.Popen([sys.executable, FAULT_NODE, "--ros-args", "-p", f"slow_save:={saved}"],
+                            env=node_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for expected, then in (("spinning", signal.SIGINT), ("saving", signal.SIGINT)):
+            for line in proc.stdout:
+                lines.append(line)
+                if expected in line:
+                    break
+            proc.send_signal(then)  # the second lands inside the 1-s save
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = "".join(lines) + out
+    assert proc.returncode == 0, text
+    assert "KeyboardInterrupt" not in text and "Traceback" not in text, text
+    assert saved.read_text() == "complete", text
 
 
 # --- 9: a file not saved at the end fails the exit code, and the launch ----------------------------------------
