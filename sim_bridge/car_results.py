@@ -22,6 +22,39 @@ END = "<!-- car learner: end -->"
 POLICIES = {"best": "cem policy (docs/results/best)", "reactive": "reactive (hand-written)",
             "full_left": "full_left (sensorless circle)", "random": "random"}
 CARD = "README.md"
+CURVE = "learning_curve.png"
+
+
+def time_to_beat(training: dict, reference: float) -> dict | None:
+    """The first validation whose seconds per crash is above `reference` (the reactive controller's mean):
+    its generation and the CPU minutes spent until then; None if none was."""
+    for g in training["generations"]:
+        if g.get("validation_seconds_per_crash", 0.0) > reference:
+            return {"generation": g["generation"], "cpu_min": g["cpu_s"] / 60.0}
+    return None
+
+
+def curve(training: dict, evals: dict[str, dict], path: Path) -> Path:
+    """Validation seconds per crash of the search's mean over CPU minutes, the baselines as reference lines."""
+    from matplotlib.figure import Figure
+
+    from qpicar_ros.plots import save_png
+
+    points = [g for g in training["generations"] if "validation_seconds_per_crash" in g]
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot([g["cpu_s"] / 60.0 for g in points], [g["validation_seconds_per_crash"] for g in points], marker="o",
+            ms=3, label="cem policy (the search's mean), validation seeds")
+    for name, style in (("reactive", "--"), ("full_left", ":"), ("random", "-.")):
+        if f"{name}_car" in evals:
+            ax.axhline(evals[f"{name}_car"]["summary"]["seconds_per_crash"]["mean"], ls=style, color="grey",
+                       label=f"{name} (evaluation seeds)")
+    ax.set_xlabel("training: CPU minutes of drives (2 cores: half as many minutes of wall time)")
+    ax.set_ylabel("seconds per crash")
+    ax.set_yscale("log")
+    ax.set_title("Sim-to-car training of the cem policy, car profile", fontsize=10)
+    ax.legend(fontsize=8)
+    return save_png(fig, path, overwrite=True)
 
 
 def load(best_dir: Path) -> dict[str, dict]:
@@ -76,6 +109,11 @@ def section(evals: dict[str, dict], training: dict, rel: str) -> str:
               f"in {training['cpu_s'] / 120:.1f} min of 2 cores ({len(training['generations'])} "
               f"generations, best validated generation {training['best_generation']}); its card is "
               f"[{rel}/README.md]({rel}/README.md).", ""]
+    beat = time_to_beat(training, evals["reactive_car"]["summary"]["seconds_per_crash"]["mean"])
+    lines += [f"![learning curve]({rel}/{CURVE})", "",
+              "Time to beat `reactive`: " + (f"{beat['cpu_min']:.1f} CPU-minutes of training (generation "
+                                             f"{beat['generation']}), the first validation of the search's mean "
+                                             "above reactive's seconds per crash." if beat else "not reached."), ""]
     lines += verdicts(evals)
     stress = cases(evals)
     if stress:
@@ -129,6 +167,8 @@ def main(argv=None) -> int:
     p.add_argument("--check", action="store_true", help="change nothing; exit 1 if the README or card differs")
     args = p.parse_args(argv)
     readme_text, card_text = render(args.readme, args.best)
+    if not args.check:
+        curve(json.loads((args.best / "training.json").read_text()), load(args.best), args.best / CURVE)
     targets = ((args.readme, readme_text), (args.best / CARD, card_text))
     if args.check:
         stale = [str(path) for path, text in targets if not path.exists() or path.read_text() != text]

@@ -6,7 +6,8 @@
 Every generation, each candidate of the search (qpicar_ros.learning.policy_search) drives `drives` greedy drives
 of `drive_seconds` through the headless sim graph (sim_bridge.evaluation.drive: the agent core and tick path the
 agent node runs), all candidates on the same freshly drawn sim seeds, so they are compared on the same rooms and
-draws. Its fitness is its mean task reward per step (qpicar_ros.learning.reward.task_reward). The simulator draws
+draws. Its fitness is policy_search.fitness over those drives: log seconds per crash, less a penalty for a
+forward share below MIN_FORWARD. The simulator draws
 the `car` profile's uncertain parameters anew at every crash episode; RANDOMISATION widens those ranges and adds
 the ones the profile holds fixed, so the policy does not fit one guess of the real car (domain randomisation; the
 stress set, sim_bridge/stress.py, lies beyond these ranges). Every `validate_every` generations the search's mean
@@ -28,7 +29,7 @@ import numpy as np
 from qpicar_ros.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.observation import CAR_OBSERVATION
-from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy
+from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, fitness
 from sim_bridge import evaluation
 
 AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
@@ -56,8 +57,8 @@ class TrainingConfig:
     # s), which on an idle machine is the wall time; on a shared one the wall time is longer, the work the same.
     budget_minutes: float = 30.0
     max_generations: int = 1_000_000
-    population: int = 24
-    elite: int = 6
+    population: int = 48  # 24 stayed on the full-lock circle for 11 generations
+    elite: int = 8
     initial_std: float = 1.0
     noise: float = 0.02
     drives: int = 3  # per candidate and generation, on the generation's seeds
@@ -81,7 +82,9 @@ class TrainingConfig:
 
 
 def _fitness(runs: list[dict]) -> float:
-    return float(np.mean([r["reward_per_step"]["task"] for r in runs]))
+    """policy_search.fitness over a candidate's drives together."""
+    forward = sum(r["forward_share"] * r["duration_s"] for r in runs) / sum(r["duration_s"] for r in runs)
+    return fitness(sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs), forward)
 
 
 def train(config: TrainingConfig, out: Path, overwrite: bool = False,

@@ -9,7 +9,14 @@ from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.dqn import DQNConfig, DQNLearner, NStep
 from qpicar_ros.learning.observation import CAR_OBSERVATION, ObservationHistory, RangeLineup
-from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, PolicySearchLearner
+from qpicar_ros.learning.policy_search import (
+    MIN_FORWARD,
+    CEMConfig,
+    CrossEntropySearch,
+    LinearPolicy,
+    PolicySearchLearner,
+    fitness,
+)
 from qpicar_ros.learning.reward import TASK_CRASH, TASK_FORWARD, TASK_STEP, task_reward
 
 OPEN = (2, 2, 2, 2, 2)
@@ -116,22 +123,32 @@ def test_the_linear_policy_takes_the_best_score_and_the_lowest_action_on_a_tie()
     assert policy.act(weights, np.array([2.0, 0.0])) == ACTION_RIGHT
 
 
-def test_online_candidates_drive_until_a_crash_or_their_steps_and_are_judged_by_mean_reward():
+def test_online_candidates_drive_until_a_crash_or_their_steps_and_are_judged_by_the_task():
     learner = PolicySearchLearner(CEMConfig(population=3, elite=1, candidate_steps=4), 2, np.random.default_rng(1),
                                   learning=True)
     first = learner.weights.copy()  # candidate 0 of the first population
     population = learner._population
     obs = np.zeros(2)
-    for _ in range(4):  # candidate 0: four steps of 1.0
-        learner.learn(obs, 0, 1.0, obs, False)
+    for _ in range(4):  # candidate 0: four steps forward, no crash
+        learner.learn(obs, ACTION_FORWARD, 0.0, obs, False)
     assert not np.array_equal(learner.weights, first)
-    learner.learn(obs, 0, 2.0, obs, False)  # candidate 1: 2.0, then a crash at -50: mean -24
-    learner.learn(obs, 0, -50.0, obs, True)
-    assert learner._fitness == [1.0, -24.0]
-    for _ in range(4):  # candidate 2: 0.5 a step; the generation ends and candidate 0 is the elite
-        learner.learn(obs, 0, 0.5, obs, False)
+    learner.learn(obs, ACTION_FORWARD, 0.0, obs, False)  # candidate 1: crashes on its second step
+    learner.learn(obs, ACTION_FORWARD, 0.0, obs, True)
+    assert learner._fitness == [pytest.approx(math.log(4)), pytest.approx(math.log(1))]
+    for _ in range(4):  # candidate 2: four steps turning, no crash, but never forward: penalised
+        learner.learn(obs, ACTION_LEFT, 0.0, obs, False)
     assert learner.search.generation == 1
     np.testing.assert_allclose(learner.search.mean, population[0])
+
+
+def test_the_fitness_asks_for_time_between_crashes_at_a_forward_floor():
+    assert fitness(600.0, 0, 0.3) == pytest.approx(math.log(600.0))  # a crash-free drive counts one crash
+    assert fitness(600.0, 5, 0.3) == pytest.approx(math.log(100.0))
+    assert fitness(600.0, 5, 0.3) > fitness(600.0, 9, 0.3)  # fewer crashes are better...
+    assert fitness(600.0, 1, MIN_FORWARD) == fitness(600.0, 1, 0.9)  # ...and forward beyond the floor is free
+    # the circle (a crash every 34 s, never forward) loses to driving forward a quarter of the time, crashing
+    # every 60 s: the trap the floor is there for
+    assert fitness(600.0, 600 / 34 - 1, 0.0) < fitness(600.0, 600 / 60 - 1, MIN_FORWARD)
 
 
 def test_cem_learns_to_avoid_the_turn_that_crashes():

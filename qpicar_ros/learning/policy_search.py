@@ -9,18 +9,20 @@
 CEM keeps a diagonal Gaussian over the weights: sample a population, keep the elite fraction with the best
 fitness, refit mean and standard deviation to the elite, and add `noise` to the variance so the search does not
 collapse before it has found a good region (Szita and Lorincz 2006, "noisy CEM"). It needs no gradient, no value
-function and no discount: a candidate is judged by what it did over its whole evaluation (msg_notes/agent.md,
-"Policy search").
+function and no discount: a candidate is judged by what it did over its whole evaluation (msg_notes/car_learner.md,
+"Policy search"), by `fitness`: the task itself, time between crashes at a forward share of at least MIN_FORWARD.
 
 Two users: the offline trainer (sim_bridge/policy_training.py) evaluates whole populations in parallel simulator
 runs; PolicySearchLearner, the agent's learner for algorithm=cem, runs the same search online on the car, one
 candidate after another, each judged by its own stretch of driving (`candidate_steps`).
 """
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from qpicar_ros.layout import ACTION_FORWARD
 from qpicar_ros.learning.qlearning import N_ACTIONS
 
 
@@ -48,6 +50,22 @@ class LinearPolicy:
     def act(self, weights: np.ndarray, observation: np.ndarray) -> int:
         w = weights.reshape(N_ACTIONS, self.n_inputs + 1)
         return int(np.argmax(w[:, :-1] @ observation + w[:, -1]))
+
+
+MIN_FORWARD = 0.25  # the forward share a policy must reach (the reactive controller drives about 0.15)
+FORWARD_PENALTY = 5.0  # per unit of forward share short of MIN_FORWARD, in log seconds per crash
+
+
+def fitness(seconds: float, crashes: int, forward_share: float) -> float:
+    """log(seconds / (crashes + 1)) - FORWARD_PENALTY * max(0, MIN_FORWARD - forward_share).
+
+    The time between crashes, on a log scale so that doubling it is worth the same from 30 s as from 300 s (a
+    crash-free evaluation counts as one crash at its end), at a forward share of at least MIN_FORWARD: each 0.01
+    short of it costs as much as a 5 % shorter time between crashes. Without that floor the full-lock circle
+    (a crash every ~34 s, never forward) is the search's trap: every candidate that drives forward early on
+    crashes sooner, and a per-step reward that charges crashes linearly makes the circle win every generation.
+    """
+    return math.log(seconds / (crashes + 1)) - FORWARD_PENALTY * max(0.0, MIN_FORWARD - forward_share)
 
 
 class CrossEntropySearch:
@@ -87,8 +105,8 @@ class CrossEntropySearch:
 class PolicySearchLearner:
     """The agent's learner for algorithm=cem. Greedy (learn=false): the search's mean. Learning: each candidate of
     the current population drives in turn until its first crash or `candidate_steps` control steps, and its fitness
-    is its mean reward per step (the agent's `reward`: task by default for cem); after the last, the search
-    refits (tell) and draws the next population."""
+    is `fitness` of that stretch, in control steps; after the last, the search refits (tell) and draws the next
+    population."""
 
     explores = True  # the candidates are the exploration: no epsilon on top
 
@@ -99,7 +117,7 @@ class PolicySearchLearner:
         self.learning = learning
         self._population = None
         self._fitness: list[float] = []
-        self._steps, self._return = 0, 0.0
+        self._steps = self._crashes = self._forward = 0
 
     @property
     def weights(self) -> np.ndarray:
@@ -116,10 +134,11 @@ class PolicySearchLearner:
     def learn(self, obs, action: int, reward: float, next_obs, terminal: bool) -> None:
         """Count the transition for the candidate that drove it; its evaluation ends on a crash or its time."""
         self._steps += 1
-        self._return += reward
+        self._crashes += bool(terminal)
+        self._forward += action == ACTION_FORWARD
         if terminal or self._steps >= self.config.candidate_steps:
-            self._fitness.append(self._return / self._steps)
-            self._steps, self._return = 0, 0.0
+            self._fitness.append(fitness(self._steps, self._crashes, self._forward / self._steps))
+            self._steps = self._crashes = self._forward = 0
             if len(self._fitness) == self.config.population:
                 self.search.tell(self._population, self._fitness)
                 self._population, self._fitness = None, []
