@@ -81,12 +81,12 @@ class CrossEntropySearch:
         noise = self.rng.standard_normal((self.config.population, self.mean.size))
         return self.mean + self.std * noise
 
-    def tell(self, candidates: np.ndarray, fitness) -> None:
-        """Refit the distribution to the elite of `candidates` (higher fitness is better)."""
-        fitness = np.asarray(fitness, dtype=float)
-        if fitness.shape != (len(candidates),) or not np.all(np.isfinite(fitness)):
-            raise ValueError(f"expected {len(candidates)} finite fitness values, got {fitness}")
-        elite = candidates[np.argsort(-fitness, kind="stable")[:self.config.elite]]
+    def tell(self, candidates: np.ndarray, scores) -> None:
+        """Refit the distribution to the elite of `candidates` by their `scores` (fitness: higher is better)."""
+        scores = np.asarray(scores, dtype=float)
+        if scores.shape != (len(candidates),) or not np.all(np.isfinite(scores)):
+            raise ValueError(f"expected {len(candidates)} finite fitness values, got {scores}")
+        elite = candidates[np.argsort(-scores, kind="stable")[:self.config.elite]]
         self.mean = elite.mean(axis=0)
         self.std = np.sqrt(elite.var(axis=0) + self.config.noise)
         self.generation += 1
