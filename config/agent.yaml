@@ -5,6 +5,7 @@
 agent:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
+    executor: events            # events: rclpy's EventsExecutor (SingleThreaded where rclpy has none) | single
     algorithm: qlearning        # qlearning | dqn
     policy: learner             # learner | random | full_left | reactive (a fixed baseline, never learns)
     reward: report_text         # report_text | original (msg_notes/agent.md: why report_text)

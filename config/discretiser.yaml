@@ -5,6 +5,7 @@
 discretiser:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
+    executor: events            # events: rclpy's EventsExecutor (SingleThreaded where rclpy has none) | single
     crash_distance: 0.12      # level -1 at or below (the report's crash distance)
     near_distance: 0.20       # level 0 at or below
     far_distance: 0.32        # level 1 at or below, level 2 above

@@ -5,6 +5,7 @@
 recovery:
   ros__parameters:
     use_stamped_cmd_vel: false  # true: cmd_vel is TwistStamped stamped with the tick it answers (the sim graph)
+    executor: events            # events: rclpy's EventsExecutor (SingleThreaded where rclpy has none) | single
     crash_distance: 0.12      # crash: front at or below this ...
     corner_margin: 0.05       # ... or a diagonal at or below crash_distance - corner_margin
     near_distance: 0.20       # only validated here (ascending thresholds), used by the discretiser

@@ -10,6 +10,7 @@ sim:
     lockstep_timeout: 0.5       # lockstep: wall s without cmd_vel before advancing with a zero command (silent commander)
     cmd_timeout: 0.5            # realtime: sim s without cmd_vel before the car stops (0: hold forever)
     use_stamped_cmd_vel: false  # true: cmd_vel is geometry_msgs/TwistStamped
+    executor: events            # events: rclpy's EventsExecutor (SingleThreaded where rclpy has none) | single
     seed: 0                     # start pose, sensor noise, resets
     markers_max_rate: 10.0      # sim/markers: most arrays per wall second (0: every tick)
     hold_for_recorder: false    # lockstep: tick 0 waits until the recorder subscribes (record:=true sets it)

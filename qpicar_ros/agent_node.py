@@ -280,5 +280,14 @@ class AgentNode(Node):
         super().destroy_node()
 
 
+def one_torch_thread() -> None:
+    """The node's process: torch computes on one thread. The network is 5-15-3, far below what torch splits over
+    threads, and a thread pool only contends with the graph's other processes for the cores."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def main(args=None):
+    one_torch_thread()
     spin(AgentNode, args)

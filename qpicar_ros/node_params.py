@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds
+from qpicar_ros.executors import EXECUTORS
 from qpicar_ros.recovery import RecoveryConfig
 
 # The recorder's subscriptions (qpicar_ros/topic_recorder.py): the publishers' reliability (the default, as
@@ -22,6 +23,14 @@ class CmdVelParams:
 
     use_stamped_cmd_vel: bool = params.field(
         False, "cmd_vel is geometry_msgs/TwistStamped, stamped with the sensor time it answers")
+
+
+@dataclass(frozen=True)
+class ExecutorParams:
+    """Which rclpy executor the node's process spins on (qpicar_ros/executors.py; node_runner.spin)."""
+
+    executor: str = params.field(EXECUTORS[0], "events: rclpy's EventsExecutor (the SingleThreadedExecutor where "
+                                 "rclpy has none); single: the SingleThreadedExecutor", choices=EXECUTORS)
 
 
 @dataclass(frozen=True)
@@ -44,6 +53,7 @@ class DiscretiserParams:
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    spin: ExecutorParams = params.group(ExecutorParams)
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,7 @@ class RecoveryParams:
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    spin: ExecutorParams = params.group(ExecutorParams)
 
 
 @dataclass(frozen=True)
@@ -76,6 +87,7 @@ class AgentNodeParams:
                                            "time; a whole one takes 3.5 s) is silent: the agent stops the car",
                                            low=1.0, high=600.0)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    spin: ExecutorParams = params.group(ExecutorParams)
     tensorboard_dir: str = params.field("", "TensorBoard event files of per-episode scalars (crash-free time, epsilon, "
                                         "loss, reward) go here; empty: off (needs the tensorboard extra)")
 

@@ -22,7 +22,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-from qpicar_ros import crashlog, unsaved
+from qpicar_ros import crashlog, executors, unsaved
 
 SHUTDOWN_DEADLINE = 5  # s from the stop request to the end of the process, whatever hangs
 SHUTDOWN_RACE_S = 0.5  # s an executor error may precede the context shutdown of the signal that caused it
@@ -32,6 +32,8 @@ REFUSALS = (ValueError, OSError, ParameterException)
 
 def spin(node_class, args=None) -> None:
     """Init, spin `node_class()` until Ctrl-C or SIGTERM, destroy it, shut down, exit (never returns).
+
+    The executor is the node's `executor` parameter (qpicar_ros/executors.py; `single` for a node without one).
 
     rclpy's default signal handlers turn SIGINT and SIGTERM into a context
     shutdown, so `destroy_node` runs on both. Discovery range and domain come
@@ -80,7 +82,7 @@ def _run(node_class, args=None) -> int:
             if rclpy.ok():
                 raise
             return 0
-        rclpy.spin(node)
+        executors.spin(node)  # on the executor the node's `executor` parameter names
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (_rclpy.RCLError, RuntimeError, AttributeError, TypeError):

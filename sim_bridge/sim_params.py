@@ -6,7 +6,7 @@ headless runner builds the same dataclass from the graph's plain dict.
 from dataclasses import dataclass
 
 from qpicar_ros import params
-from qpicar_ros.node_params import CmdVelParams
+from qpicar_ros.node_params import CmdVelParams, ExecutorParams
 from sim_bridge.world import WorldConfig
 
 
@@ -22,6 +22,7 @@ class SimParams:
                                       "forever)", low=0.0, high=3600.0)
     seed: int = params.field(0, "seed of the start pose, sensor noise and resets", low=0, high=2**31 - 1)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
+    spin: ExecutorParams = params.group(ExecutorParams)
     # A full marker array costs about as much as a tick to build and serialise: a lockstep sim draws at most this.
     markers_max_rate: float = params.field(10.0, "sim/markers: most arrays per wall second (0: one every tick)",
                                            low=0.0, high=10000.0)

@@ -11,7 +11,7 @@ DOMAIN_TRIES = 10
 class PrivateDomain:
     env: dict  # the environment for the graph's processes (ROS_DOMAIN_ID set)
     context: object  # rclpy Context of this process in that domain
-    executor: object  # SingleThreadedExecutor on the context, spinning the monitor
+    executor: object  # the executor on the context spinning the monitor (qpicar_ros/executors.py)
     monitor: object  # qpicar_ros.run_monitor.RunMonitorNode
 
     def close(self) -> None:
@@ -21,8 +21,8 @@ class PrivateDomain:
         self.context.try_shutdown()
 
 
-def claim_private_domain() -> PrivateDomain:
-    """A claimed ROS domain that no node uses.
+def claim_private_domain(executor: str = "single") -> PrivateDomain:
+    """A claimed ROS domain that no node uses, its monitor spun by an `executor` (qpicar_ros.executors.EXECUTORS).
 
     ros_env.claim_domain_id only knows the domains other claimers hold; a manual run with
     ROS_DOMAIN_ID=N does not take the lock, and its nodes would talk to ours (foreign
@@ -32,7 +32,7 @@ def claim_private_domain() -> PrivateDomain:
 
     busy = []
     for _ in range(DOMAIN_TRIES):
-        domain = _open(isolated_env())
+        domain = _open(isolated_env(), executor)
         deadline = time.monotonic() + DOMAIN_CHECK_S
         while time.monotonic() < deadline and not domain.monitor.foreign_nodes():
             domain.executor.spin_once(timeout_sec=0.05)
@@ -44,16 +44,16 @@ def claim_private_domain() -> PrivateDomain:
     raise RuntimeError(f"no free ROS domain: in use by unlocked runs: {'; '.join(busy)}")
 
 
-def _open(env: dict) -> PrivateDomain:
+def _open(env: dict, kind: str) -> PrivateDomain:
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
+    from qpicar_ros.executors import make_executor
     from qpicar_ros.run_monitor import RunMonitorNode
 
     context = Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(kind, context)
     monitor = RunMonitorNode(context=context)
     executor.add_node(monitor)
     return PrivateDomain(env, context, executor, monitor)

@@ -22,8 +22,11 @@ def train_ros(spec: RunSpec, overrides: dict, progress: Callable[[float, int, fl
     """(simulated s, wall s, {pid: peak kB}, the sim's lockstep counters, the monitor's DrivingLog);
     progress(sim_time, crashes, mean)."""
     from qpicar_ros import graphs
+    from qpicar_ros.node_params import ExecutorParams
 
-    domain = claim_private_domain()
+    # ros-single: the nodes and the monitor on one SingleThreadedExecutor (the tick's order, every time); ros: the
+    # monitor on the executor of the graph's processes (the sim's `executor`), one more reader of every tick.
+    domain = claim_private_domain("single" if single else overrides["sim"].get("executor", ExecutorParams.executor))
     launch = _in_process_launcher(domain) if single else _process_launcher()
     nodes = graphs.graph("sim")
     sim_nodes = tuple(n for n in nodes if n.name == "sim")
