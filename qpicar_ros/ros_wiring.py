@@ -5,6 +5,8 @@
 Nodes import this module, never each other: what two nodes both need lives here
 (ROS) or in the ROS-free core.
 """
+import time
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
@@ -21,6 +23,20 @@ LOG_THROTTLE_SEC = 5.0  # s between repeats of a warning about the same kind of 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_TOPIC = "/diagnostics"
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+
+def warn_throttled(node, site: str, text: str) -> None:
+    """node's warning `text`, at most once per LOG_THROTTLE_SEC (wall) per `site`, as rclpy's throttle_duration_sec
+    (once per call site) logs it. rclpy looks up the caller's frame and source file (inspect, linecache, realpath)
+    on every throttled call, also on the ones it then drops: in the training graph on the car profile the
+    discretiser's readings paid that about once in six ticks (profiled: 123 calls in 6 s, 1.9 ms each under
+    cProfile). Here a dropped one costs a clock read."""
+    times = node.__dict__.setdefault("_qpicar_log_times", {})
+    now = time.monotonic()
+    if now - times.get(site, -LOG_THROTTLE_SEC) < LOG_THROTTLE_SEC:
+        return
+    times[site] = now
+    node.get_logger().warning(text)
 
 
 def declare(node, name, default, description, *, low=None, high=None, choices=None, read_only=False):
@@ -151,9 +167,9 @@ def take_sonar_set(node, sonar_input, stamps, now: float) -> bool:
     bad = sonar_input.bad_sets
     used = sonar_input.sonar_set(stamps.tick_ns, stamps.captures, now)
     if sonar_input.bad_sets != bad:
-        node.get_logger().warning(f"{SONAR_SET_TOPIC}: tick stamp {stamps.tick_ns * 1e-9:.3f} s is more than "
-                                  f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
-                                  f"not used; {sonar_input.bad_sets} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+        warn_throttled(node, "sonar_set_stamp", f"{SONAR_SET_TOPIC}: tick stamp {stamps.tick_ns * 1e-9:.3f} s is more "
+                       f"than {sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): not used; "
+                       f"{sonar_input.bad_sets} so far")
     return used
 
 
@@ -191,24 +207,23 @@ def take_range(node, sonar_input, name: str, msg: Range, now: float) -> bool:
     problem = metadata_problem(name, msg)
     if problem is not None:
         sonar_input.refuse(name, problem, now)
-        node.get_logger().warning(f"{topic}: reading refused, not this sonar's: {problem}; "
-                                  f"{sonar_input.health[name].refused} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+        warn_throttled(node, "range_refused", f"{topic}: reading refused, not this sonar's: {problem}; "
+                       f"{sonar_input.health[name].refused} so far")
         return False
     health = sonar_input.health[name]
     before = (health.bad_stamps, health.unstamped, health.invalid)
     stamp = stamp_ns(msg)
     used = sonar_input.reading(name, msg.range, msg.min_range, msg.max_range, stamp, now)
     if health.bad_stamps != before[0]:
-        node.get_logger().warning(f"{topic}: stamp {stamp * 1e-9:.3f} s is more than "
-                                  f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): "
-                                  f"not used; {health.bad_stamps} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+        warn_throttled(node, "range_stamp", f"{topic}: stamp {stamp * 1e-9:.3f} s is more than "
+                       f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): not used; "
+                       f"{health.bad_stamps} so far")
     elif health.unstamped != before[1]:
-        node.get_logger().warning(f"{topic}: unstamped reading (stamp 0), dated by its receive time; "
-                                  f"{health.unstamped} so far", throttle_duration_sec=LOG_THROTTLE_SEC)
+        warn_throttled(node, "range_unstamped", f"{topic}: unstamped reading (stamp 0), dated by its receive time; "
+                       f"{health.unstamped} so far")
     elif health.invalid != before[2]:
-        node.get_logger().warning(
-            f"{topic}: invalid reading {msg.range} (valid: [{msg.min_range}, {msg.max_range}] or +-inf); "
-            f"{health.invalid} so far, not used", throttle_duration_sec=LOG_THROTTLE_SEC)
+        warn_throttled(node, "range_invalid", f"{topic}: invalid reading {msg.range} (valid: [{msg.min_range}, "
+                       f"{msg.max_range}] or +-inf); {health.invalid} so far, not used")
     return used
 
 
