@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The benchmarks: every scripts/bench_*.py with settings that finish in about 5 minutes on 2 cores, each writing
+# The benchmarks: every scripts/bench_*.py with settings that finish in about 20 minutes on 2 cores, each writing
 # its numbers, command line, date, machine and commit to docs/bench/*.json; then the README's benchmark section
 # is regenerated from those files (python -m qpicar_ros.readme_results --section bench README.md docs/bench).
 #   bash scripts/bench.sh           # the benchmark (run it on a machine that is otherwise quiet)
@@ -18,11 +18,12 @@ out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
   sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 20 --seconds 6) agent=(--states 3000)
-  sweep=(--runs 8 --minutes 30) processes=(--runs 2)
+  sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 2)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)
-  sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1)
+  sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1) train=(--minutes 2 --rounds 1 --starts 1)
 fi
+$py -u scripts/bench_graph_train.py "${train[@]}" --json "$out/graph_train.json" "${quick[@]}"
 $py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
 $py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"
 $py -u scripts/bench_graph_record.py "${graph_record[@]}" --json "$out/graph_record.json" "${quick[@]}"

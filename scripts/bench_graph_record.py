@@ -214,7 +214,8 @@ def main() -> None:
         low, high = bootstrap_ci(ratios)
         changes[arm] = {"mean": statistics.mean(ratios), "ci": [low, high]}
         print(f"  recording, {arm}: median {median[arm]:,.0f} ticks/s; change per round: mean "
-              f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; target >= {RECORDING_TARGET:.0%})")
+              f"{statistics.mean(ratios):+.1%} (95% CI {low:+.1%} to {high:+.1%}; retired target >= "
+              f"{RECORDING_TARGET:.0%})")
     name = "graph_record" if args.recorder_cpu < 0 else "graph_record_own_cpu"  # as docs/bench names them
     write_record(args.json, name, {
         "algorithm": args.algorithm, "seconds": args.seconds, "reliabilities": args.reliability,

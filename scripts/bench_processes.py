@@ -23,14 +23,17 @@ from bench_record import write_record  # noqa: E402
 from qpicar_ros import launcher, ros_env  # noqa: E402
 
 
-def one_run(algorithm: str, settle: float) -> dict:
+def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None) -> dict:
+    """One start-up and stop of the sim graph; `extra`: more node parameters ({node: {parameter: value}})."""
     import rclpy
     from geometry_msgs.msg import TwistStamped
 
     data = tempfile.mkdtemp(prefix="qpicar_bench_")
     env = dict(os.environ, QPICAR_DATA_DIR=data)
-    overrides = {"agent": {"algorithm": algorithm, "checkpoint": f"{data}/agent.ckpt"},
-                 "recovery": {"crash_log": f"{data}/crash_log.csv"}}
+    own = {"agent": {"algorithm": algorithm, "checkpoint": f"{data}/agent.ckpt"},
+           "recovery": {"crash_log": f"{data}/crash_log.csv"}}
+    extra = extra or {}
+    overrides = {node: {**extra.get(node, {}), **own.get(node, {})} for node in {**extra, **own}}
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("bench_processes", context=context)

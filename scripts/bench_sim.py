@@ -10,8 +10,8 @@ interleaved one-second rounds so that the machine's load hits every profile alik
 Closed loop: the sim node in lockstep mode and a trivial responder node that
 answers each complete six-sonar set with one Twist (random left/forward/right),
 either in one process on one executor, or as two processes (the sim node
-started with `python -m sim_bridge.sim_node`, i.e. node_runner.spin, or on an
-EventsExecutor). Each with rclpy's SingleThreadedExecutor and with its
+started with `python -m sim_bridge.sim_node`, i.e. node_runner.spin, with its
+`executor` parameter). Each with rclpy's SingleThreadedExecutor and with its
 experimental EventsExecutor (C++ event queue, no wait-set rebuild per message).
 Everything is pinned to one CPU (--cpu), DDS stays on localhost in a ROS domain
 of its own.
@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench_record import write_record  # noqa: E402
 
+from qpicar_ros.executors import make_executor  # noqa: E402
 from qpicar_ros.ros_env import isolated_env  # noqa: E402
 
 
@@ -123,30 +124,6 @@ READY_TIMEOUT = 30.0  # wall s for a recorder to subscribe to every topic of a r
 
 
 EXECUTORS = ("single", "events")
-SIM_ON_EVENTS_EXECUTOR = """
-import rclpy
-import rclpy.executors
-from rclpy.experimental import EventsExecutor
-from sim_bridge.sim_node import SimNode
-rclpy.init()
-executor = EventsExecutor()
-executor.add_node(SimNode())
-try:
-    while rclpy.ok():  # spin_once: EventsExecutor.spin() of rclpy 7.1.6 neither ticked timers nor stopped here
-        executor.spin_once(timeout_sec=0.1)
-except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-    pass
-"""
-
-
-def make_executor(kind: str):
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
 
 
 def closed_loop_rate(seconds: float, kind: str, make_nodes, counter, ready=None, **cpu) -> float:
@@ -189,9 +166,9 @@ def bench_one_process(seconds: float, kind: str) -> float:
 
 def bench_two_processes(seconds: float, kind: str, ready=None, measured: dict | None = None) -> float:
     """ready(responder): measure once it holds; measured["cpu_us"]: CPU us per tick of the sim and the responder."""
-    entry = ["-m", "sim_bridge.sim_node"] if kind == "single" else ["-c", SIM_ON_EVENTS_EXECUTOR]
-    child = subprocess.Popen(
-        [sys.executable, *entry, "--ros-args", "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
+    child = subprocess.Popen(  # node_runner.spin on the executor `kind` (the sim's `executor` parameter)
+        [sys.executable, "-m", "sim_bridge.sim_node", "--ros-args", "-p", f"executor:={kind}",
+         "-p", "mode:=lockstep", "-p", "lockstep_timeout:=0.2",
          "-p", f"profile:={CLOSED_LOOP_PROFILE}", "--log-level", "warn"],
         cwd=Path(__file__).resolve().parent.parent, env=os.environ.copy(),
     )

@@ -1,0 +1,176 @@
+"""Training through the full ROS graph (issue 23): a DQN (ReLU) row of `qpicar experiment`, every node its own
+process, today's code beside a reference in one run; and the sim graph's start-up to its first command.
+
+    .venv/bin/python scripts/bench_graph_train.py [--reference COMMIT] [--minutes 75] [--rounds 2] [--starts 2]
+        [--json FILE [--quick]]
+
+Arms, each measured in a fresh process of this .venv (so every arm pays the same imports outside its figure):
+  reference  the tree of --reference (default: the commit before issue 23's work), unpacked with `git archive`
+             into a temporary folder and put first on PYTHONPATH, so the graph's processes run its code;
+  single     this tree with `executor:=single` on all four nodes (the SingleThreadedExecutor every node spun on
+             before the parameter): what the executor alone is worth, beside the rest;
+  events     this tree on its defaults (`executor: events`).
+Each round trains the row once per arm (sim_bridge.experiment.run.train, path `ros`, the same seeds), the arms'
+order turning each round, so the machine's load hits all alike: each round's wall-time ratio reference/events is
+the measure, its absolute figures beside it. Then `--starts` start-ups per arm, interleaved the same way: launch
+-> first cmd_vel (scripts/bench_processes.py's one_run). Issue 23's targets: 75 simulated minutes in <= 45 s of
+run wall (>= 100x real time), first command <= 3 s after launch; printed as met or not in this run.
+"""
+import argparse
+import io
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench_record import write_record  # noqa: E402
+
+from qpicar_ros import ros_env  # noqa: E402
+
+REFERENCE_COMMIT = "c29c4e1"  # main before issue 23
+ARMS = ("reference", "single", "events")  # the reference first
+GRAPH_NODES = ("sim", "discretiser", "recovery", "agent")
+TARGET_SPEEDUP = 100.0  # simulated s per wall s: 75 simulated min in <= 45 s
+TARGET_FIRST_COMMAND_S = 3.0
+
+# One measurement in a process of its own, on the tree first on PYTHONPATH; prints one JSON line.
+TRAIN = """
+import json, sys, tempfile
+from pathlib import Path
+from sim_bridge.experiment.run import train
+from sim_bridge.experiment.specs import report_specs
+(spec,) = report_specs(minutes_dqn=float(sys.argv[1]), only=("dqn_relu",))
+with tempfile.TemporaryDirectory(prefix="qpicar_bench_train_") as run_dir:
+    o = train(spec, Path(run_dir), "ros", extra_overrides=json.loads(sys.argv[2]) or None)
+print(json.dumps({"wall_s": o.wall_time, "sim_s": o.sim_time, "speedup": o.speedup, "crashes": o.summary.crashes,
+                  "mean_duration_s": o.summary.mean_duration, "lockstep": o.lockstep}))
+"""
+START = """
+import json, os, sys
+sys.path.insert(0, os.path.join(sys.argv[1], "scripts"))
+from bench_processes import one_run
+from qpicar_ros import ros_env
+ros_env.localhost_only()
+os.environ["ROS_DOMAIN_ID"] = str(ros_env.claim_domain_id())
+extra = json.loads(sys.argv[2])
+r = one_run("dqn", 1.0, extra) if extra else one_run("dqn", 1.0)
+print(json.dumps({"first_command_s": r["first_command"], "checkpoint_saved": r["saved"]}))
+"""
+
+
+def on(executor: str) -> dict[str, dict]:
+    """The node overrides that put every node of the graph on `executor`."""
+    return {node: {"executor": executor} for node in GRAPH_NODES}
+
+
+def unpack(commit: str, into: Path) -> Path:
+    """The tree of `commit` (git archive) under `into`."""
+    archive = subprocess.run(["git", "archive", "--format=tar", commit], cwd=ROOT, capture_output=True, check=True)
+    tree = into / commit
+    tree.mkdir()
+    with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
+        tar.extractall(tree, filter="data")
+    return tree
+
+
+def measure(code: str, tree: Path, extra: dict, *args: str) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    proc = subprocess.run([sys.executable, "-c", code, *args, json.dumps(extra)], cwd=tree, env=env,
+                          capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"a measurement on {tree} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def interleaved(rounds: int, one) -> list[dict]:
+    """`rounds` rounds of one(round, arm) for every arm, the order turning each round."""
+    results = []
+    for k in range(rounds):
+        order = ARMS[k % len(ARMS):] + ARMS[:k % len(ARMS)]
+        results.append({arm: one(k, arm) for arm in order})
+    return results
+
+
+def geomean(values) -> float:
+    values = list(values)
+    return math.exp(sum(math.log(v) for v in values) / len(values))
+
+
+def summarise(train: list[dict], starts: list[dict], minutes: float, reference: str) -> dict:
+    ref, new = ARMS[0], ARMS[-1]
+    numbers = {"minutes": minutes, "reference_commit": reference, "arms": list(ARMS), "rounds": train,
+               "speedup_over_reference": {a: geomean(r[ref]["wall_s"] / r[a]["wall_s"] for r in train) for a in ARMS},
+               "median_wall_s": {a: statistics.median(r[a]["wall_s"] for r in train) for a in ARMS},
+               "target_speedup": TARGET_SPEEDUP,
+               "target_met_in_run": statistics.median(r[new]["speedup"] for r in train) >= TARGET_SPEEDUP}
+    if starts:
+        first = {a: statistics.median(s[a]["first_command_s"] for s in starts) for a in ARMS}
+        numbers.update({"starts": starts, "median_first_command_s": first,
+                        "target_first_command_s": TARGET_FIRST_COMMAND_S,
+                        "first_command_target_met_in_run": first[new] <= TARGET_FIRST_COMMAND_S})
+    return numbers
+
+
+def verdict(numbers: dict) -> str:
+    new = ARMS[-1]
+    med, up = numbers["median_wall_s"], numbers["speedup_over_reference"]
+    lines = ["training, median wall: " + ", ".join(f"{a} {med[a]:.1f} s" for a in ARMS),
+             "speed-up over the reference (geometric mean of the rounds): " + ", ".join(
+                 f"{a} {up[a]:.2f}x" for a in ARMS[1:]),
+             f"target >= {TARGET_SPEEDUP:.0f}x real time ({new}, median of the rounds): "
+             f"{'met' if numbers['target_met_in_run'] else 'not met'} in this run"]
+    if "median_first_command_s" in numbers:
+        first = numbers["median_first_command_s"]
+        lines.append("first command, median: " + ", ".join(f"{a} {first[a]:.2f} s" for a in ARMS) +
+                     f"; target <= {TARGET_FIRST_COMMAND_S:g} s ({new}): "
+                     f"{'met' if numbers['first_command_target_met_in_run'] else 'not met'} in this run")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--reference", default=REFERENCE_COMMIT, help="the reference arm's commit")
+    parser.add_argument("--minutes", type=float, default=75.0, help="simulated minutes per training run")
+    parser.add_argument("--rounds", type=int, default=2, help="training rounds (each arm once per round)")
+    parser.add_argument("--starts", type=int, default=2, help="start-up rounds (each arm once per round; 0: none)")
+    parser.add_argument("--json", type=Path, help="also write the numbers, command, date, machine and commit here")
+    parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")
+    args = parser.parse_args()
+    ros_env.localhost_only()  # inherited by every measurement, each of which claims a ROS domain of its own
+    started = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="qpicar_bench_ref_") as tmp:
+        trees = {"reference": unpack(args.reference, Path(tmp)), "single": ROOT, "events": ROOT}
+        extras = {"reference": {}, "single": on("single"), "events": {}}
+
+        def train_one(k: int, arm: str) -> dict:
+            r = measure(TRAIN, trees[arm], extras[arm], str(args.minutes))
+            print(f"round {k + 1} {arm}: {r['sim_s'] / 60:.1f} simulated min in {r['wall_s']:.1f} s "
+                  f"({r['speedup']:.1f}x real time), {r['crashes']} crashes, mean {r['mean_duration_s']:.2f} s",
+                  flush=True)
+            return r
+
+        def start_one(k: int, arm: str) -> dict:
+            r = measure(START, trees[arm], extras[arm], str(trees[arm]))
+            print(f"start {k + 1} {arm}: first command {r['first_command_s']:.2f} s after launch", flush=True)
+            return r
+
+        train = interleaved(args.rounds, train_one)
+        starts = interleaved(args.starts, start_one)
+    numbers = summarise(train, starts, args.minutes, args.reference)
+    numbers["bench_wall_s"] = time.monotonic() - started
+    print(verdict(numbers))
+    write_record(args.json, "graph_train", numbers, args.quick)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
