@@ -9,6 +9,8 @@ lockstep closed loop (README, "Benchmarks"). Where rclpy has none (older than Ja
 to the SingleThreadedExecutor, and `executor_kind` says so. `single` is the SingleThreadedExecutor (the path
 every node took before the parameter; `rclpy.spin`'s executor).
 """
+import sys
+
 EXECUTORS = ("events", "single")
 SPIN_TIMEOUT_S = 0.1  # wall s one spin_once waits: how often the loop looks at the context
 
@@ -31,12 +33,26 @@ def executor_kind(requested: str) -> str:
 def make_executor(requested: str, context=None):
     """A new executor of kind `requested` (executor_kind) on `context` (default: rclpy's global one)."""
     if executor_kind(requested) == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
+        return _events_executor(context)
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor(context=context)
+
+
+def _events_executor(context):
+    """EventsExecutor() enables faulthandler on sys.stderr, which needs a file descriptor: a sys.stderr replaced by a
+    stream without one (pytest's capsys, an IDE's console) made it raise; the process's own stderr is used then."""
+    from rclpy.experimental import EventsExecutor
+
+    stderr = sys.stderr
+    try:
+        stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is both an OSError and a ValueError
+        sys.stderr = sys.__stderr__
+    try:
+        return EventsExecutor(context=context)
+    finally:
+        sys.stderr = stderr
 
 
 def spin(node) -> None:

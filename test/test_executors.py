@@ -43,3 +43,13 @@ def test_spin_ticks_timers_and_ends_at_the_context_shutdown(kind):
         pass  # takes it as the clean stop it is, as from rclpy.spin)
     assert len(ticks) == 5
     node.destroy_node()
+
+
+def test_an_events_executor_is_made_while_sys_stderr_has_no_file_descriptor(capsys):
+    context = rclpy.Context()  # capsys: sys.stderr is a stream without fileno(), as under the experiment's test
+    rclpy.init(context=context)
+    try:
+        executor = executors.make_executor("events", context)
+        executor.shutdown()
+    finally:
+        context.try_shutdown()
