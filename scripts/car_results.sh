@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The car learner's committed evidence (docs/results/best): train the cem policy in the simulator (20 minutes of
+# The car learner's committed evidence (docs/results/best): train the cem policy in the simulator (30 minutes of
 # 2 cores, counted in CPU time), evaluate it and the baselines greedily on the held-out seeds, on the car profile and on every
 # stress case, and the policy once through the ROS graph; then render the card and the README's section.
 #   bash scripts/car_results.sh            # everything
@@ -11,7 +11,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST  # the ROS evaluation claims a fr
 best=docs/results/best
 seeds=100-109
 if [ "${1:-}" != "--eval" ]; then
-  .venv/bin/qpicar train-policy --out "$best" --budget-minutes 20 --workers 2 --seed 0 --overwrite
+  .venv/bin/qpicar train-policy --out "$best" --budget-minutes 30 --workers 2 --seed 0 --overwrite
 fi
 mkdir -p "$best/eval"
 evaluate() {  # NAME POLICY CASE [extra options]
