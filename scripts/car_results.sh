@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The car learner's committed evidence (docs/results/best): train the cem policy in the simulator (30 minutes of
 # 2 cores, counted in CPU time), evaluate it and the baselines greedily on the held-out seeds, on the car profile and on every
-# stress case, and the policy once through the ROS graph; then render the card and the README's section.
+# stress case, and the policy once through the ROS graph; the online learners (75 simulated minutes per seed);
+# then render the card and the README's section.
 #   bash scripts/car_results.sh            # everything
 #   bash scripts/car_results.sh --eval     # keep docs/results/best/policy.npz, redo the evaluations
 set -euo pipefail
@@ -28,5 +29,17 @@ for case in $(.venv/bin/python -c 'from sim_bridge import stress; print(" ".join
 done
 .venv/bin/qpicar evaluate "$best/policy.npz" --profile car --seeds "$seeds" --minutes 10 --ros \
   --json "$best/eval/best_car_ros.json"
+# The online budget: 75 simulated minutes per training seed through the agent's own code, each final policy
+# evaluated like the rows above (docs/results/online/eval/<configuration>_seed<i>.json).
+online=docs/results/online
+if [ "${1:-}" != "--eval" ]; then
+  .venv/bin/qpicar sweep --file "$online/online.yaml" --out "$online" --workers 2 --no-figures
+fi
+mkdir -p "$online/eval"
+for checkpoint in "$online"/runs/*/seed*/checkpoint.*; do
+  seed_dir=$(dirname "$checkpoint"); configuration=$(basename "$(dirname "$seed_dir")")
+  .venv/bin/qpicar evaluate "$checkpoint" --profile car --seeds "$seeds" --minutes 10 \
+    --json "$online/eval/${configuration}_$(basename "$seed_dir").json"
+done
 .venv/bin/python -m sim_bridge.car_results README.md "$best"
 echo "$best and README.md updated: review, then git add -A $best README.md"

@@ -13,6 +13,7 @@ import os
 import sys
 from pathlib import Path
 
+from qpicar_ros import stats
 from qpicar_ros.atomic_io import atomic_write_bytes
 from qpicar_ros.readme_results import with_results
 from qpicar_ros.stats import Estimate, format_estimate
@@ -61,6 +62,34 @@ def load(best_dir: Path) -> dict[str, dict]:
     return {p.stem: json.loads(p.read_text()) for p in sorted((best_dir / "eval").glob("*.json"))}
 
 
+ONLINE = "online"  # beside the best policy's folder: qpicar sweep --file docs/results/online/online.yaml, eval/*.json
+ONLINE_LABELS = {"cem_online": "cem, online (the agent's own search)",
+                 "dqn_car_guided": "DQN modern on input=car, task reward, n-step 4, reactive-guided exploration"}
+
+
+def online_rows(online_dir: Path, reactive: dict) -> list[str]:
+    """The online budget: each configuration's final checkpoint per training seed (75 simulated min through the
+    agent's own code), evaluated like the rows above; mean and interval over the training seeds."""
+    evals = {p.stem: json.loads(p.read_text()) for p in sorted((online_dir / "eval").glob("*.json"))}
+    if not evals:
+        return []
+    bar = reactive["summary"]["seconds_per_crash"]["mean"]
+    lines = ["", "The online budget: at most 75 simulated minutes per training seed through the agent's own code "
+             "(`qpicar sweep --file docs/results/online/online.yaml`), each seed's final policy evaluated as above; "
+             "mean ± half-width [95 % CI] over the training seeds of each seed's mean over the evaluation seeds:", "",
+             "| learner | training seeds | seconds per crash | forward share | lower bound above reactive's mean |",
+             "|---|---|---|---|---|"]
+    for name, label in ONLINE_LABELS.items():
+        mine = [e for stem, e in evals.items() if stem.rsplit("_seed", 1)[0] == name]
+        if not mine:
+            continue
+        spc = stats.estimate([e["summary"]["seconds_per_crash"]["mean"] for e in mine])
+        fwd = stats.estimate([e["summary"]["forward_share"]["mean"] for e in mine])
+        lines.append(f"| {label} | {len(mine)} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
+                     f"{'yes' if spc.low > bar else 'no'} ({spc.low:.1f} vs {bar:.1f}) |")
+    return lines
+
+
 def _cell(result: dict, key: str, digits: int) -> str:
     return format_estimate(Estimate(**result["summary"][key]), digits)
 
@@ -92,7 +121,7 @@ def cases(evals: dict[str, dict]) -> list[str]:
     return sorted({name.split("_", 1)[1] for name in evals if name.startswith("best_")} - {"car", "car_ros"})
 
 
-def section(evals: dict[str, dict], training: dict, rel: str) -> str:
+def section(evals: dict[str, dict], training: dict, rel: str, online_dir: Path) -> str:
     any_run = evals["best_car"]
     seeds = [r["seed"] for r in any_run["runs"]]
     lines = [f"Greedy evaluation on the `car` profile, {len(seeds)} evaluation seeds ({seeds[0]}-{seeds[-1]}, used in "
@@ -115,6 +144,7 @@ def section(evals: dict[str, dict], training: dict, rel: str) -> str:
                                              f"{beat['generation']}), the first validation of the search's mean "
                                              "above reactive's seconds per crash." if beat else "not reached."), ""]
     lines += verdicts(evals)
+    lines += online_rows(online_dir, evals["reactive_car"])
     stress = cases(evals)
     if stress:
         lines += ["", "The stress set (`--perturb NAME`, sim_bridge/stress.py; beyond the training randomisation):", "",
@@ -127,7 +157,7 @@ def section(evals: dict[str, dict], training: dict, rel: str) -> str:
     return "\n".join(lines)
 
 
-def card(evals: dict[str, dict], training: dict) -> str:
+def card(evals: dict[str, dict], training: dict, online_dir: Path) -> str:
     config = training["config"]
     return "\n".join([
         "# The car's cem policy", "",
@@ -150,13 +180,15 @@ def card(evals: dict[str, dict], training: dict) -> str:
         f"| best validated generation | {training['best_generation']} (validation fitness "
         f"{training['best_validation']:.3f}) |", "",
         "## Evaluation (car profile; [training.json](training.json), eval/*.json)", "",
-        section(evals, training, "."), ""])
+        section(evals, training, ".", online_dir), ""])
 
 
 def render(readme: Path, best_dir: Path) -> tuple[str, str]:
     evals, training = load(best_dir), json.loads((best_dir / "training.json").read_text())
     rel = Path(os.path.relpath(best_dir, readme.parent)).as_posix()
-    return (with_results(readme.read_text(), section(evals, training, rel), BEGIN, END), card(evals, training))
+    online_dir = best_dir.parent / ONLINE
+    return (with_results(readme.read_text(), section(evals, training, rel, online_dir), BEGIN, END),
+            card(evals, training, online_dir))
 
 
 def main(argv=None) -> int:

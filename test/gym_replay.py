@@ -10,8 +10,8 @@ def headless_decisions(overrides: dict, t_end: float) -> list[tuple[float, tuple
     decisions = []
     act = run.agent.act
 
-    def recording_act(levels, crash, ranges=None, now=0.0):
-        action = act(levels, crash, ranges, now)
+    def recording_act(levels, crash, ranges=None, now=0.0, ages=None):
+        action = act(levels, crash, ranges, now, ages)
         if action is not None:
             decisions.append((now, run.result.pose, action))  # run.result: the World step this state sensed
         return action
