@@ -37,6 +37,7 @@ if [ "${1:-}" != "--eval" ]; then
 fi
 mkdir -p "$online/eval"
 for checkpoint in "$online"/runs/*/seed*/checkpoint.*; do
+  [ -e "$checkpoint" ] || continue
   seed_dir=$(dirname "$checkpoint"); configuration=$(basename "$(dirname "$seed_dir")")
   .venv/bin/qpicar evaluate "$checkpoint" --profile car --seeds "$seeds" --minutes 10 \
     --json "$online/eval/${configuration}_$(basename "$seed_dir").json"

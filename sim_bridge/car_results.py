@@ -73,12 +73,12 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
     evals = {p.stem: json.loads(p.read_text()) for p in sorted((online_dir / "eval").glob("*.json"))}
     if not evals:
         return []
-    bar = reactive["summary"]["seconds_per_crash"]["mean"]
+    bar, forward_bar = (reactive["summary"][k]["mean"] for k in ("seconds_per_crash", "forward_share"))
     lines = ["", "The online budget: at most 75 simulated minutes per training seed through the agent's own code "
              "(`qpicar sweep --file docs/results/online/online.yaml`), each seed's final policy evaluated as above; "
              "mean ± half-width [95 % CI] over the training seeds of each seed's mean over the evaluation seeds:", "",
-             "| learner | training seeds | seconds per crash | forward share | lower bound above reactive's mean |",
-             "|---|---|---|---|---|"]
+             "| learner | training seeds | seconds per crash | forward share | the online bar: lower bound above "
+             "reactive's mean, forward share at least reactive's |", "|---|---|---|---|---|"]
     for name, label in ONLINE_LABELS.items():
         mine = [e for stem, e in evals.items() if stem.rsplit("_seed", 1)[0] == name]
         if not mine:
@@ -86,7 +86,8 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
         spc = stats.estimate([e["summary"]["seconds_per_crash"]["mean"] for e in mine])
         fwd = stats.estimate([e["summary"]["forward_share"]["mean"] for e in mine])
         lines.append(f"| {label} | {len(mine)} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
-                     f"{'yes' if spc.low > bar else 'no'} ({spc.low:.1f} vs {bar:.1f}) |")
+                     f"{'yes' if spc.low > bar else 'no'} ({spc.low:.1f} vs {bar:.1f}); "
+                     f"{'yes' if fwd.mean >= forward_bar else 'no'} ({fwd.mean:.3f} vs {forward_bar:.3f}) |")
     return lines
 
 
