@@ -122,13 +122,16 @@ def cases(evals: dict[str, dict]) -> list[str]:
     return sorted({name.split("_", 1)[1] for name in evals if name.startswith("best_")} - {"car", "car_ros"})
 
 
-def section(evals: dict[str, dict], training: dict, rel: str, online_dir: Path) -> str:
+def section(evals: dict[str, dict], training: dict, rel: str, online_dir: Path, root_rel: str | None = None) -> str:
+    """rel: the best folder as links from where the text stands; root_rel: as commands from the repository's top
+    (rel when None)."""
+    root_rel = rel if root_rel is None else root_rel
     any_run = evals["best_car"]
     seeds = [r["seed"] for r in any_run["runs"]]
     lines = [f"Greedy evaluation on the `car` profile, {len(seeds)} evaluation seeds ({seeds[0]}-{seeds[-1]}, used in "
              f"no training or tuning), {any_run['minutes']:g} simulated minutes each, headless; mean ± half-width "
              "[95 % bootstrap interval] over seeds. Command per row: `qpicar evaluate POLICY --profile car --seeds "
-             f"{seeds[0]}-{seeds[-1]} --minutes {any_run['minutes']:g} --json {rel}/eval/<row>_car.json` "
+             f"{seeds[0]}-{seeds[-1]} --minutes {any_run['minutes']:g} --json {root_rel}/eval/<row>_car.json` "
              "(`bash scripts/car_results.sh`).", "",
              "| policy | seconds per crash | crash-free time (s) | crashes (total) | forward share |",
              "|---|---|---|---|---|"]
@@ -158,7 +161,7 @@ def section(evals: dict[str, dict], training: dict, rel: str, online_dir: Path) 
     return "\n".join(lines)
 
 
-def card(evals: dict[str, dict], training: dict, online_dir: Path) -> str:
+def card(evals: dict[str, dict], training: dict, online_dir: Path, root_rel: str) -> str:
     config = training["config"]
     return "\n".join([
         "# The car's cem policy", "",
@@ -167,7 +170,8 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path) -> str:
         "| | |", "|---|---|",
         "| checkpoint | [policy.npz](policy.npz) (numpy, no pickle; `qpicar evaluate docs/results/best/policy.npz`) |",
         f"| observation | {', '.join(f'`{n}`' for n in training['observation'])} |",
-        f"| reward | `{training['agent']['reward']}` (qpicar_ros/learning/reward.py), as fitness: mean per step |",
+        "| fitness | log(seconds per crash), less 5 per unit of forward share below 0.25 "
+        "(qpicar_ros.learning.policy_search.fitness), over each candidate's drives together |",
         "| algorithm | cross-entropy method, population "
         f"{config['population']}, elite {config['elite']}, noise {config['noise']}, {config['drives']} drives per "
         f"candidate of {config['first_drive_seconds']:g} to {config['drive_seconds']:g} simulated s |",
@@ -181,7 +185,7 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path) -> str:
         f"| best validated generation | {training['best_generation']} (validation fitness "
         f"{training['best_validation']:.3f}) |", "",
         "## Evaluation (car profile; [training.json](training.json), eval/*.json)", "",
-        section(evals, training, ".", online_dir), ""])
+        section(evals, training, ".", online_dir, root_rel), ""])
 
 
 def render(readme: Path, best_dir: Path) -> tuple[str, str]:
@@ -189,7 +193,7 @@ def render(readme: Path, best_dir: Path) -> tuple[str, str]:
     rel = Path(os.path.relpath(best_dir, readme.parent)).as_posix()
     online_dir = best_dir.parent / ONLINE
     return (with_results(readme.read_text(), section(evals, training, rel, online_dir), BEGIN, END),
-            card(evals, training, online_dir))
+            card(evals, training, online_dir, rel))
 
 
 def main(argv=None) -> int:
