@@ -88,6 +88,7 @@ def _run(node_class, args=None) -> int:
             if rclpy.ok():
                 raise
             return 0
+        _SIGINT.spinning = True
         executors.spin(node)  # on the executor the node's `executor` parameter names
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -110,15 +111,20 @@ def _run(node_class, args=None) -> int:
 
 
 class _FirstSigint:
-    """The SIGINT handler: KeyboardInterrupt once, as Python's own handler; nothing once the node is stopping."""
+    """The SIGINT handler: KeyboardInterrupt once, as Python's own handler, until the node spins; nothing once the
+    node is stopping. While it spins, rclpy's handler (which calls this one) has already shut the context down, and
+    the executor ends by itself: a KeyboardInterrupt raised there would land inside a callback, which the
+    EventsExecutor reports as a FATAL callback exception with its traceback."""
 
     stopping = False  # set by the first SIGINT, and when spinning ends for any other reason (SIGTERM)
+    spinning = False
 
     def __call__(self, signum, frame):
         if self.stopping:
             return
         self.stopping = True
-        raise KeyboardInterrupt
+        if not self.spinning:
+            raise KeyboardInterrupt
 
 
 _SIGINT = _FirstSigint()
