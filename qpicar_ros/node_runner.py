@@ -106,7 +106,13 @@ def _run(node_class, args=None) -> int:
         signal.alarm(SHUTDOWN_DEADLINE)
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except _rclpy.RCLError:
+            # rclpy's signal handler shuts the context down on its own thread: it may finish between
+            # try_shutdown's check and its shutdown ("rcl_shutdown already called"), the same clean end.
+            if rclpy.ok():
+                raise
     return 0
 
 
