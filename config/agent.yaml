@@ -9,6 +9,7 @@ agent:
     algorithm: qlearning        # qlearning | dqn | cem (policy search over input=car: msg_notes/agent.md)
     policy: learner             # learner | random | full_left | reactive (a fixed baseline, never learns)
     reward: report_text         # report_text | original | task (msg_notes/agent.md: why report_text; task for cem)
+    task_forward: 0.5           # reward=task: earned on top of the step by a step driven straight ahead
     learn: true                 # false: greedy evaluation of the loaded policy (no updates, no saves)
     seed: 0
     checkpoint: ""              # empty: <user data dir>/agent_<algorithm>.npz|.pt; loaded if present

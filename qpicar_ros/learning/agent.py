@@ -14,6 +14,7 @@ state was seen is always learned with bootstrapping; when an episode is cut shor
 crash (time limit, `truncate`), only the action whose outcome was never seen is dropped, and
 the episode counts neither as a crash nor for the epsilon schedule.
 """
+import functools
 import math
 import uuid
 from collections import deque
@@ -45,7 +46,7 @@ from qpicar_ros.learning.observation import (
 )
 from qpicar_ros.learning.policy_search import PolicySearchLearner
 from qpicar_ros.learning.qlearning import N_ACTIONS, QTableLearner
-from qpicar_ros.learning.reward import REWARDS
+from qpicar_ros.learning.reward import REWARDS, task_reward
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,9 @@ class AgentCore:
         self.baseline = BASELINES[config.policy](config.seed) if config.policy != LEARNER else None
         self.learning = config.learn and self.baseline is None
         self.history = ObservationHistory() if config.input == "car" else None  # the car input's memory
-        self.reward = REWARDS[config.reward]  # what the learner learns (scored with the others in _score)
+        # What the learner learns; the sums below keep every reward at its documented weights.
+        self.reward = (functools.partial(task_reward, forward=config.task_forward) if config.reward == "task"
+                       else REWARDS[config.reward])
         # Every reward of every completed transition, learning or not: what a greedy run's behaviour earns per step
         # under each reward (msg_notes/agent.md compares spinning, a wall lap and the learned policies with it).
         self.reward_sums = dict.fromkeys(REWARDS, 0.0)
@@ -217,7 +220,7 @@ class AgentCore:
         self.scored_steps += 1
         if self.on_transition is not None:
             self.on_transition(rewards, crash)
-        return rewards[self.config.reward]  # = self.reward(action, next_levels), computed once
+        return self.reward(action, next_levels, crash)
 
     def _enqueue(self, r: float, next_obs, terminal: bool) -> None:
         if not self.learning:

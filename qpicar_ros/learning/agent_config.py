@@ -8,7 +8,7 @@ from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, N_INPUTS, DQNConfig
 from qpicar_ros.learning.observation import CAR_OBSERVATION, INPUTS
 from qpicar_ros.learning.policy_search import CEMConfig
 from qpicar_ros.learning.qlearning import QLearningConfig
-from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS
+from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS, TASK_FORWARD
 from qpicar_ros.learning.schedule import EpsilonSchedule
 
 ALGORITHMS = ("qlearning", "dqn", "cem")
@@ -35,6 +35,9 @@ class AgentConfig:
     reward: str = params.field(DEFAULT_REWARD, "report_text (forward earns the most, turns the same, a wall "
                                "penalty), original (the original code's state-only reward) or task (time without "
                                "a crash, then forward driving; for cem)", choices=tuple(REWARDS))
+    task_forward: float = params.field(TASK_FORWARD, "reward=task: what a control step driven straight ahead earns "
+                                       "on top of the step's own (the crash charge stays; msg_notes/car_learner.md)",
+                                       low=0.0, high=100.0)
     learn: bool = params.field(True, "true: learn (epsilon-greedy); false: greedy evaluation of the loaded policy, "
                                "no updates")
     seed: int = params.field(0, "seed of exploration, tie-breaking, network initialisation and replay sampling",

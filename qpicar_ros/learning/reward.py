@@ -74,11 +74,11 @@ def report_text_reward(action: int, next_levels: Sequence[int], _crash: bool = F
     return action_term + sum(PROXIMITY_PENALTY[lv] for lv in next_levels)
 
 
-def task_reward(action: int, _next_levels: Sequence[int], crash: bool = False) -> float:
-    """Time without a crash, and forward driving (see the module)."""
+def task_reward(action: int, _next_levels: Sequence[int], crash: bool = False, forward: float = TASK_FORWARD) -> float:
+    """Time without a crash, and forward driving (see the module); `forward`: the agent's task_forward."""
     if crash:
         return TASK_CRASH
-    return TASK_STEP + (TASK_FORWARD if action == ACTION_FORWARD else 0.0)
+    return TASK_STEP + (forward if action == ACTION_FORWARD else 0.0)
 
 
 REWARDS = {"original": original_reward, "report_text": report_text_reward, "task": task_reward}
