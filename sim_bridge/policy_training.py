@@ -10,13 +10,17 @@ draws. Its fitness is policy_search.fitness over those drives: log seconds per c
 forward share below MIN_FORWARD. The simulator draws
 the `car` profile's uncertain parameters anew at every crash episode; RANDOMISATION widens those ranges and adds
 the ones the profile holds fixed, so the policy does not fit one guess of the real car (domain randomisation; the
-stress set, sim_bridge/stress.py, lies beyond these ranges). Every `validate_every` generations the search's mean
+stress set, sim_bridge/stress.py, lies beyond these ranges). A share `room_share` of the drives (and of the
+validation drives) is in a room drawn from the drive's seed (`random_room`: the circle cut by up to ROOM_WALLS
+straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the empty circle either; the stress
+set's room, four walls and two pillars, lies beyond it. Every `validate_every` generations the search's mean
 drives the plain `car` profile on the validation seeds, and the best validated mean is the result.
 
 Seeds: training drives draw sim seeds from TRAINING_SEEDS, validation uses VALIDATION_SEEDS; neither meets the
 evaluation seeds of `qpicar evaluate` (100-109) or the sweeps' greedy curves (1000 on).
 """
 import json
+import math
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -50,6 +54,38 @@ RANDOMISATION = {
     "actuation_yaw_rate_noise_std": [0.1, 0.2],  # car 0.15 rad/s
 }
 
+# Training rooms (random_room): up to ROOM_WALLS chords of the arena circle, each ROOM_WALL_DISTANCE from the
+# centre at a uniform angle, and up to ROOM_PILLARS pillars of ROOM_PILLAR_RADIUS, centres within ROOM_PILLAR_SPREAD
+# of the arena's centre. The stress room (four walls 0.65 m out, two pillars) has more walls than any of these.
+ARENA_RADIUS = 0.725  # m, WorldConfig().arena_radius
+ROOM_WALLS = 2
+ROOM_WALL_DISTANCE = (0.55, 0.7)
+ROOM_PILLARS = 2
+ROOM_PILLAR_RADIUS = (0.03, 0.07)
+ROOM_PILLAR_SPREAD = 0.45
+
+
+def random_room(seed: int) -> dict[str, list[float]]:
+    """sim overrides of a training room drawn from `seed`: {"segment_obstacles": [...], "circle_obstacles": [...]}
+    (flat lists, as the sim parameters take them); at least one wall or pillar."""
+    rng = np.random.default_rng([seed, 0x600A])
+    walls, pillars = 0, 0
+    while walls + pillars == 0:
+        walls, pillars = int(rng.integers(ROOM_WALLS + 1)), int(rng.integers(ROOM_PILLARS + 1))
+    segments = []
+    for _ in range(walls):
+        angle, distance = rng.uniform(0.0, 2 * math.pi), rng.uniform(*ROOM_WALL_DISTANCE)
+        half = math.sqrt((ARENA_RADIUS + 0.005) ** 2 - distance ** 2)  # 5 mm past the circle: no gap at the ends
+        nx, ny = math.cos(angle), math.sin(angle)
+        segments += [distance * nx + half * ny, distance * ny - half * nx, distance * nx - half * ny,
+                     distance * ny + half * nx]
+    circles = []
+    for _ in range(pillars):
+        r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), ROOM_PILLAR_SPREAD * math.sqrt(rng.random()), \
+            rng.uniform(0.0, 2 * math.pi)
+        circles += [rho * math.cos(phi), rho * math.sin(phi), r]
+    return {"segment_obstacles": [float(v) for v in segments], "circle_obstacles": [float(v) for v in circles]}
+
 
 @dataclass(frozen=True)
 class TrainingConfig:
@@ -69,12 +105,25 @@ class TrainingConfig:
     validation_seconds: float = 600.0
     seed: int = 0
     workers: int = 2
+    room_share: float = 0.5  # of the drives in a random_room; the others in the empty circle
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
     def seconds(self, generation: int) -> float:
         """Drive length in `generation` (from 0): early candidates crash within seconds, so short drives tell
         them apart; better ones crash rarely and need longer drives for the same number of crashes."""
         return min(self.drive_seconds, self.first_drive_seconds * 2 ** (generation // self.lengthen_every))
+
+    def training_sim(self, seed: int) -> dict:
+        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a
+        random_room (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
+        in_room = np.random.default_rng([seed, 0x5EED]).random() < self.room_share
+        return dict(self.randomisation) | (random_room(seed) if in_room else {})
+
+    def validation_sims(self) -> list[tuple[int, dict]]:
+        """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
+        when training meets rooms, again in its random_room."""
+        rooms = [(s, random_room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
+        return [(s, {}) for s in VALIDATION_SEEDS] + rooms
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -106,7 +155,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             candidates = search.ask()
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
-            runs = run([(AGENT, s, seconds, config.randomisation, c) for c in candidates for s in seeds])
+            runs = run([(AGENT, s, seconds, config.training_sim(s), c) for c in candidates for s in seeds])
             cpu += sum(r["cpu_s"] for r in runs)
             fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives]) for i in range(len(candidates))]
             search.tell(candidates, fitness)
@@ -114,10 +163,16 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
                       "sim_s": len(runs) * seconds, "cpu_s": cpu}
             if search.generation % config.validate_every == 0:
-                valid = run([(AGENT, s, config.validation_seconds, {}, search.mean) for s in VALIDATION_SEEDS])
+                valid = run([(AGENT, s, config.validation_seconds, sim, search.mean)
+                             for s, sim in config.validation_sims()])
                 cpu += sum(r["cpu_s"] for r in valid)
                 record["validation"] = _fitness(valid)
-                record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in valid]))
+                plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
+                # the plain car profile's (the learning curve against reactive) apart from the rooms'
+                record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))
+                if rooms:
+                    record["validation_room_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"]
+                                                                                 for r in rooms]))
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}

@@ -75,3 +75,27 @@ def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_ov
     assert evaluation.drive(agent, 100, 10.0)["duration_s"] == pytest.approx(10.0)
     with pytest.raises(FileExistsError):
         train(config, tmp_path)
+
+
+def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validation_meets_both():
+    from sim_bridge.policy_training import ARENA_RADIUS, ROOM_WALLS, VALIDATION_SEEDS, random_room
+
+    assert random_room(7) == random_room(7) != random_room(8)
+    for seed in range(50):
+        room = random_room(seed)
+        walls, pillars = len(room["segment_obstacles"]) // 4, len(room["circle_obstacles"]) // 3
+        assert 1 <= walls + pillars and walls <= ROOM_WALLS  # never the stress room's four walls
+        for x, y, r in zip(*[iter(room["circle_obstacles"])] * 3, strict=True):
+            assert x * x + y * y < (ARENA_RADIUS - r) ** 2
+    config = TrainingConfig()
+    rooms = [bool(config.training_sim(s).get("segment_obstacles") or config.training_sim(s).get("circle_obstacles"))
+             for s in range(200)]
+    assert 0.35 < sum(rooms) / len(rooms) < 0.65  # room_share 0.5
+    assert all(k in config.training_sim(0) for k in config.randomisation)
+    sims = config.validation_sims()
+    assert [s for s, _ in sims] == [*VALIDATION_SEEDS, *VALIDATION_SEEDS] and sims[0][1] == {}
+    assert [s for s, _ in TrainingConfig(room_share=0.0).validation_sims()] == list(VALIDATION_SEEDS)
+    # a drive in a training room runs (a collision-free start is found)
+    from sim_bridge import evaluation
+
+    assert evaluation.drive({"policy": "full_left"}, 301, 30.0, sims[6][1])["duration_s"] == pytest.approx(30.0)

@@ -26,6 +26,8 @@ def register(subparsers) -> None:
                    help="simulated s of the longest drive (%(default)s; the first generations drive "
                    f"{d.first_drive_seconds:g} s, doubled every {d.lengthen_every} generations)")
     p.add_argument("--validate-every", type=int, default=d.validate_every, help="generations between validations")
+    p.add_argument("--room-share", type=float, default=d.room_share,
+                   help="share of the drives in a random room (%(default)s; 0: the empty circle only)")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
     p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
@@ -40,14 +42,17 @@ def run(args) -> int:
                             drive_seconds=args.drive_seconds,
                             first_drive_seconds=min(TrainingConfig.first_drive_seconds, args.drive_seconds),
                             validate_every=args.validate_every, seed=args.seed,
-                            workers=args.workers)
+                            workers=args.workers, room_share=args.room_share)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
         line = (f"generation {record['generation']}: fitness best {record['fitness_best']:.3f} median "
                 f"{record['fitness_median']:.3f}, {record['wall_s']:.0f} s wall, {record['cpu_s']:.0f} s CPU")
         if valid is not None:
-            line += f"; validation {valid:.3f} ({record['validation_seconds_per_crash']:.1f} s per crash)"
+            line += f"; validation {valid:.3f} ({record['validation_seconds_per_crash']:.1f} s per crash"
+            if "validation_room_seconds_per_crash" in record:
+                line += f", {record['validation_room_seconds_per_crash']:.1f} in rooms"
+            line += ")"
         print(line, flush=True)
 
     try:
