@@ -104,11 +104,7 @@ class AgentCore:
 
     @property
     def epsilon(self) -> float:
-        return self.schedule.value(self.episode) if self.learning and not self._explores_itself else 0.0
-
-    @property
-    def _explores_itself(self) -> bool:
-        return getattr(self.learner, "explores", False)
+        return self.schedule.value(self.episode) if self.learning and not self.learner.explores else 0.0
 
     @property
     def needs_ranges(self) -> bool:
@@ -198,7 +194,7 @@ class AgentCore:
         return EpisodeStats(self.episode, self.epsilon, self.last_duration, mean, self.last_loss, self.steps)
 
     def _choose(self, obs, levels) -> int:
-        if self.learning and not self._explores_itself and self.rng.random() < self.epsilon:
+        if self.learning and not self.learner.explores and self.rng.random() < self.epsilon:
             # guided exploration: half the exploratory actions are the reactive controller's (its data shows
             # the learner what driving longer looks like), the other half uniform (what the alternatives do)
             if self.config.exploration == "reactive" and self.rng.random() < 0.5:

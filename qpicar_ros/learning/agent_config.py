@@ -34,7 +34,8 @@ class AgentConfig:
                                choices=POLICIES)
     reward: str = params.field(DEFAULT_REWARD, "report_text (forward earns the most, turns the same, a wall "
                                "penalty), original (the original code's state-only reward) or task (time without "
-                               "a crash, then forward driving; for cem)", choices=tuple(REWARDS))
+                               "a crash, then forward driving: what DQN on input=car learns; cem logs it)",
+                               choices=tuple(REWARDS))
     task_forward: float = params.field(TASK_FORWARD, "reward=task: what a control step driven straight ahead earns "
                                        "on top of the step's own (the crash charge stays; msg_notes/car_learner.md)",
                                        low=0.0, high=100.0)

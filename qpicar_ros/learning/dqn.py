@@ -122,6 +122,8 @@ class NStep:
 
 
 class DQNLearner:
+    explores = False  # epsilon-greedy: AgentCore explores for it
+
     def __init__(self, config: DQNConfig, seed: int, rng: np.random.Generator):
         self.config = config
         self.rng = rng

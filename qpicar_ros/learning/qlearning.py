@@ -21,6 +21,8 @@ class QLearningConfig:
 
 
 class QTableLearner:
+    explores = False  # epsilon-greedy: AgentCore explores for it
+
     def __init__(self, config: QLearningConfig, rng: np.random.Generator):
         self.config = config
         self.rng = rng  # breaks ties between equal Q-values, so a zero table does not always turn left

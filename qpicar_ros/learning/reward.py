@@ -12,15 +12,16 @@ penalty per state sensor that grows as it nears the crash distance. Spinning in 
 step; driving forward earns FORWARD_REWARD (10), so a lap with forward steps that keeps every sonar at least at
 level 1 earns more than spinning (test/test_reward.py; msg_notes/sim.md).
 
-`task` (the car learner's, algorithm=cem; msg_notes/car_learner.md): what the user wants of the car, and nothing
-about how: TASK_STEP for every control step without a crash, TASK_FORWARD more when that step drove straight
-ahead, TASK_CRASH for the step that ends in a crash. It reads neither the levels nor the ranges, so a policy cannot
-earn by hugging a level threshold. Per control step, a policy crashing every c seconds at forward share f earns
-TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c. At 0.25 s a step a crash costs as much as 1000 forward
-steps (250 s of driving straight instead of turning), so time without a crash comes first and forward driving
-breaks the ties: the reactive controller (a crash every ~69 s at 15 % forward) earns -1.24 a step, the full-lock
-circle (every ~34 s, never forward) -3.18, and driving straight into a crash every 30 s -3.17; a policy that
-crashes every 300 s at 20 % forward earns 0.18.
+`task` (msg_notes/car_learner.md; what the DQN on input=car learns and the diagnosis scores: the cem search is
+judged by policy_search.fitness instead, and its reward:=task only picks what it logs): what the user wants of the
+car, and nothing about how: TASK_STEP for every control step without a crash, TASK_FORWARD (the agent's
+task_forward) more when that step drove straight ahead, TASK_CRASH for the step that ends in a crash. It reads
+neither the levels nor the ranges, so a policy cannot earn by hugging a level threshold. Per control step, a policy
+crashing every c seconds at forward share f earns TASK_STEP + f * TASK_FORWARD + TASK_CRASH * period / c. At 0.25 s
+a step a crash costs as much as 1000 forward steps (250 s of driving straight instead of turning), so time without a
+crash comes first and forward driving breaks the ties: the reactive controller (a crash every ~69 s at 15 % forward)
+earns -1.24 a step, the full-lock circle (every ~34 s, never forward) -3.18, and driving straight into a crash every
+30 s -3.17; a policy that crashes every 300 s at 20 % forward earns 0.18.
 
 Every reward has the signature reward(action, next_levels, crash=False) in REWARDS (`crash`: the step ended in a
 crash; the report's rewards see it in the levels instead). The agent parameter `reward` picks one for
