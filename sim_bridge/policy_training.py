@@ -10,8 +10,9 @@ draws. Its fitness is policy_search.fitness over those drives: log seconds per c
 forward share below MIN_FORWARD. The simulator draws
 the `car` profile's uncertain parameters anew at every crash episode; RANDOMISATION widens those ranges and adds
 the ones the profile holds fixed, so the policy does not fit one guess of the real car (domain randomisation; the
-stress set, sim_bridge/stress.py, lies beyond these ranges). A share `room_share` of the drives (and of the
-validation drives) is in a room drawn from the drive's seed (`random_room`: the circle cut by up to ROOM_WALLS
+stress set, sim_bridge/stress.py, lies beyond these ranges). With `room_share` > 0 (default 0, as the committed
+policy was trained), that share of the drives, and a second set of validation drives, is in a room drawn from the
+drive's seed (`random_room`: the circle cut by up to ROOM_WALLS
 straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the empty circle either; the stress
 set's room, four walls and two pillars, lies beyond it. Every `validate_every` generations the search's mean
 drives the plain `car` profile on the validation seeds, and the best validated mean is the result.
@@ -105,7 +106,7 @@ class TrainingConfig:
     validation_seconds: float = 600.0
     seed: int = 0
     workers: int = 2
-    room_share: float = 0.5  # of the drives in a random_room; the others in the empty circle
+    room_share: float = 0.0  # of the drives in a random_room (the committed policy: none); the others in the circle
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
     def seconds(self, generation: int) -> float:

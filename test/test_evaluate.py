@@ -87,14 +87,14 @@ def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validat
         assert 1 <= walls + pillars and walls <= ROOM_WALLS  # never the stress room's four walls
         for x, y, r in zip(*[iter(room["circle_obstacles"])] * 3, strict=True):
             assert x * x + y * y < (ARENA_RADIUS - r) ** 2
-    config = TrainingConfig()
+    config = TrainingConfig(room_share=0.5)
     rooms = [bool(config.training_sim(s).get("segment_obstacles") or config.training_sim(s).get("circle_obstacles"))
              for s in range(200)]
     assert 0.35 < sum(rooms) / len(rooms) < 0.65  # room_share 0.5
     assert all(k in config.training_sim(0) for k in config.randomisation)
     sims = config.validation_sims()
     assert [s for s, _ in sims] == [*VALIDATION_SEEDS, *VALIDATION_SEEDS] and sims[0][1] == {}
-    assert [s for s, _ in TrainingConfig(room_share=0.0).validation_sims()] == list(VALIDATION_SEEDS)
+    assert [s for s, _ in TrainingConfig().validation_sims()] == list(VALIDATION_SEEDS)  # the default: no rooms
     # a drive in a training room runs (a collision-free start is found)
     from sim_bridge import evaluation
 
