@@ -48,4 +48,6 @@ agent:
     ranges_window: 0.05         # input=ranges: line-up tolerance of ranges to a state's stamp
     diagnostics_period: 1.0     # /diagnostics period (wall s)
     recovery_timeout: 8.0      # a recovery without recovery/end for longer (sensor s) is silent: stop the car
+    control_period: 0.25        # s of sensor time: at most one action per period, sooner states dropped (rate guard)
+    clock_timeout: 2.0          # use_sim_time: /clock still for longer (wall s) is stopped: ERROR, car stopped
     tensorboard_dir: ""         # empty: off; a folder: per-episode scalars for TensorBoard (pip install '.[tensorboard]')

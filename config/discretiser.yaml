@@ -13,5 +13,6 @@ discretiser:
     stale_timeout: 0.5        # a sonar without a valid reading for longer is stale: no state, zero Twist
     stale_check_period: 0.1   # how often staleness is checked (and the zero Twist sent while stale)
     diagnostics_period: 1.0   # /diagnostics period (wall s)
+    clock_timeout: 2.0        # use_sim_time: /clock still for longer (wall s) is stopped: ERROR, car stopped
     stamp_tolerance: 5.0      # a Range stamped further than this from the clock is not used (msg_notes/faults.md)
     no_echo_timeout: 30.0     # a sonar reading only +inf for longer is flagged "stuck at no echo"

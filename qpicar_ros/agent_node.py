@@ -46,12 +46,17 @@ from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import in_data_dir
 from qpicar_ros.ros_wiring import (
+    CLOCK_TOPIC,
     ERROR,
     LATCHED,
+    LIVELINESS_CHECK_PERIOD,
+    LIVELINESS_LEASE,
     LOG_THROTTLE_SEC,
     OK,
     WARN,
+    ClockWatch,
     Diagnostics,
+    LivelinessWatch,
     SonarSetSubscription,
     declare_params,
     diagnostic_status,
@@ -64,7 +69,8 @@ from qpicar_ros.sonar_input import STAMP_TOLERANCE
 from qpicar_ros.tick import AgentSide
 
 LATENCY_SAMPLES = 1000
-RECOVERY_CHECK_PERIOD = 0.1  # wall s between checks that the recovery node is still there while recovering
+RECOVERY_CHECK_PERIOD = LIVELINESS_CHECK_PERIOD  # wall s between checks of the recovery node and of /clock
+RATE_WARN_S = 5.0  # wall s the diagnostic stays WARN after a state was dropped for coming too soon
 
 
 class AgentNode(Node):
@@ -96,7 +102,8 @@ class AgentNode(Node):
         self.save_failures = 0
         self.latencies = deque(maxlen=LATENCY_SAMPLES)  # s, state received -> Twist published
         # Which states get a command, and the command: qpicar_ros.tick (the stamp rules of msg_notes/topics.md).
-        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window, node.recovery_timeout)
+        self.tick = AgentSide(self.core, self.car, self, self._now, ranges_window, node.recovery_timeout,
+                              node.control_period or None)
         self.gate, self.lineup = self.tick.gate, self.tick.lineup
         self._destroyed = False
         # tensorboard_dir '': off, nothing imported; without the tensorboard extra: one warning, nothing logged.
@@ -116,6 +123,13 @@ class AgentNode(Node):
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.recovery_stops = 0
         self._silence_logged = 0  # gate.recoveries_lost already logged
+        # The recovery process's liveliness: a kill -9 is heard within its lease, not after DDS's 20 s.
+        self.recovery_liveliness = LivelinessWatch(self, Bool, RECOVERY_ACTIVE_TOPIC, LATCHED,
+                                                   self._on_recovery_liveliness)
+        # Under use_sim_time, /clock on the wall clock: a killed sim stops the ROS clock, and every ROS timer.
+        self.clock_watch = ClockWatch(self, node.clock_timeout, self._on_clock)
+        self.clock_stops = 0  # zero Twists sent while /clock was stopped
+        self._rate_seen, self._rate_warn_until = 0, 0.0  # rate drops seen by the diagnostics, and WARN until
         self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
         self._log_start(config, loaded)
@@ -176,8 +190,32 @@ class AgentNode(Node):
             self.get_logger().warning(f"{topic}: {err}", throttle_duration_sec=LOG_THROTTLE_SEC)
             return None
 
+    def _on_recovery_liveliness(self, lost: bool) -> None:
+        if not lost:
+            self.gate.on_recovery_alive()
+        elif self.gate.on_recovery_gone(f"its process stopped running: no liveliness for "
+                                        f"{LIVELINESS_LEASE:g} s", crashed=True, until_alive=True):
+            self._check_recovery()  # the stop goes out now, not at the next check
+            self._publish_diagnostics()
+
+    def _on_clock(self, stopped: str) -> None:
+        if stopped:
+            self.get_logger().error(f"{stopped}: stopping the car until it ticks again")
+            self._stop_for_clock()
+        else:
+            self.get_logger().info(f"{CLOCK_TOPIC} ticks again")
+        self._publish_diagnostics()  # now, not at the next period: the ERROR within the control period
+
+    def _stop_for_clock(self) -> None:
+        self.clock_stops += 1
+        self.commands.stop(self.get_clock().now().nanoseconds)
+
     def _check_recovery(self) -> None:
-        """While recovering, the recovery node must still be there: else stop the car (it has no commander)."""
+        """While recovering, the recovery node must still be there: else stop the car (it has no commander).
+        Under use_sim_time, /clock must still tick: else stop the car too (ClockWatch)."""
+        self.recovery_liveliness.poll()
+        if self.clock_watch.check():
+            self._stop_for_clock()
         if not (self.gate.recovering or self.gate.recovery_silent):
             return
         if not self.gate.recovery_silent and self.count_publishers(RECOVERY_ACTIVE_TOPIC) == 0:
@@ -254,11 +292,21 @@ class AgentNode(Node):
     def diagnostic_statuses(self) -> list:
         s = self.core.stats()
         median, p99 = self.latency_ms()
-        ok = self.save_failures == 0 and self.bad_messages == 0
-        level = ERROR if self.gate.recovery_silent else (OK if ok else WARN)
+        rate_dropped = self.tick.rate.dropped if self.tick.rate is not None else 0
+        if rate_dropped != self._rate_seen:
+            self._rate_seen, self._rate_warn_until = rate_dropped, time.monotonic() + RATE_WARN_S
+        too_fast = time.monotonic() < self._rate_warn_until
+        ok = self.save_failures == 0 and self.bad_messages == 0 and not too_fast
+        stopped = self.gate.recovery_silent or self.clock_watch.stopped
+        level = ERROR if stopped else (OK if ok else WARN)
         message = "recovering" if self.core.recovering else ("learning" if self.config.learn else "evaluating")
+        if too_fast:
+            message += (f"; states faster than the control period ({self.tick.rate.period_ns * 1e-9:g} s) dropped: "
+                        f"{rate_dropped} so far")
         if self.gate.recovery_silent:
             message = f"recovery silent ({self.gate.silent_reason}): car stopped"
+        if self.clock_watch.stopped:
+            message = f"{self.clock_watch.stopped}: car stopped"
         return [diagnostic_status(
             f"{self.get_name()}: learning", level, message, {
                 "algorithm": self.config.algorithm, "episode": s.episode, "epsilon": round(s.epsilon, 4),
@@ -268,7 +316,8 @@ class AgentNode(Node):
                 "misaligned_states": self.misaligned_states,
                 "states_answered_by_recovery": self.gate.states_answered_by_recovery,
                 "recovery_fallbacks": self.gate.fallbacks, "recoveries_lost": self.gate.recoveries_lost,
-                "recovery_stops": self.recovery_stops,
+                "recovery_stops": self.recovery_stops, "recovery_liveliness_losses": self.recovery_liveliness.losses,
+                "rate_dropped": rate_dropped, "clock_stops": self.clock_stops,
                 "truncated_episodes": self.core.truncated_episodes, "crash_events": self.crash_events,
                 "checkpoint": self.checkpoint, "saves": self.saves, "save_failures": self.save_failures,
             }), publishers_status(self, [STATE_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_END_TOPIC])]

@@ -20,7 +20,9 @@ from qpicar_ros.messages import encode_state
 from qpicar_ros.node_params import DiscretiserParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
+    LIVELINESS_CHECK_PERIOD,
     LOG_THROTTLE_SEC,
+    ClockWatch,
     Diagnostics,
     SonarFeed,
     declare_params,
@@ -63,6 +65,12 @@ class DiscretiserNode(Node):
         self.crosstalk = ""  # sonar topics with more than one publisher: no states, the car stopped
         self.crosstalk_stops = 0
         self.create_timer(CROSSTALK_CHECK_PERIOD, self._check_crosstalk, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Under use_sim_time the stale check runs on the ROS clock, which stops with /clock (a killed sim): this
+        # watch runs on the wall clock and stops the car instead (ros_wiring.ClockWatch).
+        self.clock_watch = ClockWatch(self, config.clock_timeout, self._on_clock)
+        self.clock_stops = 0
+        if self.clock_watch.enabled:
+            self.create_timer(LIVELINESS_CHECK_PERIOD, self._check_clock, clock=Clock(clock_type=ClockType.STEADY_TIME))
         th = self.thresholds
         self.get_logger().info(f"levels at {th.crash}/{th.near}/{th.far} m, corner margin {th.corner_margin} m, "
                                f"stale after {stale_timeout} s")
@@ -87,6 +95,22 @@ class DiscretiserNode(Node):
         self.get_logger().warning(f"stale sonars {', '.join(stale)}: no state, stopping the car",
                                   throttle_duration_sec=LOG_THROTTLE_SEC)
 
+    def _on_clock(self, stopped: str) -> None:
+        if stopped:
+            self.get_logger().error(f"{stopped}: no state, stopping the car until it ticks again")
+            self._stop_for_clock()
+        else:
+            self.get_logger().info("/clock ticks again")
+        self._publish_diagnostics()  # now, not at the next period: the ERROR within the control period
+
+    def _check_clock(self) -> None:
+        if self.clock_watch.check():
+            self._stop_for_clock()
+
+    def _stop_for_clock(self) -> None:
+        self.commands.stop(self.get_clock().now().nanoseconds)
+        self.clock_stops += 1
+
     def _check_crosstalk(self) -> None:
         """Two publishers on a sonar topic (two graphs in one ROS domain): no states, and the car stopped."""
         self.crosstalk = ", ".join(ros_wiring.extra_publishers(
@@ -101,12 +125,13 @@ class DiscretiserNode(Node):
         now = self._now()
         stale = self.input.stale(now)
         statuses = sonar_statuses(self, self.input, now)
+        clock = self.clock_watch.stopped
         statuses.append(diagnostic_status(
-            f"{self.get_name()}: state", ros_wiring.ERROR if stale or self.crosstalk else ros_wiring.OK,
-            "stale sonars: stopping the car" if stale else
+            f"{self.get_name()}: state", ros_wiring.ERROR if stale or self.crosstalk or clock else ros_wiring.OK,
+            f"{clock}: stopping the car" if clock else "stale sonars: stopping the car" if stale else
             f"two publishers on {self.crosstalk}: stopping the car" if self.crosstalk else "publishing states",
             {"states_published": self.states_published, "stale_stops": self.stale_stops,
-             "crosstalk_stops": self.crosstalk_stops}))
+             "crosstalk_stops": self.crosstalk_stops, "clock_stops": self.clock_stops}))
         statuses.append(self.sonars.status())
         statuses.append(ros_wiring.publishers_status(self, SONAR_TOPICS))
         self.diagnostics.publish(statuses)

@@ -43,6 +43,14 @@ class SonarTrustParams:
                                           "time) is flagged stuck", low=0.1, high=86400.0)
 
 
+# Under use_sim_time (discretiser, agent): above the sim's lockstep_timeout (0.5 s), by which a lockstep sim
+# waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness (ros_wiring.ClockWatch).
+def clock_timeout_field():
+    return params.field(2.0, "use_sim_time: /clock not advancing for longer than this (wall s) is a stopped clock: "
+                        "diagnostics ERROR and the car stopped (a killed sim is noticed within 0.2 s)",
+                        low=0.6, high=60.0)
+
+
 @dataclass(frozen=True)
 class DiscretiserParams:
     thresholds: Thresholds = params.group(Thresholds)  # writable at run time (the node checks them)
@@ -51,6 +59,7 @@ class DiscretiserParams:
     stale_check_period: float = params.field(0.1, "period of the stale check and of the zero Twist while stale "
                                              "(s, ROS time)", low=0.01, high=10.0)
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
+    clock_timeout: float = clock_timeout_field()
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
@@ -86,6 +95,10 @@ class AgentNodeParams:
     recovery_timeout: float = params.field(8.0, "a recovery without recovery/end for longer than this (s of sensor "
                                            "time; a whole one takes 3.5 s) is silent: the agent stops the car",
                                            low=1.0, high=600.0)
+    control_period: float = params.field(0.25, "the control period, s of sensor time (the sim's and the car's): "
+                                         "the agent acts on at most one state per period; states sooner are "
+                                         "dropped and counted (rate_dropped); 0: no rate guard", low=0.0, high=10.0)
+    clock_timeout: float = clock_timeout_field()
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
     tensorboard_dir: str = params.field("", "TensorBoard event files of per-episode scalars (crash-free time, epsilon, "

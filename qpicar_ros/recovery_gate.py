@@ -17,6 +17,10 @@ sees no publisher of `recovery/active` any more (`on_recovery_gone`; stopped, or
 process), or states keep coming for longer than `silence_ns` after recovery began without recovery/end
 (a kill -9 that DDS has not noticed yet). The gate stays recovering and `recovery_silent` says so, so the
 node stops the car and reports it.
+A third sign (issue 22) comes from the node's LivelinessWatch: the recovery process stopped running (its
+liveliness lease ran out: a kill -9 is heard within 0.2 s, before any state says so). It silences the car
+whether or not a recovery is on (`crashed=True`: with no recovery node, the next crash has nobody to free it),
+and it also clears when that liveliness comes back (`on_recovery_alive`: the process was only stalled).
 It clears only on a message from a recovery node: the next recovery/end, or `recovery/active` from a
 restarted one (false, then the grace count). Until then the agent answers no state.
 """
@@ -35,6 +39,7 @@ class RecoveryGate:
         self.states_answered_by_recovery = 0  # states dropped because recovery commanded their tick
         self.fallbacks = 0  # recoveries ended by the grace count, not by recovery/end
         self.recovery_silent = False  # recovering, and the recovery node is gone
+        self._until_alive = False  # recovery_silent from a lost liveliness: its return clears it too
         self.recoveries_lost = 0  # times the recovery node went away mid-recovery
         self._waiting: int | None = None  # states since a message that should have come, or None
         self.trail = deque(maxlen=32)  # the latest inputs, for the log line of a fallback
@@ -45,18 +50,26 @@ class RecoveryGate:
         if not self.confirmed and self._waiting is None:
             self._waiting = 0
 
-    def on_recovery_gone(self, reason: str = "recovery/active has no publisher", crashed: bool = False) -> bool:
-        """The recovery node is gone or silent; True when that leaves a recovery (or a crashed car) without it."""
+    def on_recovery_gone(self, reason: str = "recovery/active has no publisher", crashed: bool = False,
+                         until_alive: bool = False) -> bool:
+        """The recovery node is gone or silent; True when that leaves a recovery (or a crashed car) without it.
+        `until_alive`: the sign is a lost liveliness, which on_recovery_alive takes back."""
         if not (self.recovering or crashed) or self.recovery_silent:
             return False
         self.trail.append("recovery gone")
-        self.recovery_silent, self.silent_reason = True, reason
+        self.recovery_silent, self.silent_reason, self._until_alive = True, reason, until_alive
         self.recoveries_lost += 1
         return True
 
+    def on_recovery_alive(self) -> None:
+        """The recovery process asserts its liveliness again: a silence that only its loss caused is over."""
+        if self.recovery_silent and self._until_alive:
+            self.trail.append("recovery alive")
+            self.recovery_silent = self._until_alive = False
+
     def on_active(self, active: bool) -> None:
         self.trail.append(f"active={active}")
-        self.recovery_silent = False
+        self.recovery_silent = self._until_alive = False
         self._recovery_since_ns = None
         if active:
             self.recovering = self.confirmed = True
@@ -66,7 +79,7 @@ class RecoveryGate:
 
     def on_end(self, stamp_ns: int) -> None:
         self.trail.append(f"end@{stamp_ns * 1e-9:.2f}")
-        self.recovering = self.confirmed = self.recovery_silent = False
+        self.recovering = self.confirmed = self.recovery_silent = self._until_alive = False
         self._waiting = self._recovery_since_ns = None
         self.answered_until_ns = stamp_ns
 

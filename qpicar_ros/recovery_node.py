@@ -38,6 +38,7 @@ from qpicar_ros.ros_wiring import (
     diagnostic_status,
     publishers_status,
     sonar_statuses,
+    with_lease,
 )
 from qpicar_ros.tick import RecoverySide
 
@@ -63,7 +64,8 @@ class RecoveryNode(Node):
                                  **params.values(config.sonar_trust))
         self.input = self.tick.input
         self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
-        self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, LATCHED)
+        # With a liveliness lease: the agent hears within it that this process is gone (ros_wiring.LivelinessWatch).
+        self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, with_lease(LATCHED))
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self.sonars = SonarFeed(self, self.input, RECOVERY_SENSORS, self._now, self._tick)

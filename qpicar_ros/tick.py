@@ -110,13 +110,48 @@ class RecoverySide:
             out.command(*tick.step.command, tick.set_ns)
 
 
+class RateGuard:
+    """At most one action per control period of sensor time (the states' stamps), however fast states come.
+
+    A token bucket: a state stamped `dt` after the previous one earns dt / period tokens, up to BURST; acting
+    costs one. States at the control period (the sim's ticks, exact; the car's poll, jittered by up to half a
+    period) always have one, so a seeded run is unchanged; a burst (issue 22: sonar sets at 836 Hz, the agent
+    acted at 84 Hz) gets one action per period and the rest are dropped and counted. A stamp that goes back
+    (a restarted sim, or made up) earns nothing: stamps alternating back and forth cannot buy actions.
+    """
+
+    BURST = 1.5  # tokens at most: a state up to half a period early still finds one
+
+    def __init__(self, period_s: float):
+        self.period_ns = round(period_s * 1e9)
+        self.tokens = self.BURST
+        self.last_ns: int | None = None
+        self.dropped = 0  # states not acted on: faster than the control period
+
+    def admit(self, stamp_ns: int, spend: bool = True) -> bool:
+        """Whether a state stamped `stamp_ns` may be acted on; `spend`: it is (a crash state only ends the episode)."""
+        if self.last_ns is not None:
+            self.tokens = min(self.BURST, self.tokens + max(0, stamp_ns - self.last_ns) / self.period_ns)
+        self.last_ns = stamp_ns
+        if not spend:
+            return True
+        if self.tokens < 1.0 - 1e-9:
+            self.dropped += 1
+            return False
+        self.tokens -= 1.0
+        return True
+
+
 class AgentSide:
     """Which states the agent answers, and with what: the RecoveryGate's stamp rules, the held state of
     input=ranges and the early state answered at recovery/end, around an AgentCore."""
 
     def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05,
-                 recovery_timeout: float | None = None):
+                 recovery_timeout: float | None = None, control_period: float | None = None):
         self.core, self.car, self.out, self.clock = core, car, out, clock
+        # control_period: at most one action per period of the states' stamps (None: no guard, the headless loop,
+        # which makes one state per tick itself)
+        self.rate = None if control_period is None else RateGuard(control_period)
         # recovery_timeout: a recovery without recovery/end for this long (sensor s) is silent (msg_notes/faults.md)
         self.gate = RecoveryGate(silence_ns=None if recovery_timeout is None else round(recovery_timeout * 1e9))
         self.lineup = RangeLineup(ranges_window) if core.needs_ranges else None
@@ -185,6 +220,11 @@ class AgentSide:
         ranges = self.lineup.ranges() if self.lineup is not None else None
         if self.lineup is not None and ranges is None and not record.crash:
             self.out.bad(f"input={self.core.config.input}: no reading yet from every state sonar")
+            return
+        if self.rate is not None and not self.rate.admit(record.stamp_ns, spend=not record.crash):
+            self.out.warn(f"a state stamped {record.stamp_ns * 1e-9:.3f} s, sooner than the control period "
+                          f"({self.rate.period_ns * 1e-9:g} s) after the last one acted on: dropped "
+                          f"({self.rate.dropped} so far)", True)
             return
         ages = self.lineup.ages(record.stamp_ns) if ranges is not None else None
         episode = self.core.episode

@@ -27,16 +27,27 @@ from qpicar_ros.graphs import RECORDER
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.node_runner import spin
-from qpicar_ros.ros_wiring import ERROR, OK, WARN, Diagnostics, declare_params, diagnostic_status, publishers_status
+from qpicar_ros.ros_wiring import (
+    CLOCK_QOS,
+    ERROR,
+    OK,
+    WARN,
+    Diagnostics,
+    declare_params,
+    diagnostic_status,
+    publishers_status,
+    with_lease,
+)
 from qpicar_ros.sonar_input import capture_stamps
 from sim_bridge.sim_params import SimParams
 from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig
 
 SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-# Keep last 10, not 1: a reader a few ticks behind (a recorder on a busy machine) still gets every tick's /clock
-# (with 1, scripts/bench_graph_record.py found ticks missing from recordings); the sim's clients read the latest.
-CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# /clock: ros_wiring.CLOCK_QOS, keep last 10, not 1: a reader a few ticks behind (a recorder on a busy machine)
+# still gets every tick's /clock (with 1, scripts/bench_graph_record.py found ticks missing from recordings); the
+# sim's clients read the latest. Offered with a liveliness lease: the nodes on its clock hear at once that the
+# sim is gone (ros_wiring.ClockWatch).
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 
 
@@ -94,7 +105,7 @@ class SimNode(Node):
         )
 
     def _create_outputs(self, markers_max_rate: float) -> None:
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", with_lease(CLOCK_QOS))
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
         self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, SENSOR_QOS)
         self._set_encoder = SonarSetEncoder()

@@ -79,6 +79,7 @@ class Harness:
 def make_agent(ros_context, tmp_path, **params):
     suffix = ".pt" if params.get("algorithm") == "dqn" else ".npz"
     params.setdefault("checkpoint", str(tmp_path / f"agent{suffix}"))
+    params.setdefault("control_period", 0.0)  # the protocol tests send states at any stamps: no rate guard
     overrides = [Parameter(k, value=v) for k, v in params.items()]
     return AgentNode(context=ros_context, parameter_overrides=overrides)
 
