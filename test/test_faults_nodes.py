@@ -1,12 +1,17 @@
-"""Fault injection into running nodes on an in-process executor (issue 13, 17; msg_notes/faults.md)."""
+"""Fault injection into running nodes on an in-process executor (issue 13, 17, 22; msg_notes/faults.md)."""
 import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published
 
+from qpicar_ros.agent_node import AgentNode
+from qpicar_ros.discretiser_node import DiscretiserNode
 from qpicar_ros.hardware.config import fake_devices
 from qpicar_ros.hardware_node import QOS, HardwareNode
+from qpicar_ros.layout import CMD_VEL_TOPIC, STATE_TOPIC
 
 ADDR = 0x40
 
@@ -35,3 +40,39 @@ def test_80_non_finite_commands_stop_the_car_and_turn_the_drive_diagnostic_warn(
     drive = next(s for s in node.diagnostics().status if s.name == "hardware: drive")
     assert drive.level == DiagnosticStatus.WARN and "non-finite" in drive.message and "80" in drive.message
     assert {kv.key: kv.value for kv in drive.values}["bad_commands"] == "80"
+
+
+# --- issue 22: a burst of sonar sets faster than the control rate does not make the agent act faster ------------
+def test_a_burst_of_sonar_sets_at_836_hz_gets_one_action_per_control_period(ros_context, executor, spin_until,
+                                                                            tmp_path):
+    disc = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
+    agent = AgentNode(context=ros_context, parameter_overrides=SIM_TIME + [
+        Parameter("checkpoint", value=str(tmp_path / "agent.npz"))])
+    rig = SonarRig(ros_context)
+    for node in (disc, agent, rig):
+        executor.add_node(node)
+    assert spin_until(lambda: rig.connected(STATE_TOPIC, CMD_VEL_TOPIC) and agent.count_publishers(STATE_TOPIC))
+    commands = published(agent, CMD_VEL_TOPIC)
+    states = handled(agent, STATE_TOPIC)
+
+    def sonar_set(t):
+        before = states.count
+        rig.publish_clock(t)
+        assert spin_until(lambda: abs(disc._now() - t) < 1e-9)
+        rig.publish_ranges(t, CLEAR)
+        assert spin_until(lambda: states.count > before), f"no state reached the agent at t={t}"
+
+    t0, burst = 5.0, 1.0 / 836.0
+    for i in range(400):  # 0.48 s of sensor time: at the control period (0.25 s) that is 2 actions, not 400
+        sonar_set(t0 + i * burst)
+    acted = commands.count
+    assert 1 <= acted <= 3, f"{acted} actions for 400 states in {400 * burst:.2f} s"
+    assert agent.tick.rate.dropped == 400 - acted
+    learning = agent.diagnostic_statuses()[0]
+    assert learning.level == DiagnosticStatus.WARN and "faster than the control period" in learning.message
+    assert {kv.key: kv.value for kv in learning.values}["rate_dropped"] == str(400 - acted)
+    # At the control rate again, every state is acted on.
+    t = t0 + 400 * burst
+    for i in range(1, 9):
+        sonar_set(t + i * 0.25)
+    assert commands.count == acted + 8

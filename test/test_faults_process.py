@@ -291,15 +291,94 @@ def test_a_second_graph_on_the_default_data_dir_refuses_in_one_line_naming_file_
     assert first.returncode == 0
 
 
-# --- 4: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------------------
+# --- the sim graph's nodes as separate processes, without the launcher (kill -9 of one of them) -------------------
+class Graph:
+    """The sim graph's four nodes started one by one (as ros2 launch would, without it), and a watcher node that
+    records recovery/active, cmd_vel and /diagnostics with the wall time (time.monotonic) each arrived."""
+
+    def __init__(self, tmp_path, overrides):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistStamped
+        from std_msgs.msg import Bool
+
+        from qpicar_ros.ros_wiring import LATCHED
+
+        self.tmp_path, self.procs = tmp_path, {}
+        for spec in graphs.graph("sim"):
+            params_file = tmp_path / f"{spec.name}.yaml"
+            params_file.write_text(launcher.params_yaml(spec, graphs.node_parameters(spec, overrides.get(spec.name))))
+            self.procs[spec.name] = subprocess.Popen(
+                launcher.node_command(spec, params_file), env=node_env(tmp_path),
+                stdout=open(tmp_path / f"{spec.name}.log", "w"), stderr=subprocess.STDOUT)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.watcher = rclpy.create_node("watcher", context=self.context)
+        self.active, self.cmds, self.statuses = [], [], []
+        self.watcher.create_subscription(Bool, "recovery/active", lambda m: self.active.append(m.data), LATCHED)
+        self.watcher.create_subscription(TwistStamped, "cmd_vel", lambda m: self.cmds.append((time.monotonic(),
+                                                                                               m.twist)), 10)
+        self.watcher.create_subscription(DiagnosticArray, "/diagnostics", lambda a: self.statuses.extend(
+            (time.monotonic(), s) for s in a.status), 50)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.watcher)
+
+    def spin_until(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def kill(self, name: str) -> float:
+        """kill -9 of node `name`; the wall time (time.monotonic) of its end."""
+        self.procs[name].kill()
+        self.procs[name].wait()
+        return time.monotonic()
+
+    def first(self, text: str, since: float = 0.0):
+        """(wall time, status) of the first /diagnostics status whose message holds `text`, received after `since`."""
+        return next(((t, s) for t, s in self.statuses if t > since and text in s.message), None)
+
+    def stops_after(self, since: float) -> list:
+        return [tw for t, tw in self.cmds if t > since]
+
+    def stop(self) -> dict:
+        """SIGINT to every node still running; {name: exit code}, and the watcher shut down."""
+        import rclpy
+
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        codes = {}
+        for name, p in self.procs.items():
+            try:
+                codes[name] = p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                codes[name] = "killed"
+        self.executor.shutdown()
+        self.watcher.destroy_node()
+        rclpy.shutdown(context=self.context)
+        return codes
+
+    def logs(self) -> dict:
+        return {name: (self.tmp_path / f"{name}.log").read_text()[-3000:] for name in self.procs}
+
+
+def is_stop(twist) -> bool:
+    return twist.linear.x == 0.0 and twist.angular.z == 0.0
+
+
+# One control period of wall time (0.25 s) for the detection, plus what the watcher's own reading of /diagnostics
+# may take on a busy machine (two cores shared by four test runs).
+DETECTION_S = 0.25 + 0.25
+
+
+# --- 4 and issue 22: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------
 def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from geometry_msgs.msg import TwistStamped
-    from std_msgs.msg import Bool
+    from diagnostic_msgs.msg import DiagnosticStatus
 
     from qpicar_ros.crashlog import read_crash_log
-    from qpicar_ros.ros_wiring import LATCHED
 
     log = tmp_path / "crash_log.csv"
     # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
@@ -307,62 +386,62 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
     overrides = {"sim": {"mode": "realtime", "real_time_factor": 4.0},
                  "agent": {"checkpoint": str(tmp_path / "agent.npz"), "recovery_timeout": 4.0},
                  "recovery": {"crash_log": str(log)}}
-    procs = {}
-    for spec in graphs.graph("sim"):
-        params_file = tmp_path / f"{spec.name}.yaml"
-        params_file.write_text(launcher.params_yaml(spec, graphs.node_parameters(spec, overrides.get(spec.name))))
-        procs[spec.name] = subprocess.Popen(launcher.node_command(spec, params_file), env=node_env(tmp_path),
-                                            stdout=open(tmp_path / f"{spec.name}.log", "w"), stderr=subprocess.STDOUT)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    watcher = rclpy.create_node("watcher", context=context)
-    active, cmds, silent = [], [], []
-    watcher.create_subscription(Bool, "recovery/active", lambda m: active.append(m.data), LATCHED)
-    watcher.create_subscription(TwistStamped, "cmd_vel", lambda m: cmds.append((time.monotonic(), m.twist)), 10)
-    watcher.create_subscription(DiagnosticArray, "/diagnostics", lambda a: silent.extend(
-        (time.monotonic(), s) for s in a.status if "recovery silent" in s.message), 10)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(watcher)
-
-    def spin_until(predicate, timeout):
-        end = time.monotonic() + timeout
-        while not predicate() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
-        return predicate()
-
+    g = Graph(tmp_path, overrides)
     try:
-        assert spin_until(lambda: True in active, 90), "no recovery started"
-        procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
-        procs["recovery"].kill()  # ... and gone, as kill -9
-        procs["recovery"].wait()
-        killed = time.monotonic()
+        # A recovery the agent sees begin: a crash at the start pose can come before the agent is up.
+        assert g.spin_until(lambda: g.first("learning") is not None, 90), "the agent did not come up"
+        seen = len(g.active)
+        assert g.spin_until(lambda: True in g.active[seen:], 90), "no recovery started"
+        g.procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
+        killed = g.kill("recovery")  # ... and gone, as kill -9
         rows = read_crash_log(log)
-        assert spin_until(lambda: silent, 40), "the agent never reported 'recovery silent'"
-        t_diag = silent[0][0] - killed
-        assert silent[0][1].level == DiagnosticStatus.ERROR
-        # Before detection the gate's grace fallback may drive a car that reads free; from the report on (the
-        # agent detected it at most one diagnostics period earlier) the car gets nothing but stops.
-        assert spin_until(lambda: any(t > silent[0][0] for t, _ in cmds), 5)
-        after = [tw for t, tw in cmds if t > silent[0][0]]
-        assert after and all(tw.linear.x == 0.0 and tw.angular.z == 0.0 for tw in after)  # nothing but stops
-        print(f"kill -9 of recovery: 'recovery silent' ({silent[0][1].message}) on /diagnostics after {t_diag:.1f} s, "
-              f"{len(after)} zero commands since, crash rows {len(rows)} before / {len(read_crash_log(log))} after")
+        assert g.spin_until(lambda: g.first("recovery silent", killed), 40), \
+            "the agent never reported 'recovery silent'"
+        t_silent, status = g.first("recovery silent", killed)
+        assert status.level == DiagnosticStatus.ERROR
+        # Issue 22: noticed within a control period of wall time (the liveliness lease, 0.2 s), not after the
+        # DDS lease (20 s) or recovery_timeout of sensor time; before, it was OK for 17.5 s and drove 0.43 m.
+        assert t_silent - killed < DETECTION_S, f"'recovery silent' {t_silent - killed:.2f} s after the kill"
+        assert g.spin_until(lambda: len(g.stops_after(t_silent)) >= 3, 5)
+        assert all(is_stop(tw) for tw in g.stops_after(t_silent))  # nothing but stops
+        print(f"kill -9 of recovery: 'recovery silent' ({status.message}) on /diagnostics after "
+              f"{t_silent - killed:.2f} s, {len(g.stops_after(t_silent))} zero commands since, crash rows "
+              f"{len(rows)} before / {len(read_crash_log(log))} after")
         assert read_crash_log(log) == rows  # no row lost or changed
-        assert all(p.poll() is None for name, p in procs.items() if name != "recovery")  # no node died
+        assert all(p.poll() is None for name, p in g.procs.items() if name != "recovery")  # no node died
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        codes = {}
-        for name, p in procs.items():
-            try:
-                codes[name] = p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                codes[name] = "killed"
-        executor.shutdown()
-        watcher.destroy_node()
-        rclpy.shutdown(context=context)
-    logs = {name: (tmp_path / f"{name}.log").read_text()[-3000:] for name in codes}
+        codes = g.stop()
     assert {n: c for n, c in codes.items() if n != "recovery"} == {"sim": 0, "discretiser": 0, "agent": 0}, (
-        codes, logs)
+        codes, g.logs())
+
+
+# --- issue 22: the sim killed (kill -9) under use_sim_time: /clock stops, and the wall clock notices ------------
+def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_so(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    # The training graph as `qpicar launch sim` runs it (lockstep, every node but the sim on /clock): it trains
+    # at full speed first, so a false "stopped" from a lockstep pause (the agent learning, a slow tick) shows.
+    overrides = {"agent": {"checkpoint": str(tmp_path / "agent.npz")},
+                 "recovery": {"crash_log": str(tmp_path / "crash_log.csv")}}
+    g = Graph(tmp_path, overrides)
+    try:
+        assert g.spin_until(lambda: len(g.cmds) > 400, 90), "the graph did not train"
+        g.spin_until(lambda: False, 3.0)  # 3 s more of training at full speed
+        assert g.first("stopped") is None, g.first("stopped")  # no false alarm while it trains
+        killed = g.kill("sim")
+        for node in ("discretiser", "agent"):
+            assert g.spin_until(lambda n=node: any(t > killed and st.name.startswith(n) and "/clock stopped" in
+                                                   st.message for t, st in g.statuses), 10), \
+                f"{node} never reported '/clock stopped'"
+            t_stopped, status = next((t, st) for t, st in g.statuses
+                                     if t > killed and st.name.startswith(node) and "/clock stopped" in st.message)
+            assert status.level == DiagnosticStatus.ERROR, status
+            assert t_stopped - killed < DETECTION_S, f"{node}: '/clock stopped' {t_stopped - killed:.2f} s after"
+            print(f"kill -9 of the sim: {node} '{status.message}' {t_stopped - killed:.2f} s after the kill")
+        assert g.spin_until(lambda: len(g.stops_after(killed + DETECTION_S)) >= 3, 5)
+        assert all(is_stop(tw) for tw in g.stops_after(killed + DETECTION_S))  # the car is stopped by both
+        assert all(p.poll() is None for name, p in g.procs.items() if name != "sim")  # no node died
+    finally:
+        codes = g.stop()
+    assert {n: c for n, c in codes.items() if n != "sim"} == {"discretiser": 0, "recovery": 0, "agent": 0}, (
+        codes, g.logs())
