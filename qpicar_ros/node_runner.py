@@ -8,7 +8,8 @@
   the terminal signals the process group, then launch signals each node. The second used to raise
   KeyboardInterrupt inside the agent's final save and lose every episode since the last autosave.
   SHUTDOWN_DEADLINE still bounds the stop.
-- A node that cannot start (bad file, bad parameter) prints one line naming it and exits 1, no traceback.
+- A node that cannot start (bad file, bad parameter, a second graph in the domain: the node class's
+  `check_start()`, before the node is made) prints one line naming it and exits 1, no traceback.
 - A signal during start-up ends the process quietly with 0: nothing ran, nothing was lost.
 - Once shutdown has begun the process has SHUTDOWN_DEADLINE seconds; if DDS teardown hangs (seen after
   the launcher was killed), SIGALRM's default action ends it: it can never spin on as an orphan.
@@ -78,6 +79,9 @@ def _run(node_class, args=None) -> int:
     node = None
     try:
         try:
+            check_start = getattr(node_class, "check_start", None)  # a node that refuses a second graph (the sim)
+            if check_start is not None:
+                check_start()
             node = node_class()
         except REFUSALS as err:
             if not rclpy.ok():  # Ctrl-C while starting: whatever failed, failed because of it

@@ -11,13 +11,16 @@ the six capture stamps), sim/odom and sim/contact once per control period; drive
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
 """
 import math
+import os
 
+import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.wait_for_message import wait_for_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
@@ -29,6 +32,7 @@ from qpicar_ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.node_runner import spin
 from qpicar_ros.ros_wiring import (
     CLOCK_QOS,
+    CLOCK_TOPIC,
     ERROR,
     OK,
     WARN,
@@ -49,10 +53,41 @@ SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # sim's clients read the latest. Offered with a liveliness lease: the nodes on its clock hear at once that the
 # sim is gone (ros_wiring.ClockWatch).
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
+# Wall s a starting sim process listens for another graph's /clock before it makes its own (check_start). Above
+# the longest pause of a live sim's /clock (a lockstep sim waiting for a silent commander ticks every
+# lockstep_timeout, 0.5 s) plus discovery on localhost (0.1-0.3 s measured).
+SECOND_GRAPH_WINDOW = 1.0
+
+
+class SecondGraphError(ValueError):
+    """Another graph's sim ticks /clock in this ROS domain: this one refuses to start (node_runner's one line)."""
 
 
 class SimNode(Node):
     PARAMETERS = (SimParams,)
+
+    @staticmethod
+    def check_start() -> None:
+        """The graph started second in a ROS domain refuses (issue 22); node_runner calls this before the node is
+        made, so a refused sim never publishes. "Second" is known by listening: a /clock that ticks while this
+        sim has not published any is another graph's. Only a ticking /clock counts, not a /clock publisher in
+        the graph: a kill -9'd sim stays in DDS discovery for 20 s and must not block a restart. The first
+        graph's sim is past this window and keeps running; its nodes report the second graph's publishers
+        (ERROR "more than one publisher") until the second graph's launch has stopped them. Two graphs started
+        within one window of each other may both refuse. In-process nodes (tests) skip the check."""
+        probe = rclpy.create_node("sim_start_check", use_global_arguments=False, start_parameter_services=False,
+                                  enable_rosout=False)
+        try:
+            heard, clock = wait_for_message(ClockMsg, probe, CLOCK_TOPIC, qos_profile=CLOCK_QOS,
+                                            time_to_wait=SECOND_GRAPH_WINDOW)
+        finally:
+            probe.destroy_node()
+        if heard:
+            t = clock.clock.sec + clock.clock.nanosec * 1e-9
+            raise SecondGraphError(
+                f"another graph's {CLOCK_TOPIC} ticks in ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} (at "
+                f"{t:.2f} s): start this graph with its own ROS_DOMAIN_ID (a namespace does not separate "
+                f"{CLOCK_TOPIC}), or stop the other one")
 
     def __init__(self, **kwargs):
         super().__init__("sim", **kwargs)

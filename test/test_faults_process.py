@@ -445,3 +445,29 @@ def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_
         codes = g.stop()
     assert {n: c for n, c in codes.items() if n != "sim"} == {"discretiser": 0, "recovery": 0, "agent": 0}, (
         codes, g.logs())
+
+
+# --- issue 22: a second graph in the same ROS domain refuses at start; the first keeps running ------------------
+def test_a_second_sim_graph_in_the_same_domain_refuses_at_start_and_the_first_keeps_training(tmp_path):
+    first = tmp_path / "first"
+    first.mkdir()
+    g = Graph(first, {"agent": {"checkpoint": str(first / "agent.npz")},
+                      "recovery": {"crash_log": str(first / "crash_log.csv")}})
+    try:
+        assert g.spin_until(lambda: len(g.cmds) > 100, 90), "the first graph did not train"
+        second = tmp_path / "second"
+        out = subprocess.run([*launcher.executable_command("qpicar"), "launch", "sim",
+                              f"agent.checkpoint:={second}/agent.npz", f"recovery.crash_log:={second}/crash_log.csv"],
+                             env=node_env(tmp_path), capture_output=True, text=True, timeout=90)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0, text
+        lines = [line for line in text.splitlines() if "refusing to start" in line]
+        assert len(lines) == 1 and "[sim]" in lines[0], text
+        assert "another graph's /clock ticks in ROS_DOMAIN_ID" in lines[0] and "Traceback" not in text, text
+        print(lines[0])
+        assert all(p.poll() is None for p in g.procs.values()), g.logs()  # the first graph is still up ...
+        cmds = len(g.cmds)
+        assert g.spin_until(lambda: len(g.cmds) > cmds + 100, 30)  # ... and trains on
+    finally:
+        codes = g.stop()
+    assert codes == {"sim": 0, "discretiser": 0, "recovery": 0, "agent": 0}, (codes, g.logs())
