@@ -5,7 +5,9 @@ msg_notes/topics.md: one `cmd_vel` per non-crash state while recovery is not act
 on crash states (the core learns them as terminal) and during recovery. The command is
 published before the transition is learned, so learning never delays it.
 """
+import errno
 import math
+import os
 import time
 from collections import deque
 from pathlib import Path
@@ -88,6 +90,8 @@ class AgentNode(Node):
         if Path(self.checkpoint).is_dir():  # else refused as "no such checkpoint file", and its lock made beside it
             raise ValueError(f"{self.checkpoint}: a folder, not a checkpoint file; name a file in it, e.g. "
                              f"checkpoint:={Path(self.checkpoint) / default_checkpoint_name(config.algorithm)}")
+        if config.learn and config.policy == "learner":
+            refuse_unwritable(self.checkpoint)
         self.overwrite = overwrite
         self.lock = FileLock(self.checkpoint, "agent")  # one graph per checkpoint: FileInUseError refuses the start
         try:
@@ -331,6 +335,17 @@ class AgentNode(Node):
             self.curves.close()
             self.lock.release()
         super().destroy_node()
+
+
+def refuse_unwritable(checkpoint: str) -> None:
+    """A learning agent whose checkpoint folder cannot be written refuses to start (issue 22: in a read-only data
+    dir it used to learn for hours, fail every autosave and lose it all at the exit)."""
+    folder = Path(checkpoint).parent
+    if folder.is_dir() and not os.access(folder, os.W_OK):
+        code = errno.EROFS if os.statvfs(folder).f_flag & os.ST_RDONLY else errno.EACCES
+        raise OSError(code, f"{os.strerror(code)}: the checkpoint cannot be saved there (learn=true); give "
+                      "checkpoint:= a writable file (or QPICAR_DATA_DIR a writable folder), or learn:=false",
+                      checkpoint)
 
 
 def one_torch_thread() -> None:

@@ -87,8 +87,12 @@ class CrashLogWriter:
                 self._newline_missing = f.read(1) != b"\n"
         else:
             self.last_episode = 0
-            self.pending.append(f"{MAGIC}: one row per episode; times in ROS seconds\n{HEADER}")
-            self.flush()  # a log that cannot even be created refuses the start (OSError naming the file)
+            try:
+                append_line_durable(self.path, f"{MAGIC}: one row per episode; times in ROS seconds\n{HEADER}\n")
+            except OSError as err:  # a log that cannot even be created refuses the start, in one line naming it
+                # (as a pending header it read "[Errno 30] crash log …: 0 row(s) not written, kept in memory")
+                raise OSError(err.errno, f"{err.strerror}: the crash log cannot be created; give crash_log:= a "
+                              "writable file (or QPICAR_DATA_DIR a writable folder)", str(self.path)) from err
         _writers.add(self)
 
     @property

@@ -19,7 +19,7 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller
+from qpicar_ros.hardware.config import HardwareConfig, LibraryMissing, devices_for, make_driver, make_poller
 from qpicar_ros.hardware.pca9685 import ChannelError
 from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.messages import SonarSetEncoder
@@ -146,7 +146,7 @@ class HardwareNode(Node):
             self.driver, self._resources = make_driver(self.config, self.devices)
             self.driver.emergency_stop(self.estop)
             self.drive_error = ""
-        except ChannelError:  # a channel parameter the chip does not have: no retry can help, refuse to start
+        except (ChannelError, LibraryMissing):  # a channel the chip does not have, or no library: no retry can help
             raise
         except Exception as exc:
             self.drive_errors += 1

@@ -86,6 +86,28 @@ def test_a_read_only_directory_for_a_new_crash_log_is_one_line(tmp_path, read_on
     log = read_only_dir / "crash_log.csv"
     line = assert_one_line_refusal(run_node("recovery", {"crash_log": log}, tmp_path), str(log))
     assert "Read-only" in line or "Permission denied" in line
+    # issue 22: it read "[Errno 30] crash log …: 0 row(s) not written, kept in memory and retried (…)"
+    assert "row(s)" not in line and "[Errno" not in line and "crash_log:=" in line, line
+
+
+def test_a_read_only_data_dir_is_one_line_from_recovery_and_a_learning_agent(tmp_path, read_only_dir):
+    env = dict(node_env(tmp_path), QPICAR_DATA_DIR=str(read_only_dir))
+    for exe, file in (("recovery", "crash_log.csv"), ("agent", "agent_qlearning.npz")):
+        out = subprocess.run(launcher.executable_command(exe), env=env, capture_output=True, text=True, timeout=60)
+        line = assert_one_line_refusal(out, f"{read_only_dir / file}: ", "QPICAR_DATA_DIR")
+        assert "Read-only" in line or "Permission denied" in line
+        assert "row(s)" not in line and "[Errno" not in line, line
+    # Before, the agent started, failed every autosave and lost what it learned at the exit.
+
+
+def test_a_dqn_checkpoint_without_its_optimizer_is_one_line_naming_the_field(tmp_path):
+    path = tmp_path / "noopt.pt"
+    AgentCore(AgentConfig(algorithm="dqn")).save(path)
+    meta, data = checkpoint._read(path)
+    del data["optimizer"]
+    checkpoint.save(path, "dqn", meta, data, overwrite=True)
+    line = assert_one_line_refusal(run_node("agent", {"checkpoint": path, "algorithm": "dqn"}, tmp_path), str(path))
+    assert "field 'optimizer' is missing" in line, line  # was "unusable checkpoint contents ('optimizer')"
 
 
 def test_a_corrupt_checkpoint_is_one_line_naming_file_and_field(tmp_path):
@@ -106,6 +128,20 @@ def test_bad_graph_parameters_are_one_line_naming_the_parameter(tmp_path):
     assert_one_line_refusal(out, "circle_obstacles[2]")
     out = run_node("sim", {"circle_obstacles": "[0.5,.nan,0.1]"}, tmp_path)  # was "...: expected list"
     assert_one_line_refusal(out, "circle_obstacles[1] = nan: not a number (NaN)")
+
+
+def test_motor_pwm_channels_without_the_hardware_libraries_is_one_line(tmp_path):
+    # issue 22: "motor_pwm_channels:=[4,99] dies with a traceback when gpiozero is missing"
+    blocker = tmp_path / "blocked"
+    for name in ("octasonic", "spidev", "smbus2", "gpiozero"):
+        (blocker / name).mkdir(parents=True)
+        (blocker / name / "__init__.py").write_text(f"raise ModuleNotFoundError('No module named {name}')\n")
+    env = dict(node_env(tmp_path), PYTHONPATH=f"{blocker}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    for fake, names in (("true", ("motor_pwm_channels", "99")), ("false", ("use_fake_devices:=true", "library"))):
+        out = subprocess.run([*launcher.executable_command("hardware"), "--ros-args", "-p",
+                              f"use_fake_devices:={fake}", "-p", "motor_pwm_channels:=[4,99]"], env=env,
+                             capture_output=True, text=True, timeout=60)
+        assert_one_line_refusal(out, *names)
 
 
 def test_a_folder_given_as_checkpoint_is_one_line_saying_so(tmp_path):

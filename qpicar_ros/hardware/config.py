@@ -5,6 +5,7 @@ from the field) and `qpicar hardware-check` reads the same fields from config/ha
 so both drive the car with the same channel map and calibration. The car model
 (wheelbase, max_steering, forward_speed, reverse_speed) is the group every node shares.
 """
+import importlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -118,17 +119,28 @@ class Devices:
     output_pin: Callable[[int, bool], object]
 
 
-def real_devices() -> Devices:
-    import smbus2
-    import spidev
+class LibraryMissing(ValueError):
+    """A hardware library the real devices need is not installed: the node refuses in one line (issue 22: a
+    traceback ending in ModuleNotFoundError, whatever parameter was wrong as well)."""
 
+
+def _hardware_library(name: str):
+    try:
+        return importlib.import_module(name)
+    except ImportError as err:
+        raise LibraryMissing(f"use_fake_devices:=false needs the {name} library, which cannot be imported ({err}): "
+                             "install the hardware extra on the car (pip install '.[hardware]'), or set "
+                             "use_fake_devices:=true") from None
+
+
+def real_devices() -> Devices:
+    smbus2, spidev = _hardware_library("smbus2"), _hardware_library("spidev")
     return Devices(spidev.SpiDev, smbus2.SMBus, _gpiozero_output_pin)
 
 
 def _gpiozero_output_pin(number: int, initial_value: bool):
-    from gpiozero import DigitalOutputDevice  # its default pin library: lgpio / RPi.GPIO on the Pi
-
-    return DigitalOutputDevice(number, initial_value=initial_value)
+    gpiozero = _hardware_library("gpiozero")  # its default pin library: lgpio / RPi.GPIO on the Pi
+    return gpiozero.DigitalOutputDevice(number, initial_value=initial_value)
 
 
 def fake_devices(distances_cm=None, clock=None) -> Devices:

@@ -282,7 +282,10 @@ class AgentCore:
         core = cls(config, run_id=meta.get("run_id"))
         try:
             core.learner.restore(payload, meta)
-        except (KeyError, ValueError, RuntimeError) as e:
+        except KeyError as e:  # str(e) alone read "('optimizer')" (issue 22): name the field, as check_values does
+            raise checkpoint.CheckpointError(f"{path}: field {e.args[0]!r} is missing: not a complete "
+                                             f"{config.algorithm} checkpoint") from None
+        except (ValueError, RuntimeError) as e:
             raise checkpoint.CheckpointError(f"{path}: unusable checkpoint contents ({e})") from None
         core.episode = int(meta.get("episode", 0))
         core.steps = int(meta.get("steps", 0))
