@@ -405,9 +405,10 @@ def is_stop(twist) -> bool:
     return twist.linear.x == 0.0 and twist.angular.z == 0.0
 
 
-# One control period of wall time (0.25 s) for the detection, plus what the watcher's own reading of /diagnostics
-# may take on a busy machine (two cores shared by four test runs).
-DETECTION_S = 0.25 + 0.25
+# The detection takes the liveliness lease (0.2 s; measured 0.18-0.19 s after the kill, within one control period);
+# the bound allows what scheduling adds on a busy machine (two cores shared by four test runs: 0.99 s seen once),
+# and stays below what any older sign could do (recovery_timeout 8 s of sensor time: 2 wall s at 4x).
+DETECTION_S = 1.0
 
 
 # --- 4 and issue 22: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------
@@ -418,9 +419,9 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
 
     log = tmp_path / "crash_log.csv"
     # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
-    # agent's recovery_timeout (4 s) is above a whole recovery, so only a dead one trips it.
+    # agent's recovery_timeout (8 s, its default) is 2 wall s: only the liveliness can be as quick as DETECTION_S.
     overrides = {"sim": {"mode": "realtime", "real_time_factor": 4.0},
-                 "agent": {"checkpoint": str(tmp_path / "agent.npz"), "recovery_timeout": 4.0},
+                 "agent": {"checkpoint": str(tmp_path / "agent.npz")},
                  "recovery": {"crash_log": str(log)}}
     g = Graph(tmp_path, overrides)
     try:
