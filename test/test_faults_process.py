@@ -86,6 +86,28 @@ def test_a_read_only_directory_for_a_new_crash_log_is_one_line(tmp_path, read_on
     log = read_only_dir / "crash_log.csv"
     line = assert_one_line_refusal(run_node("recovery", {"crash_log": log}, tmp_path), str(log))
     assert "Read-only" in line or "Permission denied" in line
+    # issue 22: it read "[Errno 30] crash log …: 0 row(s) not written, kept in memory and retried (…)"
+    assert "row(s)" not in line and "[Errno" not in line and "crash_log:=" in line, line
+
+
+def test_a_read_only_data_dir_is_one_line_from_recovery_and_a_learning_agent(tmp_path, read_only_dir):
+    env = dict(node_env(tmp_path), QPICAR_DATA_DIR=str(read_only_dir))
+    for exe, file in (("recovery", "crash_log.csv"), ("agent", "agent_qlearning.npz")):
+        out = subprocess.run(launcher.executable_command(exe), env=env, capture_output=True, text=True, timeout=60)
+        line = assert_one_line_refusal(out, f"{read_only_dir / file}: ", "QPICAR_DATA_DIR")
+        assert "Read-only" in line or "Permission denied" in line
+        assert "row(s)" not in line and "[Errno" not in line, line
+    # Before, the agent started, failed every autosave and lost what it learned at the exit.
+
+
+def test_a_dqn_checkpoint_without_its_optimizer_is_one_line_naming_the_field(tmp_path):
+    path = tmp_path / "noopt.pt"
+    AgentCore(AgentConfig(algorithm="dqn")).save(path)
+    meta, data = checkpoint._read(path)
+    del data["optimizer"]
+    checkpoint.save(path, "dqn", meta, data, overwrite=True)
+    line = assert_one_line_refusal(run_node("agent", {"checkpoint": path, "algorithm": "dqn"}, tmp_path), str(path))
+    assert "field 'optimizer' is missing" in line, line  # was "unusable checkpoint contents ('optimizer')"
 
 
 def test_a_corrupt_checkpoint_is_one_line_naming_file_and_field(tmp_path):
@@ -106,6 +128,20 @@ def test_bad_graph_parameters_are_one_line_naming_the_parameter(tmp_path):
     assert_one_line_refusal(out, "circle_obstacles[2]")
     out = run_node("sim", {"circle_obstacles": "[0.5,.nan,0.1]"}, tmp_path)  # was "...: expected list"
     assert_one_line_refusal(out, "circle_obstacles[1] = nan: not a number (NaN)")
+
+
+def test_motor_pwm_channels_without_the_hardware_libraries_is_one_line(tmp_path):
+    # issue 22: "motor_pwm_channels:=[4,99] dies with a traceback when gpiozero is missing"
+    blocker = tmp_path / "blocked"
+    for name in ("octasonic", "spidev", "smbus2", "gpiozero"):
+        (blocker / name).mkdir(parents=True)
+        (blocker / name / "__init__.py").write_text(f"raise ModuleNotFoundError('No module named {name}')\n")
+    env = dict(node_env(tmp_path), PYTHONPATH=f"{blocker}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    for fake, names in (("true", ("motor_pwm_channels", "99")), ("false", ("use_fake_devices:=true", "library"))):
+        out = subprocess.run([*launcher.executable_command("hardware"), "--ros-args", "-p",
+                              f"use_fake_devices:={fake}", "-p", "motor_pwm_channels:=[4,99]"], env=env,
+                             capture_output=True, text=True, timeout=60)
+        assert_one_line_refusal(out, *names)
 
 
 def test_a_folder_given_as_checkpoint_is_one_line_saying_so(tmp_path):
@@ -291,78 +327,184 @@ def test_a_second_graph_on_the_default_data_dir_refuses_in_one_line_naming_file_
     assert first.returncode == 0
 
 
-# --- 4: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------------------
-def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from geometry_msgs.msg import TwistStamped
-    from std_msgs.msg import Bool
+# --- the sim graph's nodes as separate processes, without the launcher (kill -9 of one of them) -------------------
+class Graph:
+    """The sim graph's four nodes started one by one (as ros2 launch would, without it), and a watcher node that
+    records recovery/active, cmd_vel and /diagnostics with the wall time (time.monotonic) each arrived."""
 
-    from qpicar_ros.crashlog import read_crash_log
-    from qpicar_ros.ros_wiring import LATCHED
+    def __init__(self, tmp_path, overrides):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistStamped
+        from std_msgs.msg import Bool
 
-    log = tmp_path / "crash_log.csv"
-    # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
-    # agent's recovery_timeout (4 s) is above a whole recovery, so only a dead one trips it.
-    overrides = {"sim": {"mode": "realtime", "real_time_factor": 4.0},
-                 "agent": {"checkpoint": str(tmp_path / "agent.npz"), "recovery_timeout": 4.0},
-                 "recovery": {"crash_log": str(log)}}
-    procs = {}
-    for spec in graphs.graph("sim"):
-        params_file = tmp_path / f"{spec.name}.yaml"
-        params_file.write_text(launcher.params_yaml(spec, graphs.node_parameters(spec, overrides.get(spec.name))))
-        procs[spec.name] = subprocess.Popen(launcher.node_command(spec, params_file), env=node_env(tmp_path),
-                                            stdout=open(tmp_path / f"{spec.name}.log", "w"), stderr=subprocess.STDOUT)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    watcher = rclpy.create_node("watcher", context=context)
-    active, cmds, silent = [], [], []
-    watcher.create_subscription(Bool, "recovery/active", lambda m: active.append(m.data), LATCHED)
-    watcher.create_subscription(TwistStamped, "cmd_vel", lambda m: cmds.append((time.monotonic(), m.twist)), 10)
-    watcher.create_subscription(DiagnosticArray, "/diagnostics", lambda a: silent.extend(
-        (time.monotonic(), s) for s in a.status if "recovery silent" in s.message), 10)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(watcher)
+        from qpicar_ros.ros_wiring import LATCHED
 
-    def spin_until(predicate, timeout):
+        self.tmp_path, self.procs = tmp_path, {}
+        for spec in graphs.graph("sim"):
+            params_file = tmp_path / f"{spec.name}.yaml"
+            params_file.write_text(launcher.params_yaml(spec, graphs.node_parameters(spec, overrides.get(spec.name))))
+            self.procs[spec.name] = subprocess.Popen(
+                launcher.node_command(spec, params_file), env=node_env(tmp_path),
+                stdout=open(tmp_path / f"{spec.name}.log", "w"), stderr=subprocess.STDOUT)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.watcher = rclpy.create_node("watcher", context=self.context)
+        self.active, self.cmds, self.statuses = [], [], []
+        self.watcher.create_subscription(Bool, "recovery/active", lambda m: self.active.append(m.data), LATCHED)
+        self.watcher.create_subscription(TwistStamped, "cmd_vel", lambda m: self.cmds.append((time.monotonic(),
+                                                                                               m.twist)), 10)
+        self.watcher.create_subscription(DiagnosticArray, "/diagnostics", lambda a: self.statuses.extend(
+            (time.monotonic(), s) for s in a.status), 50)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.watcher)
+
+    def spin_until(self, predicate, timeout):
         end = time.monotonic() + timeout
         while not predicate() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_once(timeout_sec=0.02)
         return predicate()
 
-    try:
-        assert spin_until(lambda: True in active, 90), "no recovery started"
-        procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
-        procs["recovery"].kill()  # ... and gone, as kill -9
-        procs["recovery"].wait()
-        killed = time.monotonic()
-        rows = read_crash_log(log)
-        assert spin_until(lambda: silent, 40), "the agent never reported 'recovery silent'"
-        t_diag = silent[0][0] - killed
-        assert silent[0][1].level == DiagnosticStatus.ERROR
-        # Before detection the gate's grace fallback may drive a car that reads free; from the report on (the
-        # agent detected it at most one diagnostics period earlier) the car gets nothing but stops.
-        assert spin_until(lambda: any(t > silent[0][0] for t, _ in cmds), 5)
-        after = [tw for t, tw in cmds if t > silent[0][0]]
-        assert after and all(tw.linear.x == 0.0 and tw.angular.z == 0.0 for tw in after)  # nothing but stops
-        print(f"kill -9 of recovery: 'recovery silent' ({silent[0][1].message}) on /diagnostics after {t_diag:.1f} s, "
-              f"{len(after)} zero commands since, crash rows {len(rows)} before / {len(read_crash_log(log))} after")
-        assert read_crash_log(log) == rows  # no row lost or changed
-        assert all(p.poll() is None for name, p in procs.items() if name != "recovery")  # no node died
-    finally:
-        for p in procs.values():
+    def kill(self, name: str) -> float:
+        """kill -9 of node `name`; the wall time (time.monotonic) of its end."""
+        self.procs[name].kill()
+        self.procs[name].wait()
+        return time.monotonic()
+
+    def first(self, text: str, since: float = 0.0):
+        """(wall time, status) of the first /diagnostics status whose message holds `text`, received after `since`."""
+        return next(((t, s) for t, s in self.statuses if t > since and text in s.message), None)
+
+    def stops_after(self, since: float) -> list:
+        return [tw for t, tw in self.cmds if t > since]
+
+    def stop(self) -> dict:
+        """SIGINT to every node still running; {name: exit code}, and the watcher shut down."""
+        import rclpy
+
+        for p in self.procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         codes = {}
-        for name, p in procs.items():
+        for name, p in self.procs.items():
             try:
                 codes[name] = p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
                 codes[name] = "killed"
-        executor.shutdown()
-        watcher.destroy_node()
-        rclpy.shutdown(context=context)
-    logs = {name: (tmp_path / f"{name}.log").read_text()[-3000:] for name in codes}
+        self.executor.shutdown()
+        self.watcher.destroy_node()
+        rclpy.shutdown(context=self.context)
+        return codes
+
+    def logs(self) -> dict:
+        return {name: (self.tmp_path / f"{name}.log").read_text()[-3000:] for name in self.procs}
+
+
+def is_stop(twist) -> bool:
+    return twist.linear.x == 0.0 and twist.angular.z == 0.0
+
+
+# The detection takes the liveliness lease (0.2 s; measured 0.18-0.19 s after the kill, within one control period);
+# the bound allows what scheduling adds on a busy machine (two cores shared by four test runs: 0.99 s seen once),
+# and stays below what any older sign could do (recovery_timeout 8 s of sensor time: 2 wall s at 4x).
+DETECTION_S = 1.0
+
+
+# --- 4 and issue 22: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------
+def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from qpicar_ros.crashlog import read_crash_log
+
+    log = tmp_path / "crash_log.csv"
+    # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
+    # agent's recovery_timeout (8 s, its default) is 2 wall s: only the liveliness can be as quick as DETECTION_S.
+    overrides = {"sim": {"mode": "realtime", "real_time_factor": 4.0},
+                 "agent": {"checkpoint": str(tmp_path / "agent.npz")},
+                 "recovery": {"crash_log": str(log)}}
+    g = Graph(tmp_path, overrides)
+    try:
+        # A recovery the agent sees begin: a crash at the start pose can come before the agent is up.
+        assert g.spin_until(lambda: g.first("learning") is not None, 90), "the agent did not come up"
+        seen = len(g.active)
+        assert g.spin_until(lambda: True in g.active[seen:], 90), "no recovery started"
+        g.procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
+        killed = g.kill("recovery")  # ... and gone, as kill -9
+        rows = read_crash_log(log)
+        assert g.spin_until(lambda: g.first("recovery silent", killed), 40), \
+            "the agent never reported 'recovery silent'"
+        t_silent, status = g.first("recovery silent", killed)
+        assert status.level == DiagnosticStatus.ERROR
+        # Issue 22: noticed within a control period of wall time (the liveliness lease, 0.2 s), not after the
+        # DDS lease (20 s) or recovery_timeout of sensor time; before, it was OK for 17.5 s and drove 0.43 m.
+        assert t_silent - killed < DETECTION_S, f"'recovery silent' {t_silent - killed:.2f} s after the kill"
+        assert g.spin_until(lambda: len(g.stops_after(t_silent)) >= 3, 5)
+        assert all(is_stop(tw) for tw in g.stops_after(t_silent))  # nothing but stops
+        print(f"kill -9 of recovery: 'recovery silent' ({status.message}) on /diagnostics after "
+              f"{t_silent - killed:.2f} s, {len(g.stops_after(t_silent))} zero commands since, crash rows "
+              f"{len(rows)} before / {len(read_crash_log(log))} after")
+        assert read_crash_log(log) == rows  # no row lost or changed
+        assert all(p.poll() is None for name, p in g.procs.items() if name != "recovery")  # no node died
+    finally:
+        codes = g.stop()
     assert {n: c for n, c in codes.items() if n != "recovery"} == {"sim": 0, "discretiser": 0, "agent": 0}, (
-        codes, logs)
+        codes, g.logs())
+
+
+# --- issue 22: the sim killed (kill -9) under use_sim_time: /clock stops, and the wall clock notices ------------
+def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_so(tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    # The training graph as `qpicar launch sim` runs it (lockstep, every node but the sim on /clock): it trains
+    # at full speed first, so a false "stopped" from a lockstep pause (the agent learning, a slow tick) shows.
+    overrides = {"agent": {"checkpoint": str(tmp_path / "agent.npz")},
+                 "recovery": {"crash_log": str(tmp_path / "crash_log.csv")}}
+    g = Graph(tmp_path, overrides)
+    try:
+        assert g.spin_until(lambda: len(g.cmds) > 400, 90), "the graph did not train"
+        g.spin_until(lambda: False, 3.0)  # 3 s more of training at full speed
+        assert g.first("stopped") is None, g.first("stopped")  # no false alarm while it trains
+        killed = g.kill("sim")
+        for node in ("discretiser", "agent"):
+            assert g.spin_until(lambda n=node: any(t > killed and st.name.startswith(n) and "/clock stopped" in
+                                                   st.message for t, st in g.statuses), 10), \
+                f"{node} never reported '/clock stopped'"
+            t_stopped, status = next((t, st) for t, st in g.statuses
+                                     if t > killed and st.name.startswith(node) and "/clock stopped" in st.message)
+            assert status.level == DiagnosticStatus.ERROR, status
+            assert t_stopped - killed < DETECTION_S, f"{node}: '/clock stopped' {t_stopped - killed:.2f} s after"
+            print(f"kill -9 of the sim: {node} '{status.message}' {t_stopped - killed:.2f} s after the kill")
+        assert g.spin_until(lambda: len(g.stops_after(killed + DETECTION_S)) >= 3, 5)
+        assert all(is_stop(tw) for tw in g.stops_after(killed + DETECTION_S))  # the car is stopped by both
+        assert all(p.poll() is None for name, p in g.procs.items() if name != "sim")  # no node died
+    finally:
+        codes = g.stop()
+    assert {n: c for n, c in codes.items() if n != "sim"} == {"discretiser": 0, "recovery": 0, "agent": 0}, (
+        codes, g.logs())
+
+
+# --- issue 22: a second graph in the same ROS domain refuses at start; the first keeps running ------------------
+def test_a_second_sim_graph_in_the_same_domain_refuses_at_start_and_the_first_keeps_training(tmp_path):
+    first = tmp_path / "first"
+    first.mkdir()
+    g = Graph(first, {"agent": {"checkpoint": str(first / "agent.npz")},
+                      "recovery": {"crash_log": str(first / "crash_log.csv")}})
+    try:
+        assert g.spin_until(lambda: len(g.cmds) > 100, 90), "the first graph did not train"
+        second = tmp_path / "second"
+        out = subprocess.run([*launcher.executable_command("qpicar"), "launch", "sim",
+                              f"agent.checkpoint:={second}/agent.npz", f"recovery.crash_log:={second}/crash_log.csv"],
+                             env=node_env(tmp_path), capture_output=True, text=True, timeout=90)
+        text = out.stdout + out.stderr
+        assert out.returncode != 0, text
+        lines = [line for line in text.splitlines() if "refusing to start" in line]
+        assert len(lines) == 1 and "[sim]" in lines[0], text
+        assert "another graph's /clock ticks in ROS_DOMAIN_ID" in lines[0] and "Traceback" not in text, text
+        print(lines[0])
+        assert all(p.poll() is None for p in g.procs.values()), g.logs()  # the first graph is still up ...
+        cmds = len(g.cmds)
+        assert g.spin_until(lambda: len(g.cmds) > cmds + 100, 30)  # ... and trains on
+    finally:
+        codes = g.stop()
+    assert codes == {"sim": 0, "discretiser": 0, "recovery": 0, "agent": 0}, (codes, g.logs())
