@@ -1,10 +1,13 @@
 """The DQN: network shape, the thesis update by hand, terminal targets, modern mode, inputs, seeding."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import torch
 
+from qpicar_ros.learning import optim
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.dqn import DQNConfig, DQNLearner
 from qpicar_ros.learning.observation import range_vector
@@ -66,7 +69,7 @@ def test_target_network_syncs_every_n_steps():
 
 def test_modern_mode_waits_for_learning_starts_then_trains_with_adam():
     dqn = learner(mode="modern", learning_starts=10, batch_size=4)
-    assert isinstance(dqn.optimizer, torch.optim.Adam)
+    assert isinstance(dqn.optimizer, optim.Adam)
     obs = np.ones(5, np.float32)
     losses = [dqn.learn(obs, i % 3, 1.0, obs, terminal=False) for i in range(12)]
     assert losses[:9] == [None] * 9 and all(isinstance(x, float) for x in losses[9:])
@@ -110,3 +113,48 @@ def test_crash_transition_is_learned_terminal_through_the_core():
     core.act(CRASH, True, now=1.0)
     assert core.steps == 1 and core.episode == 1
     assert not math.isnan(core.stats().loss)
+
+
+@pytest.mark.parametrize(("ours", "theirs"), [(optim.SGD, torch.optim.SGD), (optim.Adam, torch.optim.Adam)])
+def test_optimisers_update_bit_for_bit_as_torch_optim_and_share_its_state_dicts(ours, theirs):
+    def net():
+        torch.manual_seed(3)
+        return torch.nn.Sequential(torch.nn.Linear(5, 15), torch.nn.ReLU(), torch.nn.Linear(15, 3))
+
+    a, b = net(), net()
+    opt_a, opt_b = ours(a.parameters(), lr=0.01), theirs(b.parameters(), lr=0.01)
+    gen = torch.Generator().manual_seed(4)
+
+    def train(steps):
+        for _ in range(steps):
+            x = torch.randn(8, 5, generator=gen)
+            for model, opt in ((a, opt_a), (b, opt_b)):
+                opt.zero_grad()
+                model(x).pow(2).mean().backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 0.5)
+                opt.step()
+
+    train(40)
+    assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+    mine, torchs = opt_a.state_dict(), opt_b.state_dict()
+    assert mine["param_groups"] == torchs["param_groups"] and mine["state"].keys() == torchs["state"].keys()
+    assert all(torch.equal(mine["state"][i][k], torchs["state"][i][k]) for i in mine["state"] for k in mine["state"][i])
+    # Each loads the other's state dict (old checkpoints hold torch.optim's) and the updates stay identical.
+    opt_a.load_state_dict(torchs)
+    opt_b.load_state_dict(mine)
+    train(10)
+    assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+
+
+def test_a_dqn_never_imports_torch_dynamo():
+    """torch.optim imports torch._dynamo on its first optimiser: seconds of the agent's start-up (issue 23)."""
+    code = ("import sys, numpy as np\n"
+            "from qpicar_ros.learning.dqn import DQNConfig, DQNLearner\n"
+            "for mode in ('thesis', 'modern'):\n"
+            "    d = DQNLearner(DQNConfig(mode=mode, learning_starts=2, batch_size=2), 0, np.random.default_rng(0))\n"
+            "    o = np.ones(5, np.float32)\n"
+            "    [d.learn(o, 1, 1.0, o, False) for _ in range(3)]\n"
+            "    d.restore(*d.state())\n"
+            "print('torch._dynamo' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

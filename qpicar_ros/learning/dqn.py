@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from qpicar_ros.learning import optim
 from qpicar_ros.learning.qlearning import N_ACTIONS
 
 MODES = ("thesis", "modern")
@@ -130,10 +131,10 @@ class DQNLearner:
         self.target_network = QNetwork(config.hidden, config.activation, config.n_inputs)
         self.target_network.load_state_dict(self.q_network.state_dict())
         if config.mode == "thesis":
-            self.optimizer = torch.optim.SGD(self.q_network.parameters(), lr=config.learning_rate)
+            self.optimizer = optim.SGD(self.q_network.parameters(), lr=config.learning_rate)
             self.buffer = None
         else:
-            self.optimizer = torch.optim.Adam(self.q_network.parameters(), lr=config.learning_rate)
+            self.optimizer = optim.Adam(self.q_network.parameters(), lr=config.learning_rate)
             self.buffer = ReplayBuffer(config.buffer_size, config.n_inputs)
         self.n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
         self.learn_steps = 0
