@@ -1,6 +1,7 @@
 """`qpicar evaluate`, the drives under it, the discounted returns of the diagnosis, and `qpicar train-policy`."""
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,3 +76,17 @@ def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_ov
     assert evaluation.drive(agent, 100, 10.0)["duration_s"] == pytest.approx(10.0)
     with pytest.raises(FileExistsError):
         train(config, tmp_path)
+
+
+@pytest.mark.parametrize("row", ["reactive_car", "best_car"])
+def test_a_drive_reproduces_the_committed_evaluation_exactly(row):
+    """Speed work on the headless loop (issue 23) must not change a result: seed 100's 10 minutes of the README's
+    reactive and cem rows, as committed."""
+    root = Path(__file__).resolve().parent.parent
+    committed = json.loads((root / "docs/results/best/eval" / f"{row}.json").read_text())
+    policy = str(root / committed["policy"]) if committed["policy"].endswith(".npz") else committed["policy"]
+    run = evaluation.drive(evaluation.policy_overrides(policy), 100, committed["minutes"] * 60.0, committed["sim"])
+    expected = committed["runs"][0]
+    assert expected["seed"] == 100
+    for key in ("crashes", "duration_s", "forward_share", "crash_free_s", "seconds_per_crash", "reward_per_step"):
+        assert run[key] == expected[key], key

@@ -33,7 +33,6 @@ from qpicar_ros.learning.agent_config import (  # noqa: F401 - the agent's publi
     AgentConfig,
 )
 from qpicar_ros.learning.baselines import BASELINES, reactive_action
-from qpicar_ros.learning.dqn import DQNLearner
 from qpicar_ros.learning.observation import (
     CAR_OBSERVATION,
     RANGE_INPUTS,
@@ -64,7 +63,9 @@ class AgentCore:
         self.run_id = run_id or uuid.uuid4().hex
         self.rng = np.random.default_rng(config.seed)
         if config.algorithm == "dqn":
-            import torch
+            import torch  # here, not at the top: a Q-table or cem agent never pays its seconds of import
+
+            from qpicar_ros.learning.dqn import DQNLearner
 
             torch.set_num_threads(1)  # a 5-15-3 net is fastest single-threaded; the car has few cores
             self.learner = DQNLearner(config.dqn_config(), config.seed, self.rng)

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 from qpicar_ros import params
 from qpicar_ros.learning.baselines import BASELINES
-from qpicar_ros.learning.dqn import ACTIVATIONS, MODES, N_INPUTS, DQNConfig
+from qpicar_ros.learning.dqn_config import ACTIVATIONS, MODES, N_INPUTS, DQNConfig
 from qpicar_ros.learning.observation import CAR_OBSERVATION, INPUTS
 from qpicar_ros.learning.policy_search import CEMConfig
 from qpicar_ros.learning.qlearning import QLearningConfig

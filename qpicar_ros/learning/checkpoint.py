@@ -12,10 +12,10 @@ overwrite=True; anything unreadable or foreign is refused and left untouched.
 import io
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from qpicar_ros import unsaved
 from qpicar_ros.atomic_io import atomic_write_bytes
@@ -54,6 +54,8 @@ def _save(path: Path, kind: str, metadata: dict, payload: dict, overwrite: bool)
         np.savez(buf, metadata=np.array([json.dumps(metadata)]),
                  **{name: np.asarray(values, dtype=np.float64) for name, values in payload.items()})
     elif kind == "dqn":
+        import torch  # only a DQN's file needs it (seconds of import)
+
         torch.save({"metadata": json.dumps(metadata), **payload}, buf)
     else:
         raise ValueError(f"unknown checkpoint kind {kind!r}")
@@ -104,7 +106,7 @@ def _arrays(tree, prefix: str = ""):
     elif isinstance(tree, list | tuple):
         for i, value in enumerate(tree):
             yield from _arrays(value, f"{prefix}{i}.")
-    elif isinstance(tree, torch.Tensor):
+    elif "torch" in sys.modules and isinstance(tree, sys.modules["torch"].Tensor):  # no tensor without torch
         if tree.is_floating_point():
             yield prefix.rstrip("."), tree.detach().cpu().numpy()
     elif isinstance(tree, np.ndarray):
@@ -126,6 +128,8 @@ def _read(path: Path) -> tuple[dict, dict]:
             errors.append(f"npz without metadata and payload arrays ({', '.join(data.files) or 'empty'})")
     except Exception as e:  # noqa: BLE001 - any failure means "not this format"; the message says why
         errors.append(f"not an npz file ({type(e).__name__}: {e})")
+    import torch  # not an npz: a DQN's file, the only kind that needs it
+
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001

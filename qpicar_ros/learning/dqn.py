@@ -14,46 +14,16 @@ rewards and the state n steps on, bootstrapped with gamma^n (fewer steps where a
 """
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 from torch import nn
 
 from qpicar_ros.learning import optim
+from qpicar_ros.learning.dqn_config import ACTIVATIONS, MODES, N_INPUTS, DQNConfig  # noqa: F401 - importable from here
 from qpicar_ros.learning.qlearning import N_ACTIONS
 
-MODES = ("thesis", "modern")
-ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "softplus": nn.Softplus}
-N_INPUTS = 5
-
-
-@dataclass(frozen=True)
-class DQNConfig:
-    mode: str = "thesis"
-    activation: str = "relu"
-    hidden: tuple[int, ...] = (15,)
-    learning_rate: float = 0.01
-    gamma: float = 0.3
-    target_sync_steps: int = 100  # copy policy -> target every this many learning steps
-    reward_scale: float = 0.01  # rewards are multiplied by this before learning (see msg_notes/agent.md)
-    # modern mode only
-    buffer_size: int = 10_000
-    batch_size: int = 32
-    learning_starts: int = 200  # transitions collected before the first mini-batch
-    max_grad_norm: float = 10.0
-    n_step: int = 1
-    n_inputs: int = N_INPUTS
-
-    def __post_init__(self):
-        if self.mode not in MODES:
-            raise ValueError(f"dqn mode must be one of {MODES}, got {self.mode!r}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)}, got {self.activation!r}")
-        if not self.hidden or any(h < 1 for h in self.hidden):
-            raise ValueError(f"hidden must list at least one positive layer width, got {self.hidden}")
-        if self.n_step < 1 or (self.n_step > 1 and self.mode != "modern"):
-            raise ValueError(f"n_step must be 1, or more in modern mode (replay), got {self.n_step}")
+LAYERS = {"relu": nn.ReLU, "tanh": nn.Tanh, "softplus": nn.Softplus}  # an activation name -> its layer
 
 
 class QNetwork(nn.Module):
@@ -61,7 +31,7 @@ class QNetwork(nn.Module):
         super().__init__()
         layers, width = [], n_inputs
         for h in hidden:
-            layers += [nn.Linear(width, h), ACTIVATIONS[activation]()]
+            layers += [nn.Linear(width, h), LAYERS[activation]()]
             width = h
         layers.append(nn.Linear(width, N_ACTIONS))
         self.network = nn.Sequential(*layers)
