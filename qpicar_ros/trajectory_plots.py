@@ -16,11 +16,10 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import LineCollection
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 from qpicar_ros.atomic_io import atomic_write_bytes, publish_file
 
@@ -35,6 +34,10 @@ class Arena:
 
 
 def _draw_arena(ax, arena: Arena | None) -> None:
+    # matplotlib is imported where a figure is drawn, not with this module: recorded_run, and so every qpicar
+    # command, imports it (1 s each).
+    from matplotlib.patches import Circle
+
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -62,8 +65,11 @@ def drives(poses: Sequence) -> list[list]:
     return runs
 
 
-def trajectory_figure(poses: Sequence, arena: Arena | None = None, crashes: Sequence = (), title: str = "") -> Figure:
+def trajectory_figure(poses: Sequence, arena: Arena | None = None, crashes: Sequence = (), title: str = "") -> "Figure":
     """The arena, the path coloured by time (a colour bar gives the seconds) and the crash points (red crosses)."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(6.5, 5.5), layout="constrained")
     ax = fig.add_subplot()
     _draw_arena(ax, arena)
@@ -90,6 +96,8 @@ def trajectory_figure(poses: Sequence, arena: Arena | None = None, crashes: Sequ
 
 
 def write_trajectory_figure(path, poses, arena=None, crashes=(), title: str = "", overwrite: bool = False) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     path = Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists: not overwritten")
@@ -112,6 +120,9 @@ def write_trajectory_animation(path, poses: Sequence, arena: Arena | None = None
     """An animated GIF of the run: the car (a rectangle) moving, its last `trail_s` seconds of path, each crash
     marked from the moment it happens. min(len(poses), max_frames) frames, evenly spread over the poses."""
     from matplotlib.animation import FuncAnimation
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
 
     path = Path(path)
     if path.exists() and not overwrite:

@@ -91,11 +91,11 @@ def measure(code: str, tree: Path, extra: dict, *args: str) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def interleaved(rounds: int, one) -> list[dict]:
+def interleaved(rounds: int, one, arms: tuple[str, ...] = ARMS) -> list[dict]:
     """`rounds` rounds of one(round, arm) for every arm, the order turning each round."""
     results = []
     for k in range(rounds):
-        order = ARMS[k % len(ARMS):] + ARMS[:k % len(ARMS)]
+        order = arms[k % len(arms):] + arms[:k % len(arms)]
         results.append({arm: one(k, arm) for arm in order})
     return results
 
