@@ -18,12 +18,14 @@ out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
   sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 20 --seconds 6) agent=(--states 3000)
-  sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 2)
+  sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 2) start_eval=(--rounds 3)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)
   sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1) train=(--minutes 2 --rounds 1 --starts 1)
+  start_eval=(--rounds 1)
 fi
 $py -u scripts/bench_graph_train.py "${train[@]}" --json "$out/graph_train.json" "${quick[@]}"
+$py -u scripts/bench_start_eval.py "${start_eval[@]}" --json "$out/start_eval.json" "${quick[@]}"
 $py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
 $py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"
 $py -u scripts/bench_graph_record.py "${graph_record[@]}" --json "$out/graph_record.json" "${quick[@]}"
