@@ -1,6 +1,6 @@
 """From sonar ranges to the report's learning state, and the report's crash rule (no ROS).
 
-Levels per sensor, distance d in metres (FACTS.md):
+Levels per sensor, distance d in metres (msg_notes/facts.md):
   -1  d <= crash            (0.12)
    0  crash < d <= near     (0.20)
    1  near  < d <= far      (0.32)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 class Sonar:
     name: str
     angle: float  # mount direction in the car frame, rad
-    channel: int  # Octasonic channel on the real car (FACTS.md)
+    channel: int  # Octasonic channel on the real car (msg_notes/facts.md)
 
     @property
     def topic(self) -> str:

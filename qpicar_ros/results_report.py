@@ -17,7 +17,7 @@ from qpicar_ros.crash_stats import Summary
 
 @dataclass(frozen=True)
 class ReportColumn:
-    """One column of Table 1 of the report (FACTS.md): the real car, wall-clock seconds."""
+    """One column of Table 1 of the report (msg_notes/facts.md): the real car, wall-clock seconds."""
 
     mean_duration: float  # s
     crashes: int

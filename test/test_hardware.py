@@ -163,7 +163,7 @@ def _poller(spi, retries=2):
 def test_poller_maps_channels_to_sonars():
     poller = _poller(FakeOctasonicSpi([10, 20, 30, 40, 50, 60, 70, 80]))
     ranges = poller.poll(0.0)
-    # FACTS.md: 0 left diag, 1 front, 2 right diag, 3 rear, 4 right, 5 left
+    # msg_notes/facts.md: 0 left diag, 1 front, 2 right diag, 3 rear, 4 right, 5 left
     assert ranges == pytest.approx({"left_diag": 0.1, "front": 0.2, "right_diag": 0.3, "rear": 0.4,
                                     "right": 0.5, "left": 0.6})
 

@@ -1,4 +1,4 @@
-"""The reward against FACTS.md, and the epsilon schedule."""
+"""The reward against msg_notes/facts.md, and the epsilon schedule."""
 import pytest
 
 from qpicar_ros.learning.reward import reward
