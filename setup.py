@@ -9,7 +9,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge",
-              "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.sweep"],
+              "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.reports", "sim_bridge.sweep"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -11,7 +11,7 @@ COMMANDS = (
     "qpicar_ros.commands.echo",
     "qpicar_ros.commands.topics",
     "qpicar_ros.commands.record",
-    "qpicar_ros.commands.report",
+    "sim_bridge.commands.report",
     "sim_bridge.commands.experiment",
     "qpicar_ros.commands.hardware_check",
     "sim_bridge.commands.sweep",

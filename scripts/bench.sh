@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The benchmarks: every scripts/bench_*.py with settings that finish in about 20 minutes on 2 cores, each writing
 # its numbers, command line, date, machine and commit to docs/bench/*.json; then the README's benchmark section
-# is regenerated from those files (python -m qpicar_ros.readme_results --section bench README.md docs/bench).
+# is regenerated from those files (python -m sim_bridge.reports.readme_results --section bench README.md docs/bench).
 #   bash scripts/bench.sh           # the benchmark (run it on a machine that is otherwise quiet)
 #   bash scripts/bench.sh --quick   # every measurement shortened (~1 min), marked "quick" in the JSON and README
 # Side by side against an older tree: bash scripts/bench_compare.sh OLD_TREE NEW_TREE.
@@ -32,5 +32,5 @@ $py -u scripts/bench_graph_record.py "${graph_record[@]}" --recorder-cpu 1 --jso
 $py -u scripts/bench_agent.py "${agent[@]}" --json "$out/agent.json" "${quick[@]}"
 $py -u scripts/bench_sweep.py "${sweep[@]}" --json "$out/sweep.json" "${quick[@]}"
 $py -u scripts/bench_processes.py "${processes[@]}" --json "$out/processes.json" "${quick[@]}"
-$py -m qpicar_ros.readme_results --section bench README.md "$out"
+$py -m sim_bridge.reports.readme_results --section bench README.md "$out"
 echo "$out and README.md updated: review, then git add $out README.md"

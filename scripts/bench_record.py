@@ -4,7 +4,7 @@
     write_record(path, "sim", {"...": ...}, quick=args.quick)
 
 docs/bench/*.json (written by `bash scripts/bench.sh`) is what the README's benchmark section is generated from
-(python -m qpicar_ros.readme_results --bench), so a figure there names the command and run that produced it.
+(python -m sim_bridge.reports.readme_results --bench), so a figure there names the command and run that produced it.
 """
 import datetime
 import json

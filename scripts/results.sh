@@ -22,5 +22,5 @@ if [ -e docs/results ]; then
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST  # the experiment claims a free ROS_DOMAIN_ID per run
 .venv/bin/qpicar experiment --out docs/results --profiles car,ideal "$@"
-.venv/bin/python -m qpicar_ros.readme_results README.md docs/results/results.json
+.venv/bin/python -m sim_bridge.reports.readme_results README.md docs/results/results.json
 echo "docs/results and README.md updated: review, then git add -A docs/results README.md"

@@ -8,11 +8,11 @@ import statistics
 from collections.abc import Callable, Sequence
 
 from qpicar_ros.discretise import Thresholds, levels
-from qpicar_ros.driving_metrics import driving_metrics
 from qpicar_ros.layout import SONAR_NAMES
 from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.recovery import RecoveryConfig, RecoveryController
 from qpicar_ros.sonar_input import valid_range
+from sim_bridge.reports.driving_metrics import driving_metrics
 from sim_bridge.world import World, WorldConfig
 
 EXTENSION_LIMIT = 4  # the floor-mean extension of a run stops at this many times its length
@@ -27,7 +27,7 @@ def drive(config: WorldConfig, policy: Policy, sim_seconds: float, seed: int = 0
 
     The crash rule, the recovery and the policy's levels see each sonar's latest valid reading (REP 117; a NaN keeps
     the previous one), as the discretiser's and the recovery node's inputs hold them. Besides the episodes it
-    returns the driving metrics (qpicar_ros.driving_metrics) and the mean per-step reward of every reward of
+    returns the driving metrics (sim_bridge.reports.driving_metrics) and the mean per-step reward of every reward of
     qpicar_ros.learning.reward over the driving ticks (each action scored with the levels it led to).
     With min_episodes_from = (n, first) the run goes on past sim_seconds until n episodes numbered >= first have
     ended (for the epsilon-floor mean), at most to EXTENSION_LIMIT x sim_seconds (a car that never crashes must

@@ -13,9 +13,9 @@ import argparse
 import json
 from pathlib import Path
 
-from qpicar_ros import stats
 from qpicar_ros.atomic_io import atomic_write_bytes
 from sim_bridge import evaluation
+from sim_bridge.reports import stats
 
 SWEEP_RUNS = Path("docs/results/sweep/runs")
 # Each learner's objective (sim_bridge/experiment/specs.py's rows; config/agent.yaml's discounts) and the car

@@ -22,8 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from qpicar_ros import stats
 from qpicar_ros.learning.baselines import BASELINES
+from sim_bridge.reports import stats
 
 # Which agent parameters rebuild a checkpoint's learner (AgentCore.load refuses another network shape).
 _ALGORITHM_OF = {"qtable": "qlearning", "dqn": "dqn", "policy": "cem"}

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 from qpicar_ros import graphs
 from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.driving_metrics import DrivingLog
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
 from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
 from qpicar_ros.params import build
@@ -26,6 +25,7 @@ from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
 from qpicar_ros.recovery import RecoveryController
 from qpicar_ros.scalar_log import EpisodeScalars, ScalarLogger
 from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
+from sim_bridge.reports.driving_metrics import DrivingLog
 from sim_bridge.sim_params import SimParams
 from sim_bridge.world import World
 

@@ -5,10 +5,10 @@
     trace.write_figure(out / "trajectory_dqn.png", title="DQN (ReLU), greedy, seed 1000")
     trace.write_animation(out / "run_dqn.gif")
 
-The pictures are qpicar_ros.trajectory_plots' (the arena of the World's config, the path, red crosses at the
+The pictures are sim_bridge.reports.trajectory_plots' (the arena of the World's config, the path, red crosses at the
 crashes); this module only collects a run from StepResults.
 """
-from qpicar_ros.trajectory_plots import Arena, write_trajectory_animation, write_trajectory_figure
+from sim_bridge.reports.trajectory_plots import Arena, write_trajectory_animation, write_trajectory_figure
 from sim_bridge.world import StepResult, WorldConfig
 
 

@@ -1,10 +1,10 @@
-"""Baseline policies and driving metrics (qpicar_ros/learning/baselines.py, qpicar_ros/driving_metrics.py)."""
+"""Baseline policies and driving metrics (qpicar_ros/learning/baselines.py, sim_bridge/reports/driving_metrics.py)."""
 import math
 
 import pytest
 
-from qpicar_ros.driving_metrics import COVERAGE_CELL, arena_cells, driving_metrics
 from qpicar_ros.learning.baselines import BASELINES, reactive_action
+from sim_bridge.reports.driving_metrics import COVERAGE_CELL, arena_cells, driving_metrics
 
 LEFT, FORWARD, RIGHT = 0, 1, 2
 

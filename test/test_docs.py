@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros import readme_results
-from qpicar_ros.results_report import results_markdown
 from sim_bridge.experiment.outcome import run_summary
+from sim_bridge.reports import readme_results
+from sim_bridge.reports.results_report import results_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
@@ -27,7 +27,7 @@ def test_the_readme_shows_the_committed_results():
     readme = (ROOT / "README.md").read_text()
     section = readme_results.results_section(committed_record(), "docs/results")
     assert readme_results.with_results(readme, section) == readme, \
-        "run: python -m qpicar_ros.readme_results README.md docs/results/results.json"
+        "run: python -m sim_bridge.reports.readme_results README.md docs/results/results.json"
 
 
 def test_the_committed_table_is_rendered_from_the_committed_json():
@@ -73,8 +73,8 @@ def test_the_readme_shows_the_committed_benchmarks():
     readme = (ROOT / "README.md").read_text()
     section = readme_results.bench_section(committed_benchmarks(), "docs/bench")
     assert readme_results.with_results(readme, section, readme_results.BENCH_BEGIN, readme_results.BENCH_END) \
-        == readme, "run: bash scripts/bench.sh (or python -m qpicar_ros.readme_results --section bench README.md " \
-                   "docs/bench)"
+        == readme, "run: bash scripts/bench.sh (or python -m sim_bridge.reports.readme_results --section bench " \
+                   "README.md docs/bench)"
 
 
 def test_every_committed_benchmark_names_the_command_date_machine_and_commit_that_produced_it():

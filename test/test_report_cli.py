@@ -75,7 +75,7 @@ def test_report_on_the_original_relu_log(capsys):
 
 def test_figures_of_a_run_without_a_crash_and_the_running_mean(tmp_path):
     from qpicar_ros.crash_stats import Session, summarize
-    from qpicar_ros.plots import running_mean, write_report_figures
+    from sim_bridge.reports.plots import running_mean, write_report_figures
 
     assert running_mean([2.0, 4.0, 6.0, 8.0], 2) == [2.0, 3.0, 5.0, 7.0]
     clean = summarize(Session("greedy#1", [], [], 600.0))

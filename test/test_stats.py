@@ -1,4 +1,4 @@
-"""qpicar_ros.stats: bootstrap intervals against an exact reference and scipy, IQM, time to competence."""
+"""sim_bridge.reports.stats: bootstrap intervals against an exact reference and scipy, IQM, time to competence."""
 import itertools
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
-from qpicar_ros import stats
+from sim_bridge.reports import stats
 
 SAMPLE = [24.1, 26.2, 27.0, 27.5, 29.1]  # five seeds' mean crash-free durations (s)
 

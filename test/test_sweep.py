@@ -187,7 +187,7 @@ def test_a_sweep_through_the_ros_graph_runs_every_node_as_a_process(tmp_path):
 
 
 def test_a_row_beats_the_report_only_when_its_whole_interval_is_above():
-    from qpicar_ros import stats
+    from sim_bridge.reports import stats
 
     def verdict(values, minutes=75.0, row="dqn_relu"):  # the report: DQN ReLU 24.22 s in 75 min
         return summary.beats(stats.estimate(values), minutes, row)["verdict"]

@@ -4,7 +4,7 @@ import math
 import pytest
 from PIL import Image
 
-from qpicar_ros.trajectory_plots import (
+from sim_bridge.reports.trajectory_plots import (
     Arena,
     drives,
     trajectory_figure,

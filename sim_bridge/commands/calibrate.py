@@ -11,9 +11,9 @@ import sys
 from pathlib import Path
 
 from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.recorded_run import RecordingError
 from sim_bridge.calibrate_recording import SETTLE, estimate, profile_yaml, read_sonars
 from sim_bridge.fidelity import CAR
+from sim_bridge.reports.recorded_run import RecordingError
 
 
 def register(subparsers) -> None:

@@ -55,8 +55,8 @@ def parse_returns(items) -> list[tuple[str, float]]:
 
 def run(args) -> int:
     from qpicar_ros.learning.checkpoint import CheckpointError
-    from qpicar_ros.stats import Estimate, format_estimate
     from sim_bridge.evaluation import evaluate
+    from sim_bridge.reports.stats import Estimate, format_estimate
     from sim_bridge.sweep.grid import SweepError, parse_seeds
 
     try:

@@ -6,7 +6,7 @@ headless_runs.py a row without ROS (sim_bridge.headless)
 ros_runs.py      a row through the ROS graph: as processes or in one executor (in_process.py), in a
                  ROS domain of its own (ros_domain.py), memory from /proc (memory.py)
 outcome.py       what a run reports: RunProgress while it runs, RunOutcome / EvalOutcome and their records
-The tables, results.json and figures are qpicar_ros/results_report.py's; progress lines are the CLI's
+The tables, results.json and figures are sim_bridge/reports/results_report.py's; progress lines are the CLI's
 (sim_bridge/commands/progress.py).
 """
 from sim_bridge.experiment.outcome import EvalOutcome, RunOutcome, RunProgress

@@ -5,8 +5,8 @@ from pathlib import Path
 
 from qpicar_ros.crash_stats import Summary, session_from_crash_rows, summarize
 from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.driving_metrics import DrivingLog
 from sim_bridge.experiment.specs import RunSpec, checkpoint_name
+from sim_bridge.reports.driving_metrics import DrivingLog
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class RunOutcome:
         return self.sim_time / self.wall_time if self.wall_time > 0 else math.nan
 
     def record(self, out_dir: Path) -> dict:
-        """The run in results.json (qpicar_ros/results_report.py renders its tables from these)."""
+        """The run in results.json (sim_bridge/reports/results_report.py renders its tables from these)."""
         s = self.summary
         return {"name": self.spec.name, "label": self.spec.label, "path": self.path, "seeds": self.spec.seeds,
                 "agent": self.spec.agent, "minutes": self.spec.minutes, "sim_time_s": self.sim_time,

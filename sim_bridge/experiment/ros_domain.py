@@ -12,7 +12,7 @@ class PrivateDomain:
     env: dict  # the environment for the graph's processes (ROS_DOMAIN_ID set)
     context: object  # rclpy Context of this process in that domain
     executor: object  # the executor on the context spinning the monitor (qpicar_ros/executors.py)
-    monitor: object  # qpicar_ros.run_monitor.RunMonitorNode
+    monitor: object  # sim_bridge.experiment.run_monitor.RunMonitorNode
 
     def close(self) -> None:
         self.executor.remove_node(self.monitor)
@@ -49,7 +49,7 @@ def _open(env: dict, kind: str) -> PrivateDomain:
     from rclpy.context import Context
 
     from qpicar_ros.executors import make_executor
-    from qpicar_ros.run_monitor import RunMonitorNode
+    from sim_bridge.experiment.run_monitor import RunMonitorNode
 
     context = Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))

@@ -1,7 +1,7 @@
 """Train each row, evaluate it greedily, write the results folder (msg_notes/experiment.md).
 
 Progress goes to the caller's callbacks (the CLI prints it); the results folder's tables, JSON and
-figures come from qpicar_ros.results_report, which knows nothing of the simulator or ROS.
+figures come from sim_bridge.reports.results_report, which knows nothing of the simulator or ROS.
 """
 import time
 from collections.abc import Callable
@@ -10,12 +10,12 @@ from pathlib import Path
 
 from qpicar_ros.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import LEARNER
-from qpicar_ros.results_report import write_figures, write_results
 from sim_bridge.experiment.headless_runs import train_headless
 from sim_bridge.experiment.outcome import EvalOutcome, RunOutcome, RunProgress, run_summary
 from sim_bridge.experiment.ros_runs import train_ros
 from sim_bridge.experiment.specs import PATHS, RunSpec, baseline_specs, node_overrides
 from sim_bridge.headless import GraphConfig
+from sim_bridge.reports.results_report import write_figures, write_results
 
 # The animation shows the first 40 simulated s of evaluation run 0 at 10x (a frame per simulated second): a GIF
 # frame costs 0.1-0.2 s to draw, so a whole 10-minute run at 4 Hz would cost minutes per policy (and --quick, 7
@@ -119,10 +119,10 @@ def _suffix(extra_overrides) -> str:
 
 
 def draw_run(outcome: RunOutcome, out_dir: Path, stem: str, title: str) -> dict:
-    """A run's trajectory figure and animation in <out_dir>/figures/ (qpicar_ros.trajectory_plots, the arena of
+    """A run's trajectory figure and animation in <out_dir>/figures/ (sim_bridge.reports.trajectory_plots, the arena of
     the run's World config: sim_bridge.run_trace.arena_of); {"trajectory": path, "animation": path} relative to
     out_dir. The poses are the World's (headless) or sim/odom's (ROS), the crash points the crash rule's."""
-    from qpicar_ros.trajectory_plots import write_trajectory_animation, write_trajectory_figure
+    from sim_bridge.reports.trajectory_plots import write_trajectory_animation, write_trajectory_figure
     from sim_bridge.run_trace import arena_of
 
     log = outcome.driving

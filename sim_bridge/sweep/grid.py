@@ -24,8 +24,8 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 
-from qpicar_ros.results_report import REPORT_TABLE1
 from sim_bridge.experiment import RunSpec, report_specs
+from sim_bridge.reports.results_report import REPORT_TABLE1
 
 PATHS = ("headless", "ros")
 # The run's identity: a sweep sets these itself, per seed and run folder.

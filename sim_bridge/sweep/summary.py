@@ -13,10 +13,10 @@ import sys
 import time
 from pathlib import Path
 
-from qpicar_ros import stats
 from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.readme_results import with_results
-from qpicar_ros.results_report import REPORT_TABLE1
+from sim_bridge.reports import stats
+from sim_bridge.reports.readme_results import with_results
+from sim_bridge.reports.results_report import REPORT_TABLE1
 from sim_bridge.sweep.grid import SweepSpec
 
 # Per-run metrics summarised over seeds (record["result"] keys), with their table titles.
@@ -178,7 +178,7 @@ def figures(res: dict, fig_dir: Path) -> list[Path]:
     """learning_curves.png (mean and 95 % band per configuration) and mean_duration.png (seeds, mean, CI, report)."""
     from matplotlib.figure import Figure
 
-    from qpicar_ros.plots import save_png
+    from sim_bridge.reports.plots import save_png
 
     fig_dir = Path(fig_dir)
     fig_dir.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,5 @@
 """A listener the experiment puts into a training graph's domain: sim clock, crashes, progress, and the driving
-(sim/odom poses, cmd_vel actions: qpicar_ros.driving_metrics.DrivingLog) for the metrics and pictures.
+(sim/odom poses, cmd_vel actions: sim_bridge.reports.driving_metrics.DrivingLog) for the metrics and pictures.
 
 It only subscribes, so it never takes part in the lockstep tick protocol
 (msg_notes/topics.md); the experiment reads its fields between spins.
@@ -14,9 +14,9 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
-from qpicar_ros.driving_metrics import DrivingLog
 from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_BY_NAME, STATE_TOPIC
 from qpicar_ros.messages import CrashEvent, Progress, decode_record
+from sim_bridge.reports.driving_metrics import DrivingLog
 
 
 class RunMonitorNode(Node):

@@ -2,7 +2,7 @@
 
 ROS-free and simulator-free: the runs and evaluations come in as the plain dicts results.json holds
 (sim_bridge/experiment/outcome.py writes them), so every table here can be rendered again from a
-results.json alone (qpicar_ros/readme_results.py does, for the README).
+results.json alone (sim_bridge/reports/readme_results.py does, for the README).
 """
 import json
 import math
@@ -179,12 +179,14 @@ def results_markdown(record: dict) -> str:
     for profile, group in by_profile(runs).items():
         text += [f"## Training{profile_title(profile)} (Table 1 of the report: the real car, wall-clock s; ours: "
                  "simulated s)", "", table1_markdown(group), ""]
-    text += ["## Driving during training (qpicar_ros/driving_metrics.py)", "", training_driving_markdown(runs), "",
+    text += ["## Driving during training (sim_bridge/reports/driving_metrics.py)", "",
+             training_driving_markdown(runs), "",
              "## Runs", "", runs_markdown(runs)]
     if evals:
         text += ["", f"## Greedy evaluation (learn=false, fixed seeds, {evals[0]['path']} path; learners and "
                  "baselines alike)", "", eval_markdown(evals),
-                 "Driving metrics (qpicar_ros/driving_metrics.py), means over the runs: share of forward actions "
+                 "Driving metrics (sim_bridge/reports/driving_metrics.py), means over the runs: share of forward "
+                 "actions "
                  "among the driving ticks, net laps around the arena centre, share of the arena's 5 cm cells "
                  "visited, mean distance of the car's centre from the wall; the mean reward per agent step under "
                  "each reward of qpicar_ros/learning/reward.py (headless path only: '-' through ROS). Pictures: "
@@ -220,7 +222,7 @@ def write_results(out_dir: Path, command: str, runs: list[dict], evals: list[dic
 def write_figures(out_dir: Path, summaries: dict[str, Summary]) -> list[Path]:
     """Figures 10 and 11 of the report (crashes per 10- and 5-minute window) and crash-free durations,
     one line per label."""
-    from qpicar_ros import plots
+    from sim_bridge.reports import plots
 
     fig_dir = Path(out_dir) / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)

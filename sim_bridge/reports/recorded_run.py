@@ -20,7 +20,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from qpicar_ros.layout import CRASH_TOPIC, ODOM_TOPIC
 from qpicar_ros.messages import CrashEvent, decode_record
-from qpicar_ros.trajectory_plots import Arena, drives
+from sim_bridge.reports.trajectory_plots import Arena, drives
 
 MARKERS_TOPIC = "sim/markers"  # as sim_bridge.visualisation publishes it
 LINE_STRIP, LINE_LIST = 4, 5  # visualization_msgs/Marker types

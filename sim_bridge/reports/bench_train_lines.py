@@ -1,5 +1,5 @@
 """The README's lines of docs/bench/graph_train.json (scripts/bench_graph_train.py): training through the full ROS
-graph, this tree beside a reference tree in one run, and the graph's start-up (qpicar_ros.readme_results)."""
+graph, this tree beside a reference tree in one run, and the graph's start-up (sim_bridge.reports.readme_results)."""
 import statistics
 
 ARM_WORDS = {"reference": "reference (commit {commit})", "single": "this tree, `executor:=single`",

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.logs and not args.recording:
         print("qpicar report: give a LOG or a --recording", file=sys.stderr)
         return 2
-    from qpicar_ros.commands.report_recording import report_recording  # mcap only when reading a recording
+    from sim_bridge.commands.report_recording import report_recording  # mcap only when reading a recording
 
     for path in args.recording:
         if (code := report_recording(path, args.plot, args.overwrite)) != 0:
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"qpicar report: {err}", file=sys.stderr)
         return 1
     if args.plot:
-        from qpicar_ros.plots import write_report_figures  # matplotlib only when plotting
+        from sim_bridge.reports.plots import write_report_figures  # matplotlib only when plotting
 
         try:
             written = write_report_figures(series, args.plot, overwrite=args.overwrite)

@@ -2,7 +2,7 @@
 import sys
 from pathlib import Path
 
-from qpicar_ros.recorded_run import RecordingError, read_run
+from sim_bridge.reports.recorded_run import RecordingError, read_run
 
 
 def report_recording(path: Path, plot_dir: Path | None, overwrite: bool) -> int:
@@ -16,7 +16,7 @@ def report_recording(path: Path, plot_dir: Path | None, overwrite: bool) -> int:
     print(f"{path}  (recording)\n  {len(run.poses)} poses over {span:.1f} s, {run.distance:.1f} m driven, "
           f"{len(run.crashes)} crashes")
     if plot_dir:
-        from qpicar_ros.trajectory_plots import write_trajectory_figure
+        from sim_bridge.reports.trajectory_plots import write_trajectory_figure
 
         try:
             written = write_trajectory_figure(Path(plot_dir) / f"trajectory_{path.stem}.png", run.poses, run.arena,
