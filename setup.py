@@ -31,13 +31,22 @@ setup(
     # Each node's script imports its module lazily (qpicar_ros/entry_points.py): Ctrl-C during start-up is quiet.
     entry_points={
         "console_scripts": [
-            "sim = qpicar_ros.entry_points:sim",
+            "sim = sim_bridge.node_scripts:sim",
             "discretiser = qpicar_ros.entry_points:discretiser",
             "recovery = qpicar_ros.entry_points:recovery",
             "agent = qpicar_ros.entry_points:agent",
             "hardware = qpicar_ros.entry_points:hardware",
             "recorder = qpicar_ros.entry_points:recorder",
             "qpicar = qpicar_ros.cli:main",
+        ],
+        # The lab's `qpicar` verbs (qpicar_ros/cli.py: COMMAND_GROUP), each a module with register(subparsers).
+        "qpicar.commands": [
+            "calibrate = sim_bridge.commands.calibrate",
+            "evaluate = sim_bridge.commands.evaluate",
+            "experiment = sim_bridge.commands.experiment",
+            "report = sim_bridge.commands.report",
+            "sweep = sim_bridge.commands.sweep",
+            "train-policy = sim_bridge.commands.train_policy",
         ],
     },
 )

@@ -2,30 +2,33 @@
 import argparse
 import importlib
 import sys
+from importlib import metadata
 
-# One module per subcommand, each with register(subparsers), imported by its full path: a command that drives
-# the simulator lives in sim_bridge/commands/, since qpicar_ros never imports sim_bridge statically.
+# One module per subcommand, each with register(subparsers): the car's own here; every other package's (the lab's,
+# sim_bridge/commands/) found through the entry-point group COMMAND_GROUP of its setup.py, as ros2cli finds its
+# verbs, so the car side never names the lab.
 COMMANDS = (
     "qpicar_ros.commands.run",
     "qpicar_ros.commands.launch",
     "qpicar_ros.commands.echo",
     "qpicar_ros.commands.topics",
     "qpicar_ros.commands.record",
-    "sim_bridge.commands.report",
-    "sim_bridge.commands.experiment",
     "qpicar_ros.commands.hardware_check",
-    "sim_bridge.commands.sweep",
-    "sim_bridge.commands.calibrate",
-    "sim_bridge.commands.evaluate",
-    "sim_bridge.commands.train_policy",
 )
+COMMAND_GROUP = "qpicar.commands"
+
+
+def command_modules() -> list:
+    """The modules of every subcommand: COMMANDS, then the group's entry points by name."""
+    modules = [importlib.import_module(name) for name in COMMANDS]
+    return modules + [ep.load() for ep in sorted(metadata.entry_points(group=COMMAND_GROUP), key=lambda e: e.name)]
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="qpicar", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module in COMMANDS:
-        importlib.import_module(module).register(sub)
+    for module in command_modules():
+        module.register(sub)
     return parser
 
 

@@ -9,9 +9,8 @@ import os
 import sys
 from functools import partial
 
-# Console script -> the module whose main() it runs.
+# Console script -> the module whose main() it runs (the simulator's: sim_bridge/node_scripts.py).
 NODE_MODULES = {
-    "sim": "sim_bridge.sim_node",
     "discretiser": "qpicar_ros.discretiser_node",
     "recovery": "qpicar_ros.recovery_node",
     "agent": "qpicar_ros.agent_node",
@@ -21,14 +20,15 @@ NODE_MODULES = {
 
 
 def node_module(entry_point: str) -> str:
-    """The node module behind a console script's 'module:function' (this module's functions map to NODE_MODULES)."""
+    """The node module behind a console script's 'module:function' (a scripts module maps them in NODE_MODULES)."""
     module, _, function = entry_point.partition(":")
-    return NODE_MODULES[function] if module == __name__ else module
+    return getattr(importlib.import_module(module), "NODE_MODULES", {}).get(function, module)
 
 
-def _main(executable: str):
+def run_node(node_modules: dict, executable: str):
+    """Import node_modules[executable] and run its main(); a Ctrl-C during the import ends the process with 0."""
     try:
-        module = importlib.import_module(NODE_MODULES[executable])
+        module = importlib.import_module(node_modules[executable])
     except KeyboardInterrupt:
         sys.stderr.flush()
         os._exit(0)
@@ -36,9 +36,8 @@ def _main(executable: str):
 
 
 # One callable per console script of setup.py, named as the script.
-sim = partial(_main, "sim")
-discretiser = partial(_main, "discretiser")
-recovery = partial(_main, "recovery")
-agent = partial(_main, "agent")
-hardware = partial(_main, "hardware")
-recorder = partial(_main, "recorder")
+discretiser = partial(run_node, NODE_MODULES, "discretiser")
+recovery = partial(run_node, NODE_MODULES, "recovery")
+agent = partial(run_node, NODE_MODULES, "agent")
+hardware = partial(run_node, NODE_MODULES, "hardware")
+recorder = partial(run_node, NODE_MODULES, "recorder")

@@ -1,5 +1,6 @@
 """The layout rules of the code base: a ROS-free core, one-way dependencies, nodes that never import each other."""
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -46,7 +47,12 @@ def test_the_blocker_does_block_ros():
     assert result.returncode != 0 and "ROS module std_msgs" in result.stderr
 
 
+# A string that names one of our modules ("sim_bridge.sim_node", "pkg.mod:function"): importlib's way in.
+STRING_IMPORT = re.compile(r"(qpicar_ros|sim_bridge)(\.\w+)+(:\w+)?")
+
+
 def imported_modules(path: Path) -> set[str]:
+    """The modules path imports: import statements, and string constants naming a module (importlib)."""
     tree = ast.parse(path.read_text())
     names = set()
     for node in ast.walk(tree):
@@ -54,7 +60,32 @@ def imported_modules(path: Path) -> set[str]:
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             names.add(node.module)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and STRING_IMPORT.fullmatch(node.value):
+            names.add(node.value.partition(":")[0])
     return names
+
+
+def setup_entry_points() -> dict[str, list[str]]:
+    """setup.py's entry_points literal: group -> ["name = module[:function]", ...]."""
+    for node in ast.walk(ast.parse((ROOT / "setup.py").read_text())):
+        if isinstance(node, ast.keyword) and node.arg == "entry_points":
+            return ast.literal_eval(node.value)
+    raise AssertionError("setup.py has no entry_points")
+
+
+def test_imported_modules_sees_string_imports(tmp_path):
+    source = tmp_path / "m.py"
+    source.write_text('import os\nNODE = "sim_bridge.sim_node"\nMAIN = "qpicar_ros.cli:main"\n'
+                      'TEXT = "sim_bridge and more"\n')
+    assert imported_modules(source) == {"os", "sim_bridge.sim_node", "qpicar_ros.cli"}
+
+
+def test_every_entry_point_names_a_module_of_the_tree_and_every_lab_verb_is_registered():
+    groups = setup_entry_points()
+    targets = [entry.partition("=")[2].strip().partition(":")[0] for entries in groups.values() for entry in entries]
+    assert [t for t in targets if not (ROOT / (t.replace(".", "/") + ".py")).is_file()] == []
+    verbs = {p.stem for p in (ROOT / "sim_bridge" / "commands").glob("*.py") if "def register(" in p.read_text()}
+    assert {t.rpartition(".")[2] for t in targets if t.startswith("sim_bridge.commands.")} == verbs
 
 
 def python_files(package: str):
@@ -62,7 +93,8 @@ def python_files(package: str):
 
 
 def test_qpicar_ros_never_imports_sim_bridge():
-    """sim_bridge (the simulated car) builds on qpicar_ros (the car's software), never the other way."""
+    """sim_bridge (the simulated car) builds on qpicar_ros (the car's software), never the other way: neither by
+    an import statement nor by a module named in a string (importlib); the lab's verbs come by entry points."""
     offenders = [str(p.relative_to(ROOT)) for p in python_files("qpicar_ros")
                  if any(m.partition(".")[0] == "sim_bridge" for m in imported_modules(p))]
     assert offenders == []
