@@ -9,7 +9,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge",
-              "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.sweep"],
+              "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.reports", "sim_bridge.sweep"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -31,13 +31,22 @@ setup(
     # Each node's script imports its module lazily (qpicar_ros/entry_points.py): Ctrl-C during start-up is quiet.
     entry_points={
         "console_scripts": [
-            "sim = qpicar_ros.entry_points:sim",
+            "sim = sim_bridge.node_scripts:sim",
             "discretiser = qpicar_ros.entry_points:discretiser",
             "recovery = qpicar_ros.entry_points:recovery",
             "agent = qpicar_ros.entry_points:agent",
             "hardware = qpicar_ros.entry_points:hardware",
             "recorder = qpicar_ros.entry_points:recorder",
             "qpicar = qpicar_ros.cli:main",
+        ],
+        # The lab's `qpicar` verbs (qpicar_ros/cli.py: COMMAND_GROUP), each a module with register(subparsers).
+        "qpicar.commands": [
+            "calibrate = sim_bridge.commands.calibrate",
+            "evaluate = sim_bridge.commands.evaluate",
+            "experiment = sim_bridge.commands.experiment",
+            "report = sim_bridge.commands.report",
+            "sweep = sim_bridge.commands.sweep",
+            "train-policy = sim_bridge.commands.train_policy",
         ],
     },
 )
