@@ -5,12 +5,9 @@ msg_notes/topics.md: one `cmd_vel` per non-crash state while recovery is not act
 on crash states (the core learns them as terminal) and during recovery. The command is
 published before the transition is learned, so learning never delays it.
 """
-import errno
 import math
-import os
 import time
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -46,7 +43,7 @@ from qpicar_ros.messages import (
 )
 from qpicar_ros.node_params import AgentNodeParams
 from qpicar_ros.node_runner import spin
-from qpicar_ros.paths import in_data_dir
+from qpicar_ros.paths import checkpoint_file, refuse_unwritable
 from qpicar_ros.ros_wiring import (
     CLOCK_TOPIC,
     ERROR,
@@ -86,10 +83,7 @@ class AgentNode(Node):
         path, self.autosave_every, overwrite = node.checkpoint, node.autosave_every, node.overwrite
         ranges_window, diagnostics_period = node.ranges_window, node.diagnostics_period
 
-        self.checkpoint = str(in_data_dir(path, default_checkpoint_name(config.algorithm)))
-        if Path(self.checkpoint).is_dir():  # else refused as "no such checkpoint file", and its lock made beside it
-            raise ValueError(f"{self.checkpoint}: a folder, not a checkpoint file; name a file in it, e.g. "
-                             f"checkpoint:={Path(self.checkpoint) / default_checkpoint_name(config.algorithm)}")
+        self.checkpoint = checkpoint_file(path, default_checkpoint_name(config.algorithm))
         if config.learn and config.policy == "learner":
             refuse_unwritable(self.checkpoint)
         self.overwrite = overwrite
@@ -125,18 +119,21 @@ class AgentNode(Node):
             self.sets = SonarSetSubscription(self, lambda stamps: self.tick.sonar_set(stamps.tick_ns, stamps.captures))
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._watch_peers(node.clock_timeout)
+        self._log_start(config, loaded)
+
+    def _watch_peers(self, clock_timeout: float) -> None:
+        """The recovery node's liveliness and, under use_sim_time, /clock, checked on a wall timer (issue 22)."""
         self.recovery_stops = 0
         self._silence_logged = 0  # gate.recoveries_lost already logged
         # The recovery process's liveliness: a kill -9 is heard within its lease, not after DDS's 20 s.
         self.recovery_liveliness = LivelinessWatch(self, Bool, RECOVERY_ACTIVE_TOPIC, LATCHED,
                                                    self._on_recovery_liveliness)
         # Under use_sim_time, /clock on the wall clock: a killed sim stops the ROS clock, and every ROS timer.
-        self.clock_watch = ClockWatch(self, node.clock_timeout, self._on_clock)
+        self.clock_watch = ClockWatch(self, clock_timeout, self._on_clock)
         self.clock_stops = 0  # zero Twists sent while /clock was stopped
         self._rate_seen, self._rate_warn_until = 0, 0.0  # rate drops seen by the diagnostics, and WARN until
         self.create_timer(RECOVERY_CHECK_PERIOD, self._check_recovery, clock=Clock(clock_type=ClockType.STEADY_TIME))
-
-        self._log_start(config, loaded)
 
     def _log_start(self, config: AgentConfig, loaded: bool) -> None:
         run = f"continuing run {self.core.run_id} at episode {self.core.episode}" if loaded else "new run"
@@ -335,17 +332,6 @@ class AgentNode(Node):
             self.curves.close()
             self.lock.release()
         super().destroy_node()
-
-
-def refuse_unwritable(checkpoint: str) -> None:
-    """A learning agent whose checkpoint folder cannot be written refuses to start (issue 22: in a read-only data
-    dir it used to learn for hours, fail every autosave and lose it all at the exit)."""
-    folder = Path(checkpoint).parent
-    if folder.is_dir() and not os.access(folder, os.W_OK):
-        code = errno.EROFS if os.statvfs(folder).f_flag & os.ST_RDONLY else errno.EACCES
-        raise OSError(code, f"{os.strerror(code)}: the checkpoint cannot be saved there (learn=true); give "
-                      "checkpoint:= a writable file (or QPICAR_DATA_DIR a writable folder), or learn:=false",
-                      checkpoint)
 
 
 def one_torch_thread() -> None:

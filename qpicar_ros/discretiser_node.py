@@ -66,7 +66,7 @@ class DiscretiserNode(Node):
         self.crosstalk_stops = 0
         self.create_timer(CROSSTALK_CHECK_PERIOD, self._check_crosstalk, clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Under use_sim_time the stale check runs on the ROS clock, which stops with /clock (a killed sim): this
-        # watch runs on the wall clock and stops the car instead (ros_wiring.ClockWatch).
+        # watch runs on the wall clock and stops the car instead (liveliness.ClockWatch).
         self.clock_watch = ClockWatch(self, config.clock_timeout, self._on_clock)
         self.clock_stops = 0
         if self.clock_watch.enabled:

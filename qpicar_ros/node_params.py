@@ -44,7 +44,7 @@ class SonarTrustParams:
 
 
 # Under use_sim_time (discretiser, agent): above the sim's lockstep_timeout (0.5 s), by which a lockstep sim
-# waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness (ros_wiring.ClockWatch).
+# waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness (liveliness.ClockWatch).
 def clock_timeout_field():
     return params.field(2.0, "use_sim_time: /clock not advancing for longer than this (wall s) is a stopped clock: "
                         "diagnostics ERROR and the car stopped (a killed sim is noticed within 0.2 s)",

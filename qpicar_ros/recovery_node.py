@@ -64,7 +64,7 @@ class RecoveryNode(Node):
                                  **params.values(config.sonar_trust))
         self.input = self.tick.input
         self.crash_pub = self.create_publisher(Float64MultiArray, CRASH_TOPIC, 10)
-        # With a liveliness lease: the agent hears within it that this process is gone (ros_wiring.LivelinessWatch).
+        # With a liveliness lease: the agent hears within it that this process is gone (liveliness.LivelinessWatch).
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, with_lease(LATCHED))
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)

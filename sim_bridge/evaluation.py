@@ -23,7 +23,6 @@ from multiprocessing import get_context
 from pathlib import Path
 
 from qpicar_ros.learning.baselines import BASELINES
-from sim_bridge.reports import stats
 
 # Which agent parameters rebuild a checkpoint's learner (AgentCore.load refuses another network shape).
 _ALGORITHM_OF = {"qtable": "qlearning", "dqn": "dqn", "policy": "cem"}
@@ -123,7 +122,8 @@ def drives(jobs: list[tuple], workers: int) -> list[dict]:
 
 def summary(runs: list[dict]) -> dict:
     """Mean and 95 % bootstrap interval over the runs of each per-drive metric, and the totals."""
-    from qpicar_ros import stats  # here: scipy's import (~1.4 s) is the parent's alone, not every drive worker's
+    # here: scipy's import (~1.4 s) is the parent's alone, not every drive worker's
+    from sim_bridge.reports import stats
 
     def over(key):
         return stats.estimate([r[key] for r in runs]).as_dict()
@@ -150,7 +150,7 @@ def evaluate(policy: str, seeds: Iterable[int], minutes: float, sim: Mapping | N
         runs = drives([(agent, int(s), minutes * 60.0, sim, None, returns) for s in seeds], workers)
     result = {"policy": policy, "minutes": minutes, "sim": sim, "path": path, "runs": runs, "summary": summary(runs)}
     for key in runs[0]["returns"] if runs else ():
-        from qpicar_ros import stats
+        from sim_bridge.reports import stats
 
         result["summary"][f"return:{key}"] = stats.estimate([r["returns"][key] for r in runs]).as_dict()
     return result

@@ -51,7 +51,7 @@ SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # /clock: ros_wiring.CLOCK_QOS, keep last 10, not 1: a reader a few ticks behind (a recorder on a busy machine)
 # still gets every tick's /clock (with 1, scripts/bench_graph_record.py found ticks missing from recordings); the
 # sim's clients read the latest. Offered with a liveliness lease: the nodes on its clock hear at once that the
-# sim is gone (ros_wiring.ClockWatch).
+# sim is gone (liveliness.ClockWatch).
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 # Wall s a starting sim process listens for another graph's /clock before it makes its own (check_start). Above
 # the longest pause of a live sim's /clock (a lockstep sim waiting for a silent commander ticks every
