@@ -13,7 +13,10 @@ import os
 import sys
 from pathlib import Path
 
+import yaml
+
 from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.learning.reward import TASK_FORWARD
 from sim_bridge.reports import stats
 from sim_bridge.reports.readme_results import with_results
 from sim_bridge.reports.stats import Estimate, format_estimate
@@ -64,13 +67,37 @@ def load(best_dir: Path) -> dict[str, dict]:
 
 ONLINE = "online"  # beside the best policy's folder: qpicar sweep --file docs/results/online/online.yaml, eval/*.json
 ONLINE_LABELS = {"cem_online": "cem, online (the agent's own search)",
-                 "dqn_car_guided": "DQN modern on input=car, task reward, n-step 4, reactive-guided exploration"}
+                 "dqn_car_guided": "DQN modern on input=car, task reward, n-step 4, reactive-guided exploration",
+                 "dqn_car_forward": "the same DQN, task_forward FORWARD (chosen on the tuning seeds below)"}
+CHOSEN = "dqn_car_forward"
+# online/tuning/: tuning.yaml, the sweep that chose task_forward, and <configuration>_seed<i>.json, each training
+# seed's final policy evaluated on tuning seeds (never the evaluation seeds)
+TUNING = "tuning"
+
+
+def _evals(folder: Path) -> dict[str, dict]:
+    return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
+
+
+def _over_seeds(evals: dict[str, dict], name: str):
+    """(training seeds, seconds per crash, forward share) of a configuration: estimates over its training seeds of
+    each seed's mean over the evaluation seeds; None without any."""
+    mine = [e for stem, e in evals.items() if stem.rsplit("_seed", 1)[0] == name]
+    if not mine:
+        return None
+    return (len(mine), stats.estimate([e["summary"]["seconds_per_crash"]["mean"] for e in mine]),
+            stats.estimate([e["summary"]["forward_share"]["mean"] for e in mine]))
+
+
+def _bars(spc, fwd, bar: float, forward_bar: float) -> str:
+    return (f"{'yes' if spc.low > bar else 'no'} ({spc.low:.1f} vs {bar:.1f}); "
+            f"{'yes' if fwd.mean >= forward_bar else 'no'} ({fwd.mean:.3f} vs {forward_bar:.3f})")
 
 
 def online_rows(online_dir: Path, reactive: dict) -> list[str]:
     """The online budget: each configuration's final checkpoint per training seed (75 simulated min through the
     agent's own code), evaluated like the rows above; mean and interval over the training seeds."""
-    evals = {p.stem: json.loads(p.read_text()) for p in sorted((online_dir / "eval").glob("*.json"))}
+    evals = _evals(online_dir / "eval")
     if not evals:
         return []
     bar, forward_bar = (reactive["summary"][k]["mean"] for k in ("seconds_per_crash", "forward_share"))
@@ -79,15 +106,43 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
              "mean ± half-width [95 % CI] over the training seeds of each seed's mean over the evaluation seeds:", "",
              "| learner | training seeds | seconds per crash | forward share | the online bar: lower bound above "
              "reactive's mean, forward share at least reactive's |", "|---|---|---|---|---|"]
+    chosen = _task_forward(online_dir / "online.yaml").get(CHOSEN)
     for name, label in ONLINE_LABELS.items():
-        mine = [e for stem, e in evals.items() if stem.rsplit("_seed", 1)[0] == name]
-        if not mine:
-            continue
-        spc = stats.estimate([e["summary"]["seconds_per_crash"]["mean"] for e in mine])
-        fwd = stats.estimate([e["summary"]["forward_share"]["mean"] for e in mine])
-        lines.append(f"| {label} | {len(mine)} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
-                     f"{'yes' if spc.low > bar else 'no'} ({spc.low:.1f} vs {bar:.1f}); "
-                     f"{'yes' if fwd.mean >= forward_bar else 'no'} ({fwd.mean:.3f} vs {forward_bar:.3f}) |")
+        over = _over_seeds(evals, name)
+        if over is not None:
+            n, spc, fwd = over
+            label = label.replace("FORWARD", f"{chosen:g}" if chosen is not None else "?")
+            lines.append(f"| {label} | {n} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
+                         f"{_bars(spc, fwd, bar, forward_bar)} |")
+    return lines + tuning_rows(online_dir / TUNING, bar, forward_bar)
+
+
+def _task_forward(sweep_file: Path) -> dict[str, float]:
+    """{configuration: its task_forward} of a sweep file (the agent's default where it sets none)."""
+    if not sweep_file.exists():
+        return {}
+    spec = yaml.safe_load(sweep_file.read_text())
+    return {c["name"]: float(c.get("set", {}).get("agent", {}).get("task_forward", TASK_FORWARD))
+            for c in spec["configurations"]}
+
+
+def tuning_rows(tuning_dir: Path, bar: float, forward_bar: float) -> list[str]:
+    """How the online DQN's task_forward was chosen: the tuning sweep's configurations on the tuning seeds."""
+    forward, evals = _task_forward(tuning_dir / "tuning.yaml"), _evals(tuning_dir)
+    if not forward or not evals:
+        return []
+    seeds = sorted({r["seed"] for e in evals.values() for r in e["runs"]})
+    lines = ["", f"How `task_forward` was chosen (`qpicar sweep --file docs/results/online/{TUNING}/tuning.yaml`, "
+             f"each training seed's final policy on tuning seeds {seeds[0]}-{seeds[-1]}, not the evaluation seeds; "
+             "the same DQN otherwise):", "",
+             "| task_forward | training seeds | seconds per crash | forward share | the online bar on these seeds |",
+             "|---|---|---|---|---|"]
+    for name, value in sorted(forward.items(), key=lambda item: item[1]):
+        over = _over_seeds(evals, name)
+        if over is not None:
+            n, spc, fwd = over
+            lines.append(f"| {value:g} | {n} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
+                         f"{_bars(spc, fwd, bar, forward_bar)} |")
     return lines
 
 
