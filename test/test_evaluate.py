@@ -41,6 +41,12 @@ def test_evaluate_writes_a_run_per_seed_and_a_summary(tmp_path, capsys):
     assert again["crashes"] == result["runs"][0]["crashes"]
 
 
+def test_one_number_is_one_seed_not_a_count(tmp_path):
+    out = tmp_path / "one.json"
+    assert main(["evaluate", "reactive", "--seeds", "101", "--minutes", "0.1", "--json", str(out)]) == 0
+    assert [r["seed"] for r in json.loads(out.read_text())["runs"]] == [101]
+
+
 def test_evaluate_refuses_what_it_cannot_drive(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "missing.npz"), "--minutes", "0.1"]) == 2
     assert "no such checkpoint" in capsys.readouterr().out

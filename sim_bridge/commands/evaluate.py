@@ -18,7 +18,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("policy", metavar="POLICY", help="checkpoint path, or reactive / full_left / random")
     p.add_argument("--profile", default="car", help="sim fidelity profile (car)")
-    p.add_argument("--seeds", default="100-109", help="a range 100-109 or a list 1,4,7 (100-109)")
+    p.add_argument("--seeds", default="100-109", help="a range 100-109, a list 1,4,7 or one seed 101 (100-109)")
     p.add_argument("--minutes", type=float, default=10.0, help="simulated minutes per seed (10)")
     p.add_argument("--perturb", default=None, metavar="NAME", help="a case of the stress set (sim_bridge/stress.py)")
     p.add_argument("--workers", type=int, default=2, help="headless drive processes (2)")
@@ -60,7 +60,8 @@ def run(args) -> int:
     from sim_bridge.sweep.grid import SweepError, parse_seeds
 
     try:
-        seeds = parse_seeds(args.seeds)
+        # One number is that seed (`--seeds 101`), not the sweep's count of seeds from 0.
+        seeds = (int(args.seeds),) if args.seeds.strip().isdigit() else parse_seeds(args.seeds)
         result = evaluate(args.policy, seeds, args.minutes, sim_overrides(args.profile, args.perturb), args.workers,
                           parse_returns(args.returns), "ros" if args.ros else "headless")
     except (CheckpointError, SweepError, KeyError, ValueError) as err:
