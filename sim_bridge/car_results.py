@@ -114,7 +114,7 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
             label = label.replace("FORWARD", f"{chosen:g}" if chosen is not None else "?")
             lines.append(f"| {label} | {n} | {format_estimate(spc, 1)} | {format_estimate(fwd, 3)} | "
                          f"{_bars(spc, fwd, bar, forward_bar)} |")
-    return lines + tuning_rows(online_dir / TUNING, bar, forward_bar)
+    return lines + tuning_rows(online_dir / TUNING)
 
 
 def _task_forward(sweep_file: Path) -> dict[str, float]:
@@ -126,15 +126,19 @@ def _task_forward(sweep_file: Path) -> dict[str, float]:
             for c in spec["configurations"]}
 
 
-def tuning_rows(tuning_dir: Path, bar: float, forward_bar: float) -> list[str]:
-    """How the online DQN's task_forward was chosen: the tuning sweep's configurations on the tuning seeds."""
+def tuning_rows(tuning_dir: Path) -> list[str]:
+    """How the online DQN's task_forward was chosen: the tuning sweep's configurations on the tuning seeds, against
+    the reactive controller on the same seeds (tuning/reactive.json)."""
     forward, evals = _task_forward(tuning_dir / "tuning.yaml"), _evals(tuning_dir)
-    if not forward or not evals:
+    reactive = evals.pop("reactive", None)
+    if not forward or not evals or reactive is None:
         return []
-    seeds = sorted({r["seed"] for e in evals.values() for r in e["runs"]})
+    bar, forward_bar = (reactive["summary"][k]["mean"] for k in ("seconds_per_crash", "forward_share"))
+    seeds = [r["seed"] for r in reactive["runs"]]
     lines = ["", f"How `task_forward` was chosen (`qpicar sweep --file docs/results/online/{TUNING}/tuning.yaml`, "
              f"each training seed's final policy on tuning seeds {seeds[0]}-{seeds[-1]}, not the evaluation seeds; "
-             "the same DQN otherwise):", "",
+             f"the same DQN otherwise; reactive on these seeds: {_cell(reactive, 'seconds_per_crash', 1)} s per crash, "
+             f"forward share {_cell(reactive, 'forward_share', 3)}):", "",
              "| task_forward | training seeds | seconds per crash | forward share | the online bar on these seeds |",
              "|---|---|---|---|---|"]
     for name, value in sorted(forward.items(), key=lambda item: item[1]):

@@ -96,7 +96,9 @@ def drive_ros(agent: Mapping, seed: int, seconds: float, sim: Mapping | None = N
     return {"seed": seed, "crashes": crashes, "duration_s": seconds,
             "forward_share": outcome.metrics["forward_share"], "seconds_per_crash": seconds / max(crashes, 1),
             "crash_free_s": outcome.summary.mean_duration if crashes else seconds,
-            "reward_per_step": {}, "returns": {}, "wall_s": outcome.wall_time}
+            "reward_per_step": {}, "returns": {}, "wall_s": outcome.wall_time,
+            # ticks the sim advanced without the agent's command (a busy machine): where the two paths part
+            "lockstep": dict(outcome.lockstep)}
 
 
 def _spec(agent: Mapping, seed: int, seconds: float):
