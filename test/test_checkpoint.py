@@ -76,8 +76,9 @@ def test_wrong_kind_is_refused(tmp_path):
     q_path, dqn_path = tmp_path / "q.npz", tmp_path / "d.pt"
     trained(CONFIGS["qlearning"]).save(q_path)
     trained(CONFIGS["dqn-thesis"]).save(dqn_path)
-    refused(q_path, CONFIGS["dqn-thesis"], "holds a 'qtable' checkpoint, expected 'dqn'")
-    refused(dqn_path, CONFIGS["qlearning"], "holds a 'dqn' checkpoint, expected 'qtable'")
+    # The line names the setting that fits the file (the README's eval line once gave a DQN file to the default).
+    refused(q_path, CONFIGS["dqn-thesis"], r"holds a 'qtable' checkpoint, expected 'dqn': .* algorithm qlearning")
+    refused(dqn_path, CONFIGS["qlearning"], r"holds a 'dqn' checkpoint, expected 'qtable': .*agent.algorithm:=dqn")
 
 
 def test_other_network_shape_or_mode_is_refused(tmp_path):

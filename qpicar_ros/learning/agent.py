@@ -263,7 +263,14 @@ class AgentCore:
         Refuses (CheckpointError) a file of the other algorithm, another state encoding or, for
         a DQN, another network shape, input or mode.
         """
-        meta, payload = checkpoint.load(path, KIND_OF[config.algorithm])
+        try:
+            meta, payload = checkpoint.load(path, KIND_OF[config.algorithm])
+        except checkpoint.KindMismatch as err:  # e.g. a DQN file evaluated with the default algorithm: name the fix
+            fits = [name for name, kind in KIND_OF.items() if kind == err.found]
+            if not fits:
+                raise
+            raise checkpoint.CheckpointError(f"{err}: start the agent with algorithm {fits[0]} "
+                                             f"(agent.algorithm:={fits[0]} in a launch)") from None
         if meta.get("state_encoding") != STATE_ENCODING_VERSION:
             raise checkpoint.CheckpointError(
                 f"{path}: state encoding version {meta.get('state_encoding')!r}, this code uses "

@@ -33,6 +33,14 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be used here; the message names the file and the reason."""
 
 
+class KindMismatch(CheckpointError):
+    """A checkpoint of another kind than asked: `found` is its kind, so the caller can name the setting that fits."""
+
+    def __init__(self, message: str, found):
+        super().__init__(message)
+        self.found = found
+
+
 def save(path: str | os.PathLike, kind: str, metadata: dict, payload: dict, overwrite: bool = False) -> None:
     """Write a checkpoint atomically. `payload`: {"q": ndarray} for qtable, {"mean", "std"} for policy,
     state_dicts for dqn."""
@@ -71,7 +79,8 @@ def load(path: str | os.PathLike, kind: str | None = None) -> tuple[dict, dict]:
             f"{path}: checkpoint format version {metadata.get('format_version')!r}, this code reads {FORMAT_VERSION}"
         )
     if kind is not None and metadata.get("kind") != kind:
-        raise CheckpointError(f"{path}: holds a {metadata.get('kind')!r} checkpoint, expected {kind!r}")
+        found = metadata.get("kind")
+        raise KindMismatch(f"{path}: holds a {found!r} checkpoint, expected {kind!r}", found)
     check_values(path, metadata, payload)
     return metadata, payload
 
