@@ -216,6 +216,7 @@ class LivelinessWatch:
         self.alive = 0
         self.lost = False
         self.losses = 0  # times a publisher stopped asserting its liveliness
+        self.heard = time.monotonic()  # wall time of the last message (from poll's subscription on)
 
     def poll(self) -> None:
         if self.subscription is not None:
@@ -224,8 +225,11 @@ class LivelinessWatch:
         if any(info.qos_profile.liveliness_lease_duration.nanoseconds <= lease_ns
                for info in self.node.get_publishers_info_by_topic(self.topic)):
             self.subscription = self.node.create_subscription(
-                self.msg_type, self.topic, _ignore, with_lease(self.qos), raw=True,
+                self.msg_type, self.topic, self._heard, with_lease(self.qos), raw=True,
                 event_callbacks=SubscriptionEventCallbacks(liveliness=self._changed))
+
+    def _heard(self, _msg) -> None:
+        self.heard = time.monotonic()
 
     def _changed(self, event) -> None:
         self.alive = event.alive_count
@@ -239,10 +243,6 @@ class LivelinessWatch:
             self.lost = lost
             if self.on_change is not None:
                 self.on_change(lost)
-
-
-def _ignore(_msg) -> None:
-    pass
 
 
 class ClockWatch:
@@ -276,7 +276,10 @@ class ClockWatch:
         self._checked, self._ros_ns = now, ros_ns
         stopped = ""
         if ros_ns > 0:  # before the first /clock, nothing has stopped (a node started before the sim)
-            if self.liveliness.lost:
+            # A lost liveliness while /clock still comes is a late assertion, not a dead sim: with a 0.2 s lease
+            # it is asserted every 0.13 s, and a loaded 2-core machine stalls DDS's thread that long (seen
+            # under ros2 launch while the agent imported torch). A dead sim sends nothing: a lease more decides.
+            if self.liveliness.lost and now - self.liveliness.heard >= LIVELINESS_LEASE:
                 stopped = f"{CLOCK_TOPIC} stopped: its publisher (the sim) is gone, at {ros_ns * 1e-9:.2f} s"
             elif now - self._moved > self.timeout:
                 stopped = (f"{CLOCK_TOPIC} stopped: no tick for {now - self._moved:.1f} wall s (clock_timeout "

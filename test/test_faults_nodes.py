@@ -5,7 +5,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published
+from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, to_time
 
 from qpicar_ros.agent_node import AgentNode
 from qpicar_ros.discretiser_node import DiscretiserNode
@@ -76,3 +76,42 @@ def test_a_burst_of_sonar_sets_at_836_hz_gets_one_action_per_control_period(ros_
     for i in range(1, 9):
         sonar_set(t + i * 0.25)
     assert commands.count == acted + 8
+
+
+# --- issue 22: /clock's liveliness lost while /clock still comes is a late assertion, not a stopped sim ----------
+def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_it_is(ros_context, executor,
+                                                                                      spin_until):
+    import time
+    from types import SimpleNamespace
+
+    from rosgraph_msgs.msg import Clock
+
+    from qpicar_ros.ros_wiring import CLOCK_QOS, LIVELINESS_LEASE, with_lease
+
+    disc = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
+    probe = Node("fake_sim", context=ros_context)
+    executor.add_node(disc)
+    executor.add_node(probe)
+    clock_pub = probe.create_publisher(Clock, "/clock", with_lease(CLOCK_QOS))  # as the sim offers it
+    ticks, last = [0], [time.monotonic()]
+
+    def tick():
+        ticks[0] += 1
+        clock_pub.publish(Clock(clock=to_time(ticks[0])))
+        last[0] = time.monotonic()
+
+    timer = probe.create_timer(0.02, tick)
+    watch = disc.clock_watch
+    assert spin_until(lambda: watch.liveliness.subscription is not None and watch.liveliness.alive > 0)
+    # What a loaded machine did under ros2 launch (the sim's DDS thread late by more than a third of the lease):
+    # the event says lost while /clock ticks on. It used to stop the car and log ERROR for a live sim.
+    watch.liveliness._changed(SimpleNamespace(alive_count=0, not_alive_count_change=1))
+    assert watch.liveliness.lost
+    end = time.monotonic() + 3 * LIVELINESS_LEASE
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+        assert not watch.stopped, watch.stopped
+    timer.cancel()  # now the sim is silent too, as a killed one: a lease later it is stopped
+    assert spin_until(lambda: bool(watch.stopped), 2.0)
+    assert "its publisher (the sim) is gone" in watch.stopped
+    assert LIVELINESS_LEASE <= time.monotonic() - last[0] < 1.0  # the lease, not clock_timeout (2 s)
