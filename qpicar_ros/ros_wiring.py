@@ -6,12 +6,14 @@ Nodes import this module, never each other: what two nodes both need lives here
 (ROS) or in the ROS-free core.
 """
 import copy
+import functools
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -403,6 +405,21 @@ def diagnostic_status(name: str, level, message: str, values: dict, hardware_id:
     """One /diagnostics entry; every value is sent as its str()."""
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
+def quiet_at_shutdown(callback):
+    """A node's callback (a method) whose ROS calls race the context's shutdown ends quietly. Ctrl-C shuts the
+    context down on rclpy's signal thread, possibly while a callback publishes ("publisher's context is invalid",
+    which the EventsExecutor printed as a FATAL callback exception while the sim stopped) or counts publishers.
+    With the context still up it is a real error and raises."""
+    @functools.wraps(callback)
+    def guarded(node, *args):
+        try:
+            return callback(node, *args)
+        except _rclpy.RCLError:
+            if node.context.ok():
+                raise
+    return guarded
 
 
 class Diagnostics:

@@ -40,6 +40,7 @@ from qpicar_ros.ros_wiring import (
     declare_params,
     diagnostic_status,
     publishers_status,
+    quiet_at_shutdown,
     with_lease,
 )
 from qpicar_ros.sonar_input import capture_stamps
@@ -229,6 +230,7 @@ class SimNode(Node):
             return WARN, f"{self.bad_commands} non-finite cmd_vel refused"
         return OK, f"{self.mode}, t={self.world.time:.2f} s"
 
+    @quiet_at_shutdown  # a tick or a report that races Ctrl-C: the stop goes on
     def _publish_diagnostics(self) -> None:
         # Commands that came late or twice (stale_commands) and ticks nobody commanded in time (timeout_ticks)
         # are what slows a lockstep graph down or would break it: visible here, not only in a debug log.
@@ -255,6 +257,7 @@ class SimNode(Node):
         return response
 
     # -- outputs -----------------------------------------------------------------------------------------------
+    @quiet_at_shutdown  # a tick or a report that races Ctrl-C: the stop goes on
     def publish(self, result: StepResult) -> None:
         """One tick: /clock first, then the six sonars, each stamped with its capture time, the tick's sonar/set,
         odometry and contact (stamped with the world time)."""

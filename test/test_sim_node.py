@@ -296,3 +296,17 @@ def test_each_range_is_stamped_with_its_capture_time_and_the_tick_names_them(gra
     assert len(set(last.values())) == 6
     assert all(results[-1].time - cycle - sim.world.fidelity.sensing.ping_period <= t < results[-1].time
                for t in last.values())
+
+
+def test_a_tick_that_races_the_contexts_shutdown_ends_quietly(ros_context):
+    """Ctrl-C shuts the context down on rclpy's signal thread, possibly while a callback ticks (a combined test run
+    saw the sim print a FATAL "publisher's context is invalid" as it stopped): the tick and the diagnostics
+    publish nothing and raise nothing; before the shutdown they publish as usual."""
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("mode", value="lockstep")])
+    ticks = sim.ticks
+    sim.publish(sim.world.step(0.0, 0.0))
+    sim._publish_diagnostics()
+    ros_context.try_shutdown()
+    sim.publish(sim.world.step(0.0, 0.0))  # was: RCLError "publisher's context is invalid"
+    sim._publish_diagnostics()
+    assert sim.ticks == ticks + 2
