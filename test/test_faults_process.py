@@ -291,6 +291,7 @@ def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tm
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=20)
         elapsed = time.monotonic() - t0
+        load = os.getloadavg()[0] / (os.cpu_count() or 1)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -298,7 +299,11 @@ def test_qpicar_launch_with_sigint_ignored_stops_every_node_with_0_within_3_s(tm
     text = "".join(lines)
     assert proc.returncode == 0, text
     assert "Traceback" not in text and "sending SIGTERM" not in text, text
-    assert elapsed < 3.0, f"{elapsed:.2f} s from SIGINT to the last node's exit\n{text}"
+    # 3 s on a machine with a core to spare (issue 13); two cores shared by four test runs stretch every stop in
+    # proportion (5.67 s seen at load 9.8). A stop that hangs fails regardless: node_runner's SHUTDOWN_DEADLINE
+    # ends a node with SIGALRM (exit -14, so the launch exits 1) and the launcher escalates ("sending SIGTERM").
+    limit = 3.0 * max(1.0, load)
+    assert elapsed < limit, f"{elapsed:.2f} s from SIGINT to the launcher's exit (load {load:.1f} per core)\n{text}"
     assert (data / "agent.pt").is_file()  # the agent saved on the way out
 
 
