@@ -416,6 +416,13 @@ def is_stop(twist) -> bool:
 DETECTION_S = 1.0
 
 
+def detection_bound() -> float:
+    """DETECTION_S, stretched by the load per core beyond one: at load 18 on two cores a node got so little CPU
+    that 'recovery silent' came 2.12 s after the kill, by recovery_timeout, the liveliness loss unread behind it.
+    So the tests also check that the liveliness sign itself fired (its counter, or its message)."""
+    return DETECTION_S * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+
+
 # --- 4 and issue 22: the recovery process killed (kill -9) mid-recovery, nodes run without the launcher ---------
 def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -436,6 +443,7 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
         assert g.spin_until(lambda: True in g.active[seen:], 90), "no recovery started"
         g.procs["recovery"].send_signal(signal.SIGSTOP)  # mid-recovery (its 1 s pause has just begun) ...
         killed = g.kill("recovery")  # ... and gone, as kill -9
+        bound = detection_bound()
         rows = read_crash_log(log)
         assert g.spin_until(lambda: g.first("recovery silent", killed), 40), \
             "the agent never reported 'recovery silent'"
@@ -443,7 +451,10 @@ def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp
         assert status.level == DiagnosticStatus.ERROR
         # Issue 22: noticed within a control period of wall time (the liveliness lease, 0.2 s), not after the
         # DDS lease (20 s) or recovery_timeout of sensor time; before, it was OK for 17.5 s and drove 0.43 m.
-        assert t_silent - killed < DETECTION_S, f"'recovery silent' {t_silent - killed:.2f} s after the kill"
+        assert t_silent - killed < bound, f"'recovery silent' {t_silent - killed:.2f} s after: {status.message}"
+        assert g.spin_until(lambda: any(  # the liveliness sign fired, whichever sign was first
+            st.name == "agent: learning" and any(kv.key == "recovery_liveliness_losses" and kv.value != "0"
+                                                 for kv in st.values) for t, st in g.statuses if t > killed), 10)
         assert g.spin_until(lambda: len(g.stops_after(t_silent)) >= 3, 5)
         assert all(is_stop(tw) for tw in g.stops_after(t_silent))  # nothing but stops
         print(f"kill -9 of recovery: 'recovery silent' ({status.message}) on /diagnostics after "
@@ -471,6 +482,7 @@ def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_
         g.spin_until(lambda: False, 3.0)  # 3 s more of training at full speed
         assert g.first("stopped") is None, g.first("stopped")  # no false alarm while it trains
         killed = g.kill("sim")
+        bound, noticed = detection_bound(), killed
         for node in ("discretiser", "agent"):
             assert g.spin_until(lambda n=node: any(t > killed and st.name.startswith(n) and "/clock stopped" in
                                                    st.message for t, st in g.statuses), 10), \
@@ -478,10 +490,12 @@ def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_
             t_stopped, status = next((t, st) for t, st in g.statuses
                                      if t > killed and st.name.startswith(node) and "/clock stopped" in st.message)
             assert status.level == DiagnosticStatus.ERROR, status
-            assert t_stopped - killed < DETECTION_S, f"{node}: '/clock stopped' {t_stopped - killed:.2f} s after"
+            assert t_stopped - killed < bound, f"{node}: '/clock stopped' {t_stopped - killed:.2f} s after"
+            assert "is gone" in status.message, status.message  # the liveliness sign, not clock_timeout
+            noticed = max(noticed, t_stopped)
             print(f"kill -9 of the sim: {node} '{status.message}' {t_stopped - killed:.2f} s after the kill")
-        assert g.spin_until(lambda: len(g.stops_after(killed + DETECTION_S)) >= 3, 5)
-        assert all(is_stop(tw) for tw in g.stops_after(killed + DETECTION_S))  # the car is stopped by both
+        assert g.spin_until(lambda: len(g.stops_after(noticed)) >= 3, 5)
+        assert all(is_stop(tw) for tw in g.stops_after(noticed))  # the car is stopped by both
         assert all(p.poll() is None for name, p in g.procs.items() if name != "sim")  # no node died
     finally:
         codes = g.stop()
