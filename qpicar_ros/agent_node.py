@@ -197,6 +197,10 @@ class AgentNode(Node):
     def _on_recovery_liveliness(self, lost: bool) -> None:
         if not lost:
             self.gate.on_recovery_alive()
+        # Mid-recovery at once (the car has no commander); else a lease later, from _check_recovery: on a loaded
+        # machine a live node's assertion came late (lost for 0.04-0.15 s) and stopped a training graph.
+        elif not (self.gate.recovering or time.monotonic() - self.recovery_liveliness.lost_since >= LIVELINESS_LEASE):
+            return
         elif self.gate.on_recovery_gone(f"its process stopped running: no liveliness for "
                                         f"{LIVELINESS_LEASE:g} s", crashed=True, until_alive=True):
             self._check_recovery()  # the stop goes out now, not at the next check
@@ -218,6 +222,8 @@ class AgentNode(Node):
         """While recovering, the recovery node must still be there: else stop the car (it has no commander).
         Under use_sim_time, /clock must still tick: else stop the car too (ClockWatch)."""
         self.recovery_liveliness.poll()
+        if self.recovery_liveliness.lost and not self.gate.recovery_silent:
+            self._on_recovery_liveliness(True)
         if self.clock_watch.check():
             self._stop_for_clock()
         if not (self.gate.recovering or self.gate.recovery_silent):

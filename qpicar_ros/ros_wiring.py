@@ -219,6 +219,7 @@ class LivelinessWatch:
         self.lost = False
         self.losses = 0  # times a publisher stopped asserting its liveliness
         self.heard = time.monotonic()  # wall time of the last message (from poll's subscription on)
+        self.lost_since = 0.0  # wall time `lost` last became true
 
     def poll(self) -> None:
         if self.subscription is not None:
@@ -243,6 +244,7 @@ class LivelinessWatch:
             lost = False
         if lost != self.lost:
             self.lost = lost
+            self.lost_since = time.monotonic() if lost else self.lost_since
             if self.on_change is not None:
                 self.on_change(lost)
 

@@ -115,3 +115,50 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
     assert spin_until(lambda: bool(watch.stopped), 2.0)
     assert "its publisher (the sim) is gone" in watch.stopped
     assert LIVELINESS_LEASE <= time.monotonic() - last[0] < 1.0  # the lease, not clock_timeout (2 s)
+
+
+# --- issue 22: the recovery's liveliness lost for less than a lease while not recovering is no silent recovery ---
+FAKE_RECOVERY = """
+import rclpy
+from std_msgs.msg import Bool
+from qpicar_ros.ros_wiring import LATCHED, with_lease
+rclpy.init()
+node = rclpy.create_node("fake_recovery")
+node.create_publisher(Bool, "recovery/active", with_lease(LATCHED)).publish(Bool(data=False))
+rclpy.spin(node)
+"""
+
+
+def test_a_short_recovery_liveliness_loss_outside_a_recovery_does_not_stop_the_car(ros_context, executor, spin_until,
+                                                                                   tmp_path):
+    import subprocess
+    import sys
+    import time
+    from types import SimpleNamespace
+
+    from qpicar_ros.ros_wiring import LIVELINESS_LEASE
+
+    agent = AgentNode(context=ros_context, parameter_overrides=[
+        Parameter("checkpoint", value=str(tmp_path / "agent.npz"))])
+    executor.add_node(agent)
+    # Its own process: a publisher in the agent's own DDS participant loses its liveliness 0.2 s after matching.
+    recovery = subprocess.Popen([sys.executable, "-c", FAKE_RECOVERY])
+    try:
+        watch = agent.recovery_liveliness
+        assert spin_until(lambda: watch.subscription is not None and watch.alive > 0, 60)
+        # A late assertion on a loaded machine: lost, and back within the lease. The agent drives on.
+        watch._changed(SimpleNamespace(alive_count=0, not_alive_count_change=1))
+        spin_until(lambda: False, LIVELINESS_LEASE / 2)
+        watch._changed(SimpleNamespace(alive_count=1, not_alive_count_change=0))
+        spin_until(lambda: False, 2 * LIVELINESS_LEASE)
+        assert not agent.gate.recovery_silent, agent.gate.trail
+        # Lost for good (kill -9 outside a recovery): silent a lease after the loss, the car stopped.
+        recovery.kill()
+        assert spin_until(lambda: watch.lost, 5.0)
+        t_lost = time.monotonic()
+        assert spin_until(lambda: agent.gate.recovery_silent, 2.0)
+        assert LIVELINESS_LEASE / 2 <= time.monotonic() - t_lost < 1.0
+        assert "no liveliness" in agent.gate.silent_reason
+    finally:
+        recovery.kill()
+        recovery.wait()
