@@ -18,10 +18,17 @@ def test_the_reward_parameter_reaches_the_core_and_the_headless_runner(tmp_path)
     assert AgentConfig().reward == "report_text"
     with pytest.raises(ValueError, match="reward"):
         AgentConfig(reward="nope")
+    near = (0, 1, 2, 2, 1)  # levels of the five state sensors
     for name in REWARDS:
         run = HeadlessRun({"agent": {"reward": name, "checkpoint": str(tmp_path / f"{name}.npz")},
                            "recovery": {"crash_log": str(tmp_path / f"{name}.csv")}})
-        assert run.agent.reward is REWARDS[name]
+        for action in range(3):
+            for crash in (False, True):
+                assert run.agent.reward(action, near, crash) == REWARDS[name](action, near, crash)
+    # task_forward reaches what the learner learns
+    run = HeadlessRun({"agent": {"reward": "task", "task_forward": 7.0, "checkpoint": str(tmp_path / "f.npz")},
+                       "recovery": {"crash_log": str(tmp_path / "f.csv")}})
+    assert run.agent.reward(1, near) == REWARDS["task"](1, near) + 6.5 and run.agent.reward(0, near) == 0.5
 
 
 def test_the_reward_parameter_reaches_the_gym_env():
