@@ -80,6 +80,9 @@ class AgentNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("agent", **kwargs)
+        # torch's import (1.5-2.5 s) only now: the node's DDS participant discovers the graph meanwhile, on its own
+        # threads, so the subscriptions below match sooner (the agent's start to its first command, issue 23).
+        one_torch_thread()
         config = declare_params(self, AgentConfig)
         node = declare_params(self, AgentNodeParams)
         self.car = node.car
@@ -349,13 +352,13 @@ def refuse_unwritable(checkpoint: str) -> None:
 
 
 def one_torch_thread() -> None:
-    """The node's process: torch computes on one thread. The network is 5-15-3, far below what torch splits over
-    threads, and a thread pool only contends with the graph's other processes for the cores."""
+    """The node's process (AgentNode makes it so): torch computes on one thread. The network is 5-15-3, far below
+    what torch splits over threads, and a thread pool only contends with the graph's other processes for the
+    cores."""
     import torch
 
     torch.set_num_threads(1)
 
 
 def main(args=None):
-    one_torch_thread()
     spin(AgentNode, args)

@@ -1,5 +1,5 @@
-"""A listener the experiment puts into a training graph's domain: sim clock, crashes, progress, and the driving
-(sim/odom poses, cmd_vel actions: qpicar_ros.driving_metrics.DrivingLog) for the metrics and pictures.
+"""A listener the experiment puts into a training graph's domain: sim clock (sim/odom's stamps), crashes, progress,
+and the driving (sim/odom poses, cmd_vel actions: qpicar_ros.driving_metrics.DrivingLog) for the metrics and pictures.
 
 It only subscribes, so it never takes part in the lockstep tick protocol
 (msg_notes/topics.md); the experiment reads its fields between spins.
@@ -10,8 +10,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from qpicar_ros.driving_metrics import DrivingLog
@@ -22,17 +20,18 @@ from qpicar_ros.messages import CrashEvent, Progress, decode_record
 class RunMonitorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("experiment_monitor", **kwargs)
-        self.sim_time = 0.0  # s, latest /clock
+        self.sim_time = 0.0  # s, the latest sim/odom's stamp: the tick's time
         self.crashes: list[CrashEvent] = []
         self.progress: Progress | None = None
         self.bad_messages = 0
         self.lockstep: dict[str, int] = {}  # the sim's timeout_ticks and stale_commands (its /diagnostics, 1 Hz)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
-        self.create_subscription(Clock, "/clock", self._on_clock, QoSProfile(depth=1))
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
         self.create_subscription(Float64MultiArray, PROGRESS_TOPIC, self._on_progress, 10)
         self.driving = DrivingLog()
         # The sim graph's commands are stamped (use_stamped_cmd_vel); a late one the sim drops is counted here too.
+        # sim/odom (every tick, stamped with the tick's time) is the clock too: a /clock reader more would cost
+        # the sim one more delivery per tick (issue 23).
         self.create_subscription(Odometry, ODOM_TOPIC, self._on_odom, 100)
         self.create_subscription(TwistStamped, CMD_VEL_TOPIC, self._on_cmd_vel, 100)
 
@@ -57,9 +56,6 @@ class RunMonitorNode(Node):
         return [f"{ns.rstrip('/')}/{name}" for name, ns in self.get_node_names_and_namespaces()
                 if name != self.get_name()]
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.sim_time = max(self.sim_time, msg.clock.sec + msg.clock.nanosec * 1e-9)
-
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name == "sim: world":
@@ -69,6 +65,7 @@ class RunMonitorNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.sim_time = max(self.sim_time, t)
         self.driving.pose(t, p.x, p.y, 2.0 * math.atan2(q.z, q.w))
 
     def _on_cmd_vel(self, msg: TwistStamped) -> None:

@@ -148,6 +148,10 @@ class SimNode(Node):
         self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
         self.visualisation = SimVisualisation(self, self.world.config, markers_max_rate)  # sim/markers, /tf
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
+        # Built once and refilled every tick: Odometry alone is a dozen nested messages to construct.
+        self._clock = ClockMsg()
+        self._odom = Odometry()
+        self._odom.header.frame_id, self._odom.child_frame_id = ODOM_FRAME, BASE_FRAME
 
     @staticmethod
     def _range_template(sonar, cfg: WorldConfig) -> Range:
@@ -261,7 +265,7 @@ class SimNode(Node):
         self.ticks += 1
         self.last_result = result
         self.tick_ns = ns = round(result.time * 1e9)
-        clock = ClockMsg()
+        clock = self._clock
         clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(clock)
         # The tick's identity is its stamp (state, cmd_vel); each reading carries the time it was captured
@@ -274,16 +278,15 @@ class SimNode(Node):
         self.set_pub.publish(self._set_encoder.encode(ns, captures))
         # Debug topics cost a message each per tick: only build them for a listener.
         if self.odom_pub.get_subscription_count():
-            self.odom_pub.publish(self._odometry(result, clock.clock))
+            self.odom_pub.publish(self._odometry(self._odom, result, clock.clock))
         if self.contact_pub.get_subscription_count():
             self.contact_pub.publish(Bool(data=result.contact))
         self.visualisation.publish(result, clock.clock)  # only for a listener, too
 
     @staticmethod
-    def _odometry(result: StepResult, stamp) -> Odometry:
-        odom = Odometry()
+    def _odometry(odom: Odometry, result: StepResult, stamp) -> Odometry:
+        """`odom` (frames set) filled with the tick's pose and twist."""
         odom.header.stamp = stamp
-        odom.header.frame_id, odom.child_frame_id = ODOM_FRAME, BASE_FRAME
         x, y, yaw = result.pose
         odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
         odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
