@@ -149,7 +149,7 @@ class SimNode(Node):
         self.visualisation = SimVisualisation(self, self.world.config, markers_max_rate)  # sim/markers, /tf
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
         # Built once and refilled every tick: Odometry alone is a dozen nested messages to construct.
-        self._clock = ClockMsg()
+        self._clock_msg = ClockMsg()  # not _clock: rclpy.Node's own clock
         self._odom = Odometry()
         self._odom.header.frame_id, self._odom.child_frame_id = ODOM_FRAME, BASE_FRAME
 
@@ -265,7 +265,7 @@ class SimNode(Node):
         self.ticks += 1
         self.last_result = result
         self.tick_ns = ns = round(result.time * 1e9)
-        clock = self._clock
+        clock = self._clock_msg
         clock.clock.sec, clock.clock.nanosec = divmod(ns, 1_000_000_000)
         self.clock_pub.publish(clock)
         # The tick's identity is its stamp (state, cmd_vel); each reading carries the time it was captured
