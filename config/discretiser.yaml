@@ -16,3 +16,4 @@ discretiser:
     clock_timeout: 2.0        # use_sim_time: /clock still for longer (wall s) is stopped: ERROR, car stopped
     stamp_tolerance: 5.0      # a Range stamped further than this from the clock is not used (msg_notes/faults.md)
     no_echo_timeout: 30.0     # a sonar reading only +inf for longer is flagged "stuck at no echo"
+    readings_from_set: false  # true: the readings from sonar/set, not the Range topics (the sim graph)

@@ -27,3 +27,4 @@ recovery:
     diagnostics_period: 1.0   # /diagnostics period (wall s): crash log, sonars, inputs
     stamp_tolerance: 5.0      # a Range stamped further than this from the clock is not used (msg_notes/faults.md)
     no_echo_timeout: 30.0     # a sonar reading only +inf for longer is flagged "stuck at no echo"
+    readings_from_set: false  # true: the readings from sonar/set, not the Range topics (the sim graph)

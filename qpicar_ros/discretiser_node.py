@@ -57,7 +57,8 @@ class DiscretiserNode(Node):
         self.state_pub = self.create_publisher(Int32MultiArray, STATE_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
         self.diagnostics = Diagnostics(self)
-        self.sonars = SonarFeed(self, self.input, SONAR_NAMES, self._now, self._publish_fresh_state)
+        self.sonars = SonarFeed(self, self.input, SONAR_NAMES, self._now, self._publish_fresh_state,
+                                config.readings_from_set)
         self.create_timer(config.stale_check_period, self._check_stale)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,

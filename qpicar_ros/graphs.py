@@ -40,7 +40,9 @@ def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
     # The sim is the clock source and stamps with its world time; everyone else runs on /clock. Commands are
     # TwistStamped with the tick they answer, so the lockstep sim takes exactly one per tick (command.py).
     stamped = {"use_stamped_cmd_vel": True}
-    sensing = {"use_sim_time": True, **stamped, "stale_timeout": LOCKSTEP_STALE_TIMEOUT}
+    # The sim's sonar/set carries the readings: the discretiser and recovery take them from there, one message a
+    # tick instead of seven (readings_from_set), and the sim sends a Range only to whoever subscribes it.
+    sensing = {"use_sim_time": True, **stamped, "stale_timeout": LOCKSTEP_STALE_TIMEOUT, "readings_from_set": True}
     agent = {"use_sim_time": True, **stamped} if learn else {"use_sim_time": True, **stamped, "learn": False}
     return (
         NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", **stamped}),

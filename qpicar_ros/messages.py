@@ -47,33 +47,49 @@ def decode_state(msg: Int32MultiArray) -> StateRecord:
 # sonar/set: the tick's stamp, then each sonar's capture stamp in layout order; NaN, NaN for a sonar not in the set.
 SONAR_SET_LABEL = ",".join(("tick_sec", "tick_nanosec", *(f"{n}_{part}" for n in SONAR_NAMES
                                                             for part in ("sec", "nanosec"))))
+# The sim's sets carry the readings too: after the stamps, the sonars' min_range and max_range, then each sonar's
+# range (NaN: no reading in the set). The sim graph's discretiser and recovery read them from here (one message a
+# tick instead of seven: readings_from_set); the Range topics stay the interface for everyone else.
+SONAR_SET_READINGS_LABEL = ",".join((SONAR_SET_LABEL, "min_range", "max_range", *(f"{n}_range" for n in SONAR_NAMES)))
 
 
 class SonarSetEncoder:
-    """Builds the `sonar/set` message of each tick (one reused message: the sim sends one per tick)."""
+    """Builds the `sonar/set` message of each tick (one reused message: the sim sends one per tick); with
+    `readings`, the layout that carries the readings too (SONAR_SET_READINGS_LABEL)."""
 
-    def __init__(self):
+    def __init__(self, readings: bool = False):
         self.msg = Float64MultiArray()
-        n = SONAR_SET_LABEL.count(",") + 1
-        self.msg.layout.dim = [MultiArrayDimension(label=SONAR_SET_LABEL, size=n, stride=n)]
+        label = SONAR_SET_READINGS_LABEL if readings else SONAR_SET_LABEL
+        n = label.count(",") + 1
+        self.msg.layout.dim = [MultiArrayDimension(label=label, size=n, stride=n)]
+        self.readings = readings
 
-    def encode(self, tick_ns: int, captures: Mapping[str, int | None]) -> Float64MultiArray:
+    def encode(self, tick_ns: int, captures: Mapping[str, int | None], readings: Mapping[str, float] | None = None,
+               range_limits: tuple[float, float] | None = None) -> Float64MultiArray:
         values = [*divmod(tick_ns, 1_000_000_000)]
         for name in SONAR_NAMES:
             c = captures.get(name)
             values += (math.nan, math.nan) if c is None else divmod(c, 1_000_000_000)
+        if self.readings:
+            values += [*range_limits, *(math.nan if captures.get(n) is None else readings[n] for n in SONAR_NAMES)]
         self.msg.data = [float(v) for v in values]
         return self.msg
 
 
 def decode_sonar_set(msg: Float64MultiArray) -> SonarSetStamps:
-    """The stamps of a `sonar/set` message; ValueError for another layout or a stamp that is not one."""
-    _check_layout(msg, SONAR_SET_LABEL)
+    """The stamps (and readings, where it carries them) of a `sonar/set` message; ValueError for another layout
+    or a stamp that is not one."""
+    with_readings = bool(msg.layout.dim) and msg.layout.dim[0].label == SONAR_SET_READINGS_LABEL
+    _check_layout(msg, SONAR_SET_READINGS_LABEL if with_readings else SONAR_SET_LABEL)
     d = list(msg.data)
     tick = _stamp_of(d[0], d[1])
     if tick is None:
         raise ValueError("sonar/set: the tick stamp is NaN")
-    return SonarSetStamps(tick, {name: _stamp_of(d[2 + 2 * i], d[3 + 2 * i]) for i, name in enumerate(SONAR_NAMES)})
+    captures = {name: _stamp_of(d[2 + 2 * i], d[3 + 2 * i]) for i, name in enumerate(SONAR_NAMES)}
+    if not with_readings:
+        return SonarSetStamps(tick, captures)
+    n = 2 + 2 * len(SONAR_NAMES)
+    return SonarSetStamps(tick, captures, dict(zip(SONAR_NAMES, d[n + 2:], strict=True)), (d[n], d[n + 1]))
 
 
 def _stamp_of(sec: float, nanosec: float) -> int | None:

@@ -43,6 +43,11 @@ class SonarTrustParams:
                                           "time) is flagged stuck", low=0.1, high=86400.0)
 
 
+def readings_from_set_field():
+    return params.field(False, "take the sonar readings from sonar/set (the sim's sets carry them; the sim graph sets "
+                        "true) instead of the Range topics: one message a tick instead of seven")
+
+
 # Under use_sim_time (discretiser, agent): above the sim's lockstep_timeout (0.5 s), by which a lockstep sim
 # waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness (ros_wiring.ClockWatch).
 def clock_timeout_field():
@@ -60,6 +65,7 @@ class DiscretiserParams:
                                              "(s, ROS time)", low=0.01, high=10.0)
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
     clock_timeout: float = clock_timeout_field()
+    readings_from_set: bool = readings_from_set_field()
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
@@ -73,6 +79,7 @@ class RecoveryParams:
                                         "this, s", low=0.01, high=60.0)
     crash_log: str = params.field("", "crash-log CSV path; empty: <user data dir>/crash_log.csv")
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
+    readings_from_set: bool = readings_from_set_field()
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)

@@ -40,6 +40,10 @@ class SonarSetStamps:
 
     tick_ns: int
     captures: Mapping[str, int | None]
+    # A set that carries its readings too (the sim's): each sonar's range (NaN where it has no reading) and the
+    # sonars' shared [min_range, max_range] (m); None for a set of stamps only (the hardware node's).
+    readings: Mapping[str, float] | None = None
+    range_limits: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ class RecoveryNode(Node):
         self.active_pub = self.create_publisher(Bool, RECOVERY_ACTIVE_TOPIC, with_lease(LATCHED))
         self.end_pub = self.create_publisher(Float64MultiArray, RECOVERY_END_TOPIC, 10)
         self.commands = CommandPublisher(self, config.cmd_vel.use_stamped_cmd_vel)
-        self.sonars = SonarFeed(self, self.input, RECOVERY_SENSORS, self._now, self._tick)
+        self.sonars = SonarFeed(self, self.input, RECOVERY_SENSORS, self._now, self._tick, config.readings_from_set)
         self.diagnostics = Diagnostics(self)
         # A wall timer: a stalled /clock must not silence the diagnostics that would say so.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,

@@ -154,11 +154,17 @@ class SonarSetSubscription:
 
 class SonarFeed:
     """A node's sonars `names` and `sonar/set` into its SonarInput (take_range, take_sonar_set), each message
-    on the node's clock `now()`; after each, `on_input(now)`: the node takes a fresh set if one is complete."""
+    on the node's clock `now()`; after each, `on_input(now)`: the node takes a fresh set if one is complete.
 
-    def __init__(self, node, sonar_input, names, now, on_input):
+    `from_set` (the readings_from_set parameter): no Range subscriptions; each `sonar/set` brings its readings
+    (the sim's layout, messages.SONAR_SET_READINGS_LABEL), fed as the headless loop feeds them (tick.ControlTick.
+    sense): each reading at its capture stamp, then the set. One message a tick instead of seven, and the sim
+    builds no Range nobody reads. A set without readings is counted `malformed` and not used."""
+
+    def __init__(self, node, sonar_input, names, now, on_input, from_set: bool = False):
         self.node, self.input, self.now, self.on_input = node, sonar_input, now, on_input
-        self.ranges = sonar_subscriptions(node, names, self._on_range)
+        self.names, self.from_set = tuple(names), from_set
+        self.ranges = [] if from_set else sonar_subscriptions(node, names, self._on_range)
         self.sets = SonarSetSubscription(node, self._on_set)
 
     def _on_range(self, name: str, msg: Range) -> None:
@@ -168,6 +174,17 @@ class SonarFeed:
 
     def _on_set(self, stamps) -> None:
         now = self.now()
+        if self.from_set:
+            if stamps.readings is None:
+                self.sets.malformed += 1
+                warn_throttled(self.node, "sonar_set_no_readings", f"{SONAR_SET_TOPIC}: no readings in it (readings_"
+                               f"from_set:=true needs the sim's sets); {self.sets.malformed} so far, not used")
+                return
+            low, high = stamps.range_limits
+            for name in self.names:
+                stamp = stamps.captures[name]
+                if stamp is not None:
+                    take_reading(self.node, self.input, name, stamps.readings[name], low, high, stamp, now)
         take_sonar_set(self.node, self.input, stamps, now)
         self.on_input(now)
 
@@ -339,10 +356,17 @@ def take_range(node, sonar_input, name: str, msg: Range, now: float) -> bool:
         warn_throttled(node, "range_refused", f"{topic}: reading refused, not this sonar's: {problem}; "
                        f"{sonar_input.health[name].refused} so far")
         return False
+    return take_reading(node, sonar_input, name, msg.range, msg.min_range, msg.max_range, stamp_ns(msg), now)
+
+
+def take_reading(node, sonar_input, name: str, value: float, min_range: float, max_range: float, stamp: int,
+                 now: float) -> bool:
+    """Feed one reading of sonar `name` (a Range's, or one a `sonar/set` carries) to a SonarInput; log what is not
+    used (throttled)."""
+    topic = SONAR_BY_NAME[name].topic
     health = sonar_input.health[name]
     before = (health.bad_stamps, health.unstamped, health.invalid)
-    stamp = stamp_ns(msg)
-    used = sonar_input.reading(name, msg.range, msg.min_range, msg.max_range, stamp, now)
+    used = sonar_input.reading(name, value, min_range, max_range, stamp, now)
     if health.bad_stamps != before[0]:
         warn_throttled(node, "range_stamp", f"{topic}: stamp {stamp * 1e-9:.3f} s is more than "
                        f"{sonar_input.stamp_tolerance_ns * 1e-9:g} s from the clock ({now:.3f} s): not used; "
@@ -351,8 +375,8 @@ def take_range(node, sonar_input, name: str, msg: Range, now: float) -> bool:
         warn_throttled(node, "range_unstamped", f"{topic}: unstamped reading (stamp 0), dated by its receive time; "
                        f"{health.unstamped} so far")
     elif health.invalid != before[2]:
-        warn_throttled(node, "range_invalid", f"{topic}: invalid reading {msg.range} (valid: [{msg.min_range}, "
-                       f"{msg.max_range}] or +-inf); {health.invalid} so far, not used")
+        warn_throttled(node, "range_invalid", f"{topic}: invalid reading {value} (valid: [{min_range}, "
+                       f"{max_range}] or +-inf); {health.invalid} so far, not used")
     return used
 
 

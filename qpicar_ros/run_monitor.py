@@ -13,7 +13,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from qpicar_ros.driving_metrics import DrivingLog
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_BY_NAME, STATE_TOPIC
+from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_SET_TOPIC, STATE_TOPIC
 from qpicar_ros.messages import CrashEvent, Progress, decode_record
 
 
@@ -45,11 +45,11 @@ class RunMonitorNode(Node):
     def listeners_ready(self, nodes: int) -> bool:
         """True once `nodes` nodes (discretiser, recovery, agent) listen on the graph's topics.
 
-        Discovery counts: the agent subscribes `state`, the discretiser and recovery the front sonar,
+        Discovery counts: the agent subscribes `state`, the discretiser and recovery `sonar/set`,
         and all of them publish `cmd_vel` (the discretiser's stale stop, the recovery, the agent).
         """
         return (self.count_publishers(CMD_VEL_TOPIC) >= nodes and self.count_subscribers(STATE_TOPIC) >= 1
-                and self.count_subscribers(SONAR_BY_NAME["front"].topic) >= 2)
+                and self.count_subscribers(SONAR_SET_TOPIC) >= 2)
 
     def foreign_nodes(self) -> list[str]:
         """Names of the other nodes in this domain (before a graph starts: someone else's)."""

@@ -13,6 +13,7 @@ The node is the clock source: it never uses sim time itself, and stamps everythi
 import math
 import os
 
+import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -143,11 +144,13 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", with_lease(CLOCK_QOS))
         self.range_pubs = [self.create_publisher(Range, s.topic, SENSOR_QOS) for s in SONARS]
         self.set_pub = self.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, SENSOR_QOS)
-        self._set_encoder = SonarSetEncoder()
+        self._set_encoder = SonarSetEncoder(readings=True)  # the readings too: readings_from_set
         self.odom_pub = self.create_publisher(Odometry, ODOM_TOPIC, SENSOR_QOS)
         self.contact_pub = self.create_publisher(Bool, CONTACT_TOPIC, SENSOR_QOS)
         self.visualisation = SimVisualisation(self, self.world.config, markers_max_rate)  # sim/markers, /tf
         self._ranges = [self._range_template(s, self.world.config) for s in SONARS]
+        # float32, as a Range delivers them (its fields are float32): the set's readings are the Ranges' values.
+        self._range_limits = tuple(float(np.float32(v)) for v in (self._ranges[0].min_range, self._ranges[0].max_range))
         # Built once and refilled every tick: Odometry alone is a dozen nested messages to construct.
         self._clock_msg = ClockMsg()  # not _clock: rclpy.Node's own clock
         self._odom = Odometry()
@@ -271,11 +274,17 @@ class SimNode(Node):
         # The tick's identity is its stamp (state, cmd_vel); each reading carries the time it was captured
         # (the board's round robin, msg_notes/topics.md "Capture times"), in ns as the headless loop takes it.
         captures = capture_stamps(result.capture_times)
+        readings = {}
         for sonar, msg, pub in zip(SONARS, self._ranges, self.range_pubs, strict=True):
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(captures[sonar.name], 1_000_000_000)
-            msg.range = result.readings[sonar.name]
-            pub.publish(msg)
-        self.set_pub.publish(self._set_encoder.encode(ns, captures))
+            # The set carries each reading as its Range does (float32), so both paths see the same value. A Range
+            # nobody subscribes is not sent: the sim graph's nodes read sonar/set (readings_from_set), and a
+            # recorder, RViz or `ros2 topic echo` subscribing gets every tick's from then on.
+            readings[sonar.name] = value = float(np.float32(result.readings[sonar.name]))
+            if pub.get_subscription_count():
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(captures[sonar.name], 1_000_000_000)
+                msg.range = value
+                pub.publish(msg)
+        self.set_pub.publish(self._set_encoder.encode(ns, captures, readings, self._range_limits))
         # Debug topics cost a message each per tick: only build them for a listener.
         if self.odom_pub.get_subscription_count():
             self.odom_pub.publish(self._odometry(self._odom, result, clock.clock))

@@ -66,10 +66,12 @@ class SonarRig(Node):
             msg.header.frame_id = SONAR_BY_NAME[name].frame_id
             self.range_pubs[name].publish(msg)
 
-    def publish_set(self, t: float, stamps: dict) -> None:
-        """The `sonar/set` of the tick stamped `t`: each sonar's reading in it is the one stamped stamps[name]."""
-        self.set_pub.publish(SonarSetEncoder().encode(round(t * 1e9), {
-            name: round(stamp * 1e9) for name, stamp in stamps.items()}))
+    def publish_set(self, t: float, stamps: dict, ranges: dict | None = None) -> None:
+        """The `sonar/set` of the tick stamped `t`: each sonar's reading in it is the one stamped stamps[name];
+        with `ranges`, the set carries those readings too (the sim's layout)."""
+        encoder = SonarSetEncoder(readings=ranges is not None)
+        captures = {name: round(stamp * 1e9) for name, stamp in stamps.items()}
+        self.set_pub.publish(encoder.encode(round(t * 1e9), captures, ranges, (SONAR_MIN_RANGE, SONAR_MAX_RANGE)))
 
     def connected(self, *topics, sonars=SONAR_NAMES) -> bool:
         """The `sonars` publishers have a subscriber, and every one of `topics` a publisher."""

@@ -174,6 +174,31 @@ def test_bad_thresholds_refuse_to_start(ros_context):
         DiscretiserNode(context=ros_context, parameter_overrides=[Parameter("crash_distance", value=0.25)])
 
 
+def test_readings_from_set_take_the_state_from_sonar_set_alone(ros_context, executor, spin_until):
+    """readings_from_set:=true (the sim graph): no Range subscriptions; a sonar/set with its readings makes the
+    state the six Ranges of the first test make; a set of stamps only is counted malformed, no state."""
+    node = DiscretiserNode(context=ros_context, parameter_overrides=[
+        *SIM_TIME, Parameter("readings_from_set", value=True)])
+    rig = SonarRig(ros_context)
+    executor.add_node(node)
+    executor.add_node(rig)
+    assert spin_until(lambda: rig.set_pub.get_subscription_count() == 1 and rig.count_publishers(STATE_TOPIC) == 1)
+    assert not any(p.get_subscription_count() for p in rig.range_pubs.values())
+    ranges = {"left_diag": 0.25, "front": 0.12, "right_diag": 0.19, "left": math.inf, "right": -math.inf,
+              "rear": 0.5}
+    rig.publish_clock(3.25)
+    rig.publish_set(3.25, dict.fromkeys(ranges, 3.25), ranges)
+    assert spin_until(lambda: len(rig.states) == 1)
+    record = decode_state(rig.states[-1])
+    assert (record.levels, record.crash, record.stamp_sec, record.stamp_nanosec) == ((1, -1, 0, 2, -1), True, 3,
+                                                                                      250_000_000)
+    sets = handled(node, SONAR_SET_TOPIC)
+    rig.publish_clock(3.5)
+    rig.publish_set(3.5, dict.fromkeys(ranges, 3.5))  # stamps only
+    assert spin_until(lambda: sets.count == 1)
+    assert node.sonars.sets.malformed == 1 and len(rig.states) == 1
+
+
 def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(graph, spin_until):
     from std_msgs.msg import Float64MultiArray
 

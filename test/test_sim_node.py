@@ -108,6 +108,27 @@ def test_publishes_well_formed_ranges_on_all_six_topics(graph, spin_until):
     assert all(s == stamps[0] for s in stamps)
 
 
+def test_each_sonar_set_carries_the_readings_its_ranges_carry_and_a_range_goes_only_to_a_subscriber(
+        ros_context, executor, graph, spin_until):
+    """readings_from_set: the sim graph's discretiser and recovery read the readings from sonar/set, so they must be
+    the Ranges' values exactly (float32); a Range topic nobody subscribes is not sent (issue 23: the sim's cost)."""
+    sim, probe = graph(mode="lockstep", lockstep_timeout=30.0, profile="car")
+    for _ in range(3):
+        command_one_tick(sim, probe, spin_until, 0.2, 0.3)
+    assert spin_until(lambda: len(probe.sets) >= 4 and all(len(v) >= 4 for v in probe.ranges.values()))
+    for k, s in enumerate(probe.sets[:4]):
+        assert s.range_limits == (probe.ranges["front"][k].min_range, probe.ranges["front"][k].max_range)
+        for name, msgs in probe.ranges.items():
+            assert s.readings[name] == msgs[k].range and s.captures[name] == stamp_ns(msgs[k])
+    probe.destroy_subscription(next(sub for sub in probe.subscriptions if sub.topic_name == "/sonar/rear"))
+    assert spin_until(lambda: sim.count_subscribers("sonar/rear") == 0)
+    publishes = {p.topic_name: 0 for p in sim.range_pubs}
+    for pub in sim.range_pubs:
+        pub.publish = lambda msg, t=pub.topic_name: publishes.__setitem__(t, publishes[t] + 1)
+    command_one_tick(sim, probe, spin_until, 0.2, 0.0)
+    assert publishes == {**dict.fromkeys(publishes, 1), "/sonar/rear": 0}
+
+
 def test_clock_advances_in_realtime_mode(graph, spin_until):
     sim, probe = graph(mode="realtime", real_time_factor=50.0)
     assert spin_until(lambda: len(probe.clocks) >= 5)
