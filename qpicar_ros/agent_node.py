@@ -80,9 +80,7 @@ class AgentNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("agent", **kwargs)
-        # torch's import (1.5-2.5 s) only now: the node's DDS participant discovers the graph meanwhile, on its own
-        # threads, so the subscriptions below match sooner (the agent's start to its first command, issue 23).
-        one_torch_thread()
+        one_torch_thread()  # after super().__init__: DDS discovery runs during the import
         config = declare_params(self, AgentConfig)
         node = declare_params(self, AgentNodeParams)
         self.car = node.car
@@ -354,7 +352,8 @@ def refuse_unwritable(checkpoint: str) -> None:
 def one_torch_thread() -> None:
     """The node's process (AgentNode makes it so): torch computes on one thread. The network is 5-15-3, far below
     what torch splits over threads, and a thread pool only contends with the graph's other processes for the
-    cores."""
+    cores. Imported once the node exists (1.5-2.5 s): its DDS participant discovers the graph meanwhile on its
+    own threads, so its subscriptions match sooner (the agent's start to its first command, issue 23)."""
     import torch
 
     torch.set_num_threads(1)
