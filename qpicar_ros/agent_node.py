@@ -76,8 +76,9 @@ class AgentNode(Node):
     PARAMETERS = (AgentConfig, AgentNodeParams)
 
     def __init__(self, **kwargs):
+        # A DQN's torch (1.5-2.5 s to import, one thread: AgentCore) loads in load_or_create, after the node exists:
+        # its DDS participant discovers the graph meanwhile on its own threads (the first command, issue 23).
         super().__init__("agent", **kwargs)
-        one_torch_thread()  # after super().__init__: DDS discovery runs during the import
         config = declare_params(self, AgentConfig)
         node = declare_params(self, AgentNodeParams)
         self.car = node.car
@@ -339,16 +340,6 @@ class AgentNode(Node):
             self.curves.close()
             self.lock.release()
         super().destroy_node()
-
-
-def one_torch_thread() -> None:
-    """The node's process (AgentNode makes it so): torch computes on one thread. The network is 5-15-3, far below
-    what torch splits over threads, and a thread pool only contends with the graph's other processes for the
-    cores. Imported once the node exists (1.5-2.5 s): its DDS participant discovers the graph meanwhile on its
-    own threads, so its subscriptions match sooner (the agent's start to its first command, issue 23)."""
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def main(args=None):

@@ -17,6 +17,7 @@
   is named in one line and the exit code is 1, so the launch that ran the node does not report success.
 """
 import ctypes
+import functools
 import os
 import signal
 import sys
@@ -183,3 +184,18 @@ def one_line(err: BaseException) -> str:
 
 def _name(node_class) -> str:
     return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] not in ("", "-c") else node_class.__name__
+
+
+def quiet_at_shutdown(callback):
+    """A node's callback (a method) whose ROS calls race the context's shutdown ends quietly. Ctrl-C shuts the
+    context down on rclpy's signal thread, possibly while a callback publishes ("publisher's context is invalid",
+    which the EventsExecutor printed as a FATAL callback exception while the sim stopped) or counts publishers.
+    With the context still up it is a real error and raises."""
+    @functools.wraps(callback)
+    def guarded(node, *args):
+        try:
+            return callback(node, *args)
+        except _rclpy.RCLError:
+            if node.context.ok():
+                raise
+    return guarded

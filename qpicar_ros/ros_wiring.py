@@ -5,12 +5,10 @@
 Nodes import this module, never each other: what two nodes both need lives here
 (ROS) or in the ROS-free core.
 """
-import functools
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Range
@@ -318,21 +316,6 @@ def diagnostic_status(name: str, level, message: str, values: dict, hardware_id:
     """One /diagnostics entry; every value is sent as its str()."""
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-
-
-def quiet_at_shutdown(callback):
-    """A node's callback (a method) whose ROS calls race the context's shutdown ends quietly. Ctrl-C shuts the
-    context down on rclpy's signal thread, possibly while a callback publishes ("publisher's context is invalid",
-    which the EventsExecutor printed as a FATAL callback exception while the sim stopped) or counts publishers.
-    With the context still up it is a real error and raises."""
-    @functools.wraps(callback)
-    def guarded(node, *args):
-        try:
-            return callback(node, *args)
-        except _rclpy.RCLError:
-            if node.context.ok():
-                raise
-    return guarded
 
 
 class Diagnostics:

@@ -37,7 +37,7 @@ from qpicar_ros import launcher, ros_env  # noqa: E402
 from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
 from qpicar_ros.node_params import RELIABILITIES  # noqa: E402
-from sim_bridge.reports.readme_results import RECORDING_TARGET, graph_cpu  # noqa: E402
+from sim_bridge.reports.readme_bench import RECORDING_TARGET, graph_cpu  # noqa: E402
 from sim_bridge.reports.stats import bootstrap_ci  # noqa: E402
 
 # The sim's own: one message a tick each (cmd_vel is not: a tick the commander missed advances on a timeout).

@@ -30,7 +30,7 @@ from std_srvs.srv import Trigger
 from qpicar_ros.graphs import RECORDER
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.messages import SonarSetEncoder, stamp_ns
-from qpicar_ros.node_runner import spin
+from qpicar_ros.node_runner import quiet_at_shutdown, spin
 from qpicar_ros.ros_wiring import (
     CLOCK_QOS,
     CLOCK_TOPIC,
@@ -41,7 +41,6 @@ from qpicar_ros.ros_wiring import (
     declare_params,
     diagnostic_status,
     publishers_status,
-    quiet_at_shutdown,
     with_lease,
 )
 from qpicar_ros.sonar_input import capture_stamps
