@@ -102,11 +102,12 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
         return []
     bar, forward_bar = (reactive["summary"][k]["mean"] for k in ("seconds_per_crash", "forward_share"))
     lines = ["", "The online budget: at most 75 simulated minutes per training seed through the agent's own code "
-             "(`qpicar sweep --file docs/results/online/online.yaml`), each seed's final policy evaluated as above; "
+             "(`qpicar sweep --file docs/results/online/online.yaml`, and `forward.yaml` for the last row), each "
+             "seed's final policy evaluated as above; "
              "mean ± half-width [95 % CI] over the training seeds of each seed's mean over the evaluation seeds:", "",
              "| learner | training seeds | seconds per crash | forward share | the online bar: lower bound above "
              "reactive's mean, forward share at least reactive's |", "|---|---|---|---|---|"]
-    chosen = _task_forward(online_dir / "online.yaml").get(CHOSEN)
+    chosen = _task_forward(online_dir / "forward.yaml").get(CHOSEN)
     for name, label in ONLINE_LABELS.items():
         over = _over_seeds(evals, name)
         if over is not None:
