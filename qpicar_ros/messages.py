@@ -1,4 +1,4 @@
-"""Encoding of the project's records (qpicar_ros/records.py) in standard messages (see msg_notes/topics.md).
+"""Encoding of the project's records (qpicar_ros/message_records.py) in standard messages (see msg_notes/topics.md).
 
 Without a custom interface package (it cannot be built on the pip route), the
 state, crash and progress records travel as std_msgs multi-arrays whose one
@@ -11,9 +11,9 @@ from dataclasses import astuple, fields
 
 from std_msgs.msg import Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
-# The records themselves live in qpicar_ros.records (no ROS); re-exported for callers of messages.
+# The records themselves live in qpicar_ros.message_records (no ROS); re-exported for callers of messages.
 from qpicar_ros.layout import SONAR_NAMES, STATE_SENSORS
-from qpicar_ros.records import CrashEvent, Progress, RecoveryEnd, SonarSetStamps, StateRecord
+from qpicar_ros.message_records import CrashEvent, Progress, RecoveryEnd, SonarSetStamps, StateRecord
 
 __all__ = ["CrashEvent", "Progress", "RecoveryEnd", "SonarSetStamps", "StateRecord", "SonarSetEncoder",
            "decode_record", "decode_sonar_set", "decode_state", "encode_record", "encode_state", "stamp_ns"]

@@ -24,7 +24,7 @@ import numpy as np
 from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds, is_crash
-from qpicar_ros.records import CrashEvent
+from qpicar_ros.message_records import CrashEvent
 
 STOP = (0.0, 0.0)
 # Tick times are sums of floats (0.1 + 0.1 + ...): a phase that should end at

@@ -26,8 +26,8 @@ from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.discretise import Thresholds, is_crash, levels
 from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.observation import RangeLineup
+from qpicar_ros.message_records import CrashEvent, RecoveryEnd, StateRecord
 from qpicar_ros.rate_guard import RateGuard
-from qpicar_ros.records import CrashEvent, RecoveryEnd, StateRecord
 from qpicar_ros.recovery import STOP, RecoveryController, RecoveryStep
 from qpicar_ros.recovery_gate import RecoveryGate
 from qpicar_ros.sonar_input import SonarInput, capture_stamps, valid_range

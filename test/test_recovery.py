@@ -10,7 +10,7 @@ import pytest
 
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import HEADER, MAGIC, CrashLogError, CrashLogWriter, read_crash_log
-from qpicar_ros.records import CrashEvent
+from qpicar_ros.message_records import CrashEvent
 from qpicar_ros.recovery import STOP, RecoveryConfig, RecoveryController
 
 PERIOD = 0.1

@@ -11,7 +11,7 @@ CORE_MODULES = (
     "sim_bridge.world", "sim_bridge.world_config", "sim_bridge.fidelity_models", "sim_bridge.sonar",
     "sim_bridge.headless", "sim_bridge.gym_env", "sim_bridge.calibration",
     "sim_bridge.calibration_drive",
-    "qpicar_ros.records", "qpicar_ros.layout", "qpicar_ros.car_model", "qpicar_ros.discretise",
+    "qpicar_ros.message_records", "qpicar_ros.layout", "qpicar_ros.car_model", "qpicar_ros.discretise",
     "qpicar_ros.sonar_input", "qpicar_ros.recovery", "qpicar_ros.recovery_gate", "qpicar_ros.crashlog",
     "qpicar_ros.crash_stats", "qpicar_ros.paths", "qpicar_ros.atomic_io", "qpicar_ros.graphs", "qpicar_ros.tick",
     "qpicar_ros.params", "qpicar_ros.node_params", "sim_bridge.sim_params",
