@@ -8,8 +8,8 @@ PACKAGE = "qpicar_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", "sim_bridge",
-              "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.reports", "sim_bridge.sweep"],
+    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", f"{PACKAGE}.recording",
+              "sim_bridge", "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.reports", "sim_bridge.sweep"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

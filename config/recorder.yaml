@@ -1,4 +1,4 @@
-# The recorder node (qpicar_ros/recorder_node.py; `qpicar launch ... record:=true` adds it to a graph).
+# The recorder node (qpicar_ros/recording/recorder_node.py; `qpicar launch ... record:=true` adds it to a graph).
 recorder:
   ros__parameters:
     output: ""          # MCAP file; empty: <data dir>/recordings/<date-time>.mcap (never overwritten)

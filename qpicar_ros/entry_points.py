@@ -15,7 +15,7 @@ NODE_MODULES = {
     "recovery": "qpicar_ros.recovery_node",
     "agent": "qpicar_ros.agent_node",
     "hardware": "qpicar_ros.hardware_node",
-    "recorder": "qpicar_ros.recorder_node",
+    "recorder": "qpicar_ros.recording.recorder_node",
 }
 
 

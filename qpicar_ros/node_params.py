@@ -12,7 +12,7 @@ from qpicar_ros.discretise import Thresholds
 from qpicar_ros.executors import EXECUTORS
 from qpicar_ros.recovery import RecoveryConfig
 
-# The recorder's subscriptions (qpicar_ros/topic_recorder.py): the publishers' reliability (the default, as
+# The recorder's subscriptions (qpicar_ros/recording/subscriber.py): the publishers' reliability (the default, as
 # ros2 bag record), or best-effort.
 RELIABILITIES = ("match", "best_effort")
 
@@ -107,7 +107,7 @@ class AgentNodeParams:
 
 @dataclass(frozen=True)
 class RecorderParams:
-    """The recorder node (qpicar_ros/recorder_node.py); compression names as qpicar_ros.recording.COMPRESSIONS."""
+    """The recorder node (qpicar_ros/recording/recorder_node.py); compression names as recording.writer.COMPRESSIONS."""
 
     output: str = params.field("", "MCAP file to write (empty: <data dir>/recordings/<date-time>.mcap)")
     overwrite: bool = params.field(False, "replace the output if it exists")

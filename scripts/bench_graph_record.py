@@ -121,7 +121,7 @@ def recording_counts(path: Path) -> dict[str, int]:
 def recorded_window(observer: Observer, seconds: float, pids: dict[str, int], out: Path, env: dict,
                     reliability: str) -> dict:
     """One window with the recorder node running (started before, stopped after it); its recording checked."""
-    recorder = subprocess.Popen([sys.executable, "-m", "qpicar_ros.recorder_node", "--ros-args", "-p",
+    recorder = subprocess.Popen([sys.executable, "-m", "qpicar_ros.recording.recorder_node", "--ros-args", "-p",
                                  f"output:={out}", "-p", f"reliability:={reliability}"],
                                 env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from sim_bridge.fidelity import CAR
-from sim_bridge.reports.recorded_run import RecordingError, _seconds, _topic, open_reader
+from sim_bridge.reports.recording_reader import RecordingError, _seconds, _topic, open_reader
 
 DETECTABLE_FLOOR = 0.40  # m: both neighbours at least this far, a short echo (<= 0.30 m) is always detected
 SPURIOUS_DROP = 0.10  # m: a spurious reading is at least this far below both neighbours ...

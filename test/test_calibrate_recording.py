@@ -13,8 +13,8 @@ from sim_from_files import sim_node_from
 
 from qpicar_ros.cli import main as qpicar
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
-from qpicar_ros.recording import McapRecording
-from qpicar_ros.topic_recorder import TopicRecorder
+from qpicar_ros.recording.subscriber import TopicRecorder
+from qpicar_ros.recording.writer import McapRecording
 from sim_bridge.calibrate_recording import SonarRecording, estimate, profile_yaml, read_sonars, spurious_runs
 from sim_bridge.fidelity import CAR
 from sim_bridge.sim_node import SENSOR_QOS, SimNode

@@ -15,7 +15,7 @@ from qpicar_ros.agent_node import AgentNode
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretiser_node import DiscretiserNode
 from qpicar_ros.hardware_node import HardwareNode
-from qpicar_ros.recorder_node import RecorderNode
+from qpicar_ros.recording.recorder_node import RecorderNode
 from qpicar_ros.recovery_node import RecoveryNode
 from sim_bridge.sim_node import SimNode
 

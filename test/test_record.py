@@ -25,8 +25,8 @@ from qpicar_ros.cli import main as qpicar
 from qpicar_ros.commands.topics import resolve_topic
 from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.msgdefs import DELIMITER, full_definition
-from qpicar_ros.recording import McapRecording
-from qpicar_ros.topic_recorder import TAKE_PERIOD, TopicRecorder
+from qpicar_ros.recording.subscriber import TAKE_PERIOD, TopicRecorder
+from qpicar_ros.recording.writer import McapRecording
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 
 TICKS = 25
@@ -209,7 +209,7 @@ def test_qpicar_record_stops_on_sigint_with_a_complete_file(ros_context, executo
 
 
 def test_recorder_node_writes_its_file_when_destroyed(ros_context, executor, spin_until, tmp_path):
-    from qpicar_ros.recorder_node import RecorderNode
+    from qpicar_ros.recording.recorder_node import RecorderNode
 
     path = tmp_path / "node.mcap"
     sim = SimNode(context=ros_context, parameter_overrides=[Parameter("real_time_factor", value=8.0)])

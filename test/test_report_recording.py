@@ -11,9 +11,9 @@ from visualization_msgs.msg import MarkerArray
 from qpicar_ros.cli import main as qpicar
 from qpicar_ros.messages import CrashEvent, encode_record
 from qpicar_ros.msgdefs import full_definition
-from qpicar_ros.recording import McapRecording
+from qpicar_ros.recording.writer import McapRecording
 from sim_bridge.markers import scene_markers
-from sim_bridge.reports.recorded_run import read_run
+from sim_bridge.reports.recording_reader import read_run
 from sim_bridge.visualisation import to_marker
 from sim_bridge.world import WorldConfig
 

@@ -16,8 +16,8 @@ from rclpy.executors import ExternalShutdownException
 
 from qpicar_ros.commands.topics import probe_node, resolve_topic
 from qpicar_ros.node_params import RELIABILITIES
-from qpicar_ros.recording import COMPRESSIONS, McapRecording
-from qpicar_ros.topic_recorder import TopicRecorder, losses
+from qpicar_ros.recording.subscriber import TopicRecorder, losses
+from qpicar_ros.recording.writer import COMPRESSIONS, McapRecording
 
 
 def register(subparsers) -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 from qpicar_ros.atomic_io import atomic_write_bytes
 from sim_bridge.calibrate_recording import SETTLE, estimate, profile_yaml, read_sonars
 from sim_bridge.fidelity import CAR
-from sim_bridge.reports.recorded_run import RecordingError
+from sim_bridge.reports.recording_reader import RecordingError
 
 
 def register(subparsers) -> None:

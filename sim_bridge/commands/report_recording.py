@@ -2,7 +2,7 @@
 import sys
 from pathlib import Path
 
-from sim_bridge.reports.recorded_run import RecordingError, read_run
+from sim_bridge.reports.recording_reader import RecordingError, read_run
 
 
 def report_recording(path: Path, plot_dir: Path | None, overwrite: bool) -> int:

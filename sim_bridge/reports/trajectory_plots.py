@@ -34,7 +34,7 @@ class Arena:
 
 
 def _draw_arena(ax, arena: Arena | None) -> None:
-    # matplotlib is imported where a figure is drawn, not with this module: recorded_run, and so every qpicar
+    # matplotlib is imported where a figure is drawn, not with this module: recording_reader, and so every qpicar
     # command, imports it (1 s each).
     from matplotlib.patches import Circle
 

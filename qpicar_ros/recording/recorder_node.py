@@ -15,9 +15,9 @@ from rclpy.node import Node
 from qpicar_ros.node_params import RecorderParams
 from qpicar_ros.node_runner import spin
 from qpicar_ros.paths import user_data_dir
-from qpicar_ros.recording import McapRecording
+from qpicar_ros.recording.subscriber import TopicRecorder, losses
+from qpicar_ros.recording.writer import McapRecording
 from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
-from qpicar_ros.topic_recorder import TopicRecorder, losses
 
 DIAGNOSTICS_PERIOD = 1.0  # wall s
 

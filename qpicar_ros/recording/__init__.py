@@ -1,0 +1,8 @@
+"""Recording topics to MCAP, on the car or beside a graph: the writer, the live-topic subscriber and the node.
+
+writer.py         McapRecording: CDR messages into an MCAP file rosbag2 reads (no ROS)
+subscriber.py     TopicRecorder: raw subscriptions on an rclpy node, taken in batches into the writer
+recorder_node.py  the recorder node (`ros2 run qpicar_ros recorder`); `qpicar record` (commands/record.py) is its CLI
+
+Reading a recording back is the lab's: sim_bridge/reports/recording_reader.py.
+"""
