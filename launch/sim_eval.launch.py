@@ -1,12 +1,32 @@
-"""Greedy evaluation of the agent's saved policy in the simulator (agent.learn:=false).
+"""Greedy evaluation of the agent's saved policy in the simulator: sim, discretiser, recovery, agent (learn false).
 
-    ros2 launch qpicar_ros sim_eval.launch.py [namespace:=/car1] [node.param:=value ...] [param:=value ...]
+    ros2 launch qpicar_ros sim_eval.launch.py [checkpoint:=FILE] [namespace:=/car1] [seed:=1] [node.param:=value ...]
 
-The graph is defined once, in qpicar_ros/graphs.py ("eval"), shared with `qpicar launch eval`;
---show-args lists the arguments (qpicar_ros/launch_files.py), and an unknown one is refused.
+Each node starts with its config/<node>.yaml, then what graph "eval" of qpicar_ros/graphs.py gives it (the same
+graph as `qpicar launch eval`: the agent's learn is false), then the command line's. Every parameter a node
+declares is an argument too (--show-args lists them all), and an unknown one is refused (qpicar_ros/launch_files.py).
 """
-from qpicar_ros.launch_files import launch_description
+from functools import partial
+
+from launch.actions import DeclareLaunchArgument
+from launch_ros.actions import Node
+
+from qpicar_ros.launch_files import graph_launch_description, graph_parameters, if_recording
+
+GRAPH = "eval"
+params = partial(graph_parameters, GRAPH)
 
 
 def generate_launch_description():
-    return launch_description("eval")
+    return graph_launch_description(GRAPH, arguments=[
+        DeclareLaunchArgument("checkpoint", default_value="", description="the policy to evaluate (agent's file)"),
+        DeclareLaunchArgument("algorithm", default_value="", description="the learner the checkpoint is of"),
+        DeclareLaunchArgument("seed", default_value="", description="the sim's and the agent's seed"),
+    ], nodes=[
+        Node(package="qpicar_ros", executable="sim", name="sim", parameters=[params("sim")]),
+        Node(package="qpicar_ros", executable="discretiser", name="discretiser", parameters=[params("discretiser")]),
+        Node(package="qpicar_ros", executable="recovery", name="recovery", parameters=[params("recovery")]),
+        Node(package="qpicar_ros", executable="agent", name="agent", parameters=[params("agent")]),
+        Node(package="qpicar_ros", executable="recorder", name="recorder", parameters=[params("recorder")],
+             condition=if_recording(GRAPH)),
+    ])

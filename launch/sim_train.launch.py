@@ -1,12 +1,31 @@
 """Train in the simulator (lockstep, faster than real time): sim, discretiser, recovery, agent.
 
-    ros2 launch qpicar_ros sim_train.launch.py [namespace:=/car1] [node.param:=value ...] [param:=value ...]
+    ros2 launch qpicar_ros sim_train.launch.py [namespace:=/car1] [algorithm:=dqn] [seed:=1] [node.param:=value ...]
 
-The graph is defined once, in qpicar_ros/graphs.py ("sim"), shared with `qpicar launch sim`;
---show-args lists the arguments (qpicar_ros/launch_files.py), and an unknown one is refused.
+Each node starts with its config/<node>.yaml, then what graph "sim" of qpicar_ros/graphs.py gives it (the same
+graph as `qpicar launch sim`), then the command line's. Every parameter a node declares is an argument too
+(--show-args lists them all), and an unknown one is refused (qpicar_ros/launch_files.py).
 """
-from qpicar_ros.launch_files import launch_description
+from functools import partial
+
+from launch.actions import DeclareLaunchArgument
+from launch_ros.actions import Node
+
+from qpicar_ros.launch_files import graph_launch_description, graph_parameters, if_recording
+
+GRAPH = "sim"
+params = partial(graph_parameters, GRAPH)
 
 
 def generate_launch_description():
-    return launch_description("sim")
+    return graph_launch_description(GRAPH, arguments=[
+        DeclareLaunchArgument("algorithm", default_value="", description="the agent's learner: qlearning, dqn, cem"),
+        DeclareLaunchArgument("seed", default_value="", description="the sim's and the agent's seed"),
+    ], nodes=[
+        Node(package="qpicar_ros", executable="sim", name="sim", parameters=[params("sim")]),
+        Node(package="qpicar_ros", executable="discretiser", name="discretiser", parameters=[params("discretiser")]),
+        Node(package="qpicar_ros", executable="recovery", name="recovery", parameters=[params("recovery")]),
+        Node(package="qpicar_ros", executable="agent", name="agent", parameters=[params("agent")]),
+        Node(package="qpicar_ros", executable="recorder", name="recorder", parameters=[params("recorder")],
+             condition=if_recording(GRAPH)),
+    ])

@@ -296,55 +296,38 @@ def test_package_xml_uses_only_rosdep_keys_that_exist_for_noble():
 
 # --- 20: launch arguments ------------------------------------------------------------------------------------------
 @pytest.fixture
-def fake_launch(monkeypatch):
-    class Recorder:
-        def __init__(self, *args, **kwargs):
-            self.args, self.kwargs = args, kwargs
+def launch_walk(tmp_path, monkeypatch):
+    """test_cli_launchfiles' walk of a launch file under the real launch, its params files in tmp_path."""
+    pytest.importorskip("launch_ros")
+    import tempfile
 
-    for name, attrs in {"launch": ["LaunchDescription"], "launch.actions": ["DeclareLaunchArgument", "OpaqueFunction",
-                                                                            "Shutdown"],
-                        "launch_ros": [], "launch_ros.actions": ["Node"]}.items():
-        module = types.ModuleType(name)
-        module.__dict__.update({n: type(n, (Recorder,), {}) for n in attrs})
-        monkeypatch.setitem(sys.modules, name, module)
+    import test_cli_launchfiles
 
-
-def launch_file(name: str):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name.replace(".", "_"), ROOT / "launch" / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    actions = module.generate_launch_description().args[0]
-    declared = {a.args[0]: a.kwargs["description"] for a in actions if type(a).__name__ == "DeclareLaunchArgument"}
-    opaque = next(a for a in actions if type(a).__name__ == "OpaqueFunction").kwargs["function"]
-    return declared, opaque
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    return test_cli_launchfiles
 
 
 @pytest.mark.parametrize("name", ["sim_train.launch.py", "sim_eval.launch.py", "car.launch.py"])
-def test_launch_files_declare_what_users_pass_with_descriptions(fake_launch, name):
-    declared, _ = launch_file(name)
+def test_launch_files_declare_what_users_pass_with_descriptions(launch_walk, name):
+    declared = {a.name: a.description for a in launch_walk.description_of(name).get_launch_arguments()}
     for argument in ("namespace", "seed", "algorithm", "checkpoint", "learn", "crash_log"):
         assert argument in declared and declared[argument], argument
-    assert "agent" in declared["algorithm"] and "NODE.algorithm" in declared["algorithm"]
+    assert "agent" in declared["epsilon_start"] and "NODE.epsilon_start" in declared["epsilon_start"]
 
 
-def test_an_unknown_launch_argument_is_refused_as_qpicar_launch_refuses_it(fake_launch, capsys):
+def test_an_unknown_launch_argument_is_refused_as_qpicar_launch_refuses_it(launch_walk, capsys):
     from qpicar_ros import graphs
     from qpicar_ros.commands import launch as launch_command
 
-    declared, opaque = launch_file("sim_train.launch.py")
-    configurations = {**dict.fromkeys(declared, ""), "sed": "1"}
-    context = types.SimpleNamespace(launch_configurations=configurations, argv=["sed:=1"])
     with pytest.raises(ValueError) as info:
-        opaque(context)
+        launch_walk.launched("sim_train.launch.py", {"sed": "1"}, argv=["sed:=1"])
     args = types.SimpleNamespace(graph="sim", assignments=["sed:=1"], dry_run=True, no_prefix=False, stop_timeout=1)
     assert launch_command.run(args) == 2
     assert str(info.value) in capsys.readouterr().err and "unknown parameter 'sed'" in str(info.value)
     # Known ones pass, empty declared ones keep each node's config value.
-    context = types.SimpleNamespace(launch_configurations={**dict.fromkeys(declared, ""), "seed": "3"},
-                                    argv=["seed:=3", "agent.algorithm:=dqn"])
-    nodes = {n.kwargs["name"]: n.kwargs["parameters"][0] for n in opaque(context)}
+    started, _ = launch_walk.launched("sim_train.launch.py", {"seed": "3", "agent.algorithm": "dqn"},
+                                      argv=["seed:=3", "agent.algorithm:=dqn"])
+    nodes = {name: parameters for name, (_, parameters, _) in started.items()}
     agent_default = graphs.node_parameters(graphs.graph("sim")[3])
-    assert nodes["agent"]["seed"] == 3 and nodes["sim"]["seed"] == 3
+    assert nodes["agent"]["seed"] == 3 and nodes["sim"]["seed"] == 3 and nodes["agent"]["algorithm"] == "dqn"
     assert nodes["agent"]["checkpoint"] == agent_default["checkpoint"]  # declared but empty: not passed on
