@@ -335,7 +335,7 @@ class SonarInput:
         """The monitored sensors without a valid reading for more than stale_timeout."""
         return tuple(name for name in self.health if self.age(name, now) > self.stale_timeout)
 
-    def take_fresh(self, now: float) -> tuple[dict[str, float], object] | None:
+    def take_fresh(self, now: float) -> tuple[dict[str, float], int] | None:
         """(latest ranges, newest stamp) when a fresh set is complete and nothing is stale, else None."""
         if not self.sonars.complete() or self.stale(now):
             return None

@@ -12,9 +12,8 @@ The rules are msg_notes/topics.md's "One control tick". Three parts, one per nod
     tick = ControlTick(state, recovery, agent_core, car)   # the whole tick, for one process
     command = tick.run(readings, min_range, max_range, now, capture_times)   # capture times: StepResult's
 
-A part reports to an `out` object: AgentSide calls out.command(linear_x, angular_z, answers_ns, received),
-out.episode_ended(), out.warn(text, throttle) and out.bad(text); RecoverySide.deliver calls out.crash(event),
-out.end(end), out.active(active) and out.command(linear_x, angular_z, answers_ns). The nodes publish; the
+A part reports to an `out` object (qpicar_ros/outputs.py): AgentSide to an AgentOutput (command, episode_ended,
+warn, bad), RecoverySide.deliver to a RecoveryOutput (crash, end, active, command). The nodes publish; the
 ControlTick feeds them to the other parts.
 """
 import math
@@ -27,6 +26,7 @@ from qpicar_ros.discretise import Thresholds, is_crash, levels
 from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.learning.observation import RangeLineup
 from qpicar_ros.message_records import CrashEvent, RecoveryEnd, StateRecord
+from qpicar_ros.outputs import AgentOutput, RecoveryOutput
 from qpicar_ros.rate_guard import RateGuard
 from qpicar_ros.recovery import STOP, RecoveryController, RecoveryStep
 from qpicar_ros.recovery_gate import RecoveryGate
@@ -80,18 +80,18 @@ class RecoverySide:
         # two would make time run backwards (which the controller takes for a restarted simulator). Only a
         # driver that does not stamp its readings leaves the clock to date them.
         step = self.controller.tick(set_ns * 1e-9 if set_ns > 0 else now, ranges)
-        log_error = self._log(step) if step.crash is not None else None
+        log_error = self._log(step.episode_start, step.crash) if step.crash is not None else None
         end = RecoveryEnd(self.controller.episode, *divmod(set_ns, 1_000_000_000)) if step.ended else None
         announce = step.active != self.announced_active
         self.announced_active = step.active
         return RecoveryTick(step, set_ns, ranges, end, announce, log_error)
 
-    def _log(self, step: RecoveryStep) -> OSError | None:
+    def _log(self, episode_start: float, crash: CrashEvent) -> OSError | None:
         """Every crash is appended to the crash log before it is published; a full disk must not stop recovery."""
         if self.writer is None:
             return None
         try:
-            self.writer.append(step.episode_start, step.crash.crash_time, step.crash.episode)
+            self.writer.append(episode_start, crash.crash_time, crash.episode)
         except OSError as err:
             self.log_failures += 1
             self.last_log_error = err
@@ -99,7 +99,7 @@ class RecoverySide:
         return None
 
     @staticmethod
-    def deliver(tick: RecoveryTick, out) -> None:
+    def deliver(tick: RecoveryTick, out: RecoveryOutput) -> None:
         """Hand a tick's outputs to `out` in the protocol's order (msg_notes/topics.md, step 4)."""
         if tick.step.crash is not None:
             out.crash(tick.step.crash)
@@ -115,7 +115,7 @@ class AgentSide:
     """Which states the agent answers, and with what: the RecoveryGate's stamp rules, the held state of
     input=ranges and the early state answered at recovery/end, around an AgentCore."""
 
-    def __init__(self, core, car: CarModel, out, clock: Callable[[], float], ranges_window: float = 0.05,
+    def __init__(self, core, car: CarModel, out: AgentOutput, clock: Callable[[], float], ranges_window: float = 0.05,
                  recovery_timeout: float | None = None, control_period: float | None = None):
         self.core, self.car, self.out, self.clock = core, car, out, clock
         # control_period: at most one action per period of the states' stamps (None: no guard, the headless loop,
@@ -125,8 +125,8 @@ class AgentSide:
         self.gate = RecoveryGate(silence_ns=None if recovery_timeout is None else round(recovery_timeout * 1e9))
         self.lineup = RangeLineup(ranges_window) if core.needs_ranges else None
         self.misaligned_states = 0  # input=ranges: states dropped because their ranges never arrived
-        self._held = None  # (record, received) of a state waiting for its ranges
-        self._early = None  # (record, received) of the newest state seen while recovering
+        self._held: tuple[StateRecord, float] | None = None  # (record, received) of a state waiting for its ranges
+        self._early: tuple[StateRecord, float] | None = None  # the newest state seen while recovering, the same
 
     def state(self, record: StateRecord, received: float = 0.0) -> None:
         if self._answered_by_recovery(record.stamp_ns, record.crash):
@@ -153,16 +153,18 @@ class AgentSide:
     def range(self, name: str, value: float, min_range: float, max_range: float, stamp_ns: int) -> None:
         """A sonar reading (input=ranges only). An invalid one still completes the set with the last valid range,
         as the discretiser does (it counts and reports invalid readings)."""
+        assert self.lineup is not None, "input=ranges only"
         self.lineup.update(name, valid_range(value, min_range, max_range), stamp_ns)
         self._decide_held()
 
     def sonar_set(self, tick_ns: int, captures: Mapping[str, int | None]) -> None:
         """A `sonar/set` (input=ranges only): which readings make up the set of the state stamped `tick_ns`."""
+        assert self.lineup is not None, "input=ranges only"
         self.lineup.sonar_set(tick_ns, captures)
         self._decide_held()
 
     def _decide_held(self) -> None:
-        if self._held is not None and self.lineup.ready(self._held[0].stamp_ns):
+        if self._held is not None and self.lineup is not None and self.lineup.ready(self._held[0].stamp_ns):
             self._decide(*self._held)
 
     def active(self, active: bool) -> None:
@@ -195,7 +197,7 @@ class AgentSide:
                           f"({self.rate.period_ns * 1e-9:g} s) after the last one acted on: dropped "
                           f"({self.rate.dropped} so far)", True)
             return
-        ages = self.lineup.ages(record.stamp_ns) if ranges is not None else None
+        ages = self.lineup.ages(record.stamp_ns) if self.lineup is not None and ranges is not None else None
         episode = self.core.episode
         action = self.core.act(record.levels, record.crash, ranges, self.clock(), ages)
         if action is not None:  # the command goes out before the transition is learned
@@ -245,17 +247,21 @@ class ControlTick:
         self.state_side, self.recovery_side = state, recovery
         self.on_episode = on_episode  # after each of the agent's episodes, as the agent node's end of episode
         self.now = 0.0
-        self.agent = None if agent_core is None else AgentSide(agent_core, car, self, lambda: self.now, ranges_window)
-        self._to_agent = _RecoveryToAgent(self.agent)
+        if agent_core is not None and car is None:
+            raise ValueError("an agent core needs the car model its actions are commands of")
+        self.agent = None if agent_core is None or car is None else AgentSide(agent_core, car, self,
+                                                                                  lambda: self.now, ranges_window)
+        self._to_agent = None if self.agent is None else _RecoveryToAgent(self.agent)
         # Per sonar, the inputs that read it (the tick's hot loop: 6 sonars x 2 inputs per tick).
         self._inputs = [(name, tuple(side.input for side in (state, recovery) if name in side.input.health))
                         for name in SONAR_NAMES]
         self._set_inputs = (state.input, recovery.input)
-        self._lineup = self.agent is not None and self.agent.lineup is not None
+        # The agent part, if it reads the ranges itself (input=ranges).
+        self._ranges_agent = self.agent if self.agent is not None and self.agent.lineup is not None else None
         self.crashes = 0
         self.durations_total = 0.0  # crash-free durations of the crashed episodes, s
         self.stale_ticks = 0  # ticks nobody commanded (a stale sonar): the discretiser's stop
-        self._agent_command = None
+        self._agent_command: tuple[float, float] | None = None
 
     def sense(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float,
               capture_times: Mapping[str, float] | None = None) -> Tick:
@@ -268,13 +274,13 @@ class ControlTick:
             value, stamp_ns = readings[name], tick_ns if captures is None else captures[name]
             for sonar_input in inputs:
                 sonar_input.reading(name, value, min_range, max_range, stamp_ns, now)
-            if self._lineup and name in STATE_SENSORS:
-                self.agent.range(name, value, min_range, max_range, stamp_ns)
+            if self._ranges_agent is not None and name in STATE_SENSORS:
+                self._ranges_agent.range(name, value, min_range, max_range, stamp_ns)
         if captures is not None:
             for sonar_input in self._set_inputs:
                 sonar_input.sonar_set(tick_ns, captures, now)
-            if self._lineup:
-                self.agent.sonar_set(tick_ns, captures)
+            if self._ranges_agent is not None:
+                self._ranges_agent.sonar_set(tick_ns, captures)
         state = self.state_side.take(now)
         recovery = self.recovery_side.take(now)
         if recovery is not None and recovery.step.crash is not None:
@@ -285,6 +291,8 @@ class ControlTick:
     def run(self, readings: Mapping[str, float], min_range: float, max_range: float, now: float,
             capture_times: Mapping[str, float] | None = None):
         """A whole tick: sense, the agent's answer to the state, recovery's outputs; the one command of the tick."""
+        if self.agent is None or self._to_agent is None:
+            raise ValueError("run() needs an agent core; without one, sense() and pick()")
         tick = self.sense(readings, min_range, max_range, now, capture_times)
         self._agent_command = None
         if tick.state is not None:
@@ -324,7 +332,7 @@ class ControlTick:
 class _RecoveryToAgent:
     """The recovery part's `out` in one process: recovery/end and recovery/active go straight to the agent part."""
 
-    def __init__(self, agent: AgentSide | None):
+    def __init__(self, agent: AgentSide):
         self.agent = agent
 
     def crash(self, event: CrashEvent) -> None:
