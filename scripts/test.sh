@@ -16,4 +16,5 @@ if [ -f "$wheels/install.sh" ]; then
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST  # DDS never leaves loopback; conftest claims a free ROS_DOMAIN_ID
 .venv/bin/ruff check .
+.venv/bin/mypy  # the car side, qpicar_ros/ (mypy.ini)
 .venv/bin/python -m pytest "$@"

@@ -101,7 +101,7 @@ class TopicRecorder:
 
     def take(self) -> int:
         """Write every message received since the last take, in the order received; returns how many."""
-        batch = []
+        batch: list[tuple[int, int, bool, int | None, bytes]] = []  # (received, published, clock, channel, data)
         for topic, subscribed in self._subscriptions.items():
             taken = subscribed.take_into(batch, topic == CLOCK_TOPIC)
             self._count_losses(topic, subscribed, taken)
