@@ -251,7 +251,11 @@ class AgentNode(Node):
         self._end_of_episode()
 
     def warn(self, text: str, throttle: bool) -> None:
-        self.get_logger().warning(text, **({"throttle_duration_sec": LOG_THROTTLE_SEC} if throttle else {}))
+        # Two call sites: rclpy raises (ValueError: the agent died mid-training) if one line logs throttled and not.
+        if throttle:
+            self.get_logger().warning(text, throttle_duration_sec=LOG_THROTTLE_SEC)
+        else:
+            self.get_logger().warning(text)
 
     def bad(self, reason: str) -> None:
         self._bad(reason)

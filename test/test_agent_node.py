@@ -287,3 +287,14 @@ def test_ranges_input_takes_the_readings_its_ticks_sonar_set_names(harness):
     set_pub.publish(SonarSetEncoder().encode(250_000_000, {n: round(t * 1e9) for n, t in captures.items()}))
     assert harness.spin_until(lambda: harness.cmds), "the held state was not decided once its set was complete"
     assert harness.agent.lineup.ranges() == pytest.approx(ranges)
+
+
+def test_warnings_throttled_and_not_from_the_tick_never_kill_the_node(ros_context, tmp_path):
+    """rclpy keeps one set of logging filters per call site: one line logging throttled and unthrottled raised
+    ValueError and killed the agent mid-training (the rate guard's drop, then a recovery fallback)."""
+    node = make_agent(ros_context, tmp_path)
+    try:
+        for throttle in (True, False, True, False):
+            node.warn(f"throttle={throttle}", throttle)
+    finally:
+        node.destroy_node()
