@@ -17,6 +17,7 @@ from rclpy.qos import LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 LIVELINESS_LEASE = 0.2  # s: within one control period (0.25 s)
+GUID_PREFIX = 12  # bytes of an endpoint's GID naming its DDS participant (the rest: the endpoint in it)
 LIVELINESS_CHECK_PERIOD = 0.1  # wall s between the checks of the nodes that watch a peer or /clock
 CLOCK_TOPIC = "/clock"
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # the sim's; every TimeSource matches it
@@ -55,11 +56,23 @@ class LivelinessWatch:
         if self.subscription is not None:
             return
         lease_ns = LIVELINESS_LEASE * 1e9
+        own = self._own_participant()
+        # A publisher in this node's own DDS participant (nodes composed in one process: tests, one-process
+        # graphs) shares its process, so it cannot die alone; and its lease was seen lost 0.2 s after matching.
         if any(info.qos_profile.liveliness_lease_duration.nanoseconds <= lease_ns
+               and bytes(info.endpoint_gid)[:GUID_PREFIX] != own
                for info in self.node.get_publishers_info_by_topic(self.topic)):
             self.subscription = self.node.create_subscription(
                 self.msg_type, self.topic, self._heard, with_lease(self.qos), raw=True,
                 event_callbacks=SubscriptionEventCallbacks(liveliness=self._changed))
+
+    def _own_participant(self) -> bytes | None:
+        """The GUID prefix of this node's DDS participant (from its own /parameter_events publisher)."""
+        name, namespace = self.node.get_name(), self.node.get_namespace()
+        for info in self.node.get_publishers_info_by_topic("/parameter_events"):
+            if info.node_name == name and info.node_namespace == namespace:
+                return bytes(info.endpoint_gid)[:GUID_PREFIX]
+        return None
 
     def _heard(self, _msg) -> None:
         self.heard = time.monotonic()

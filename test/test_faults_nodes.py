@@ -81,17 +81,32 @@ def test_a_burst_of_sonar_sets_at_836_hz_gets_one_action_per_control_period(ros_
 # --- issue 22: /clock's liveliness lost while /clock still comes is a late assertion, not a stopped sim ----------
 def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_it_is(ros_context, executor,
                                                                                       spin_until):
+    import threading
     import time
     from types import SimpleNamespace
 
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
     from qpicar_ros.ros_wiring import CLOCK_QOS, LIVELINESS_LEASE, with_lease
 
     disc = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
-    probe = Node("fake_sim", context=ros_context)
     executor.add_node(disc)
-    executor.add_node(probe)
+    # The fake sim in a DDS participant of its own, as a sim process is (a publisher in the watcher's own
+    # participant shares its process and is not watched).
+    sim_context = rclpy.Context()
+    rclpy.init(context=sim_context)
+    probe = Node("fake_sim", context=sim_context)
+    sim_executor = SingleThreadedExecutor(context=sim_context)
+    sim_executor.add_node(probe)
+    def spin_sim():
+        try:
+            sim_executor.spin()
+        except ExternalShutdownException:  # the context shut down at the test's end
+            pass
+
+    spinning = threading.Thread(target=spin_sim, daemon=True)
     clock_pub = probe.create_publisher(Clock, "/clock", with_lease(CLOCK_QOS))  # as the sim offers it
     ticks, last = [0], [time.monotonic()]
 
@@ -101,6 +116,7 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
         last[0] = time.monotonic()
 
     timer = probe.create_timer(0.02, tick)
+    spinning.start()
     watch = disc.clock_watch
     assert spin_until(lambda: watch.liveliness.subscription is not None and watch.liveliness.alive > 0)
     # What a loaded machine did under ros2 launch (the sim's DDS thread late by more than a third of the lease):
@@ -115,6 +131,8 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
     assert spin_until(lambda: bool(watch.stopped), 2.0)
     assert "its publisher (the sim) is gone" in watch.stopped
     assert LIVELINESS_LEASE <= time.monotonic() - last[0] < 1.0  # the lease, not clock_timeout (2 s)
+    rclpy.try_shutdown(context=sim_context)
+    spinning.join(timeout=5.0)
 
 
 # --- issue 22: the recovery's liveliness lost for less than a lease while not recovering is no silent recovery ---
