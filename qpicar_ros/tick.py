@@ -192,8 +192,7 @@ class AgentSide:
         if self.lineup is not None and ranges is None and not record.crash:
             self.out.bad(f"input={self.core.config.input}: no reading yet from every state sonar")
             return
-        # Only a state acted on spends: a crash state ends the episode, and one seen while recovering is dropped by
-        # the core and comes back at recovery/end (the early state), where spending it twice dropped it.
+        # Only a state acted on spends (one seen while recovering comes back at recovery/end: the early state).
         spend = not (record.crash or self.gate.recovering)
         if self.rate is not None and not self.rate.admit(record.stamp_ns, spend=spend):
             self.out.warn(f"a state stamped {record.stamp_ns * 1e-9:.3f} s, sooner than the control period "
