@@ -22,6 +22,30 @@ def receive_one(executor, spin_until, msg_type, topic: str, timeout: float = 20.
     return got[0]
 
 
+def receive_one_in(env: dict, msg_type, topic: str, timeout: float = 20.0, proc=None):
+    """receive_one, in the ROS domain of `env` (ros_env.isolated_env: a domain of the test's own, where no other
+    test's sim ticks /clock, so a sim started there does not refuse as a second graph); stops early if `proc`
+    exits."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        executor = SingleThreadedExecutor(context=context)
+        probe = Node("probe", context=context)
+        executor.add_node(probe)
+        got = []
+        probe.create_subscription(msg_type, topic, got.append, 10)
+        deadline = time.monotonic() + timeout
+        while not got and time.monotonic() < deadline and (proc is None or proc.poll() is None):
+            executor.spin_once(timeout_sec=0.1)
+        assert got, f"nothing on {topic} within {timeout} s"
+        return got[0]
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def alive(pid: int) -> bool:
     """True while `pid` exists and is not a zombie."""
     try:

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 import yaml
-from cli_helpers import receive_one, until_discovered
+from cli_helpers import receive_one_in, until_discovered
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
@@ -75,14 +75,17 @@ def test_topics_lists_the_six_sonars_with_type_publisher_and_rate(sim_process, c
     assert "/clock" in lines
 
 
-def test_run_starts_the_installed_executable_with_ros_args_and_ends_on_sigint(executor, spin_until):
+def test_run_starts_the_installed_executable_with_ros_args_and_ends_on_sigint():
+    # In a domain of its own: the module's sim_process ticks /clock in the test's domain, and a second sim there
+    # refuses to start (SimNode.check_start), as it should.
+    env = ros_env.isolated_env()
     proc = subprocess.Popen(
         [sys.executable, "-m", "qpicar_ros.cli", "run", "sim", "--ros-args", "-r", "__ns:=/run_test",
          "-p", "real_time_factor:=4.0"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
     )
     try:
-        assert receive_one(executor, spin_until, Range, "/run_test/sonar/left").header.frame_id == "sonar_left_link"
+        assert receive_one_in(env, Range, "/run_test/sonar/left", proc=proc).header.frame_id == "sonar_left_link"
     finally:
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=15.0)

@@ -3,20 +3,19 @@
 The sim stamps simulated time; a node started by hand runs on the wall clock unless told otherwise, so its
 readings all look stale. It must say which parameter to set, and with it set the graph must work.
 """
-import os
 
-from cli_helpers import Watched, receive_one
+from cli_helpers import Watched, receive_one_in
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros import launcher
+from qpicar_ros import launcher, ros_env
 from qpicar_ros.layout import STATE_TOPIC
 
 HINT = "--ros-args -p use_sim_time:=true"
 
 
-def test_a_discretiser_started_by_hand_beside_the_sim_names_use_sim_time_and_with_it_gives_states(
-        tmp_path, executor, spin_until):
-    env = dict(os.environ, QPICAR_DATA_DIR=str(tmp_path / "data"), PYTHONUNBUFFERED="1")
+def test_a_discretiser_started_by_hand_beside_the_sim_names_use_sim_time_and_with_it_gives_states(tmp_path):
+    # A domain of its own: no other test's sim ticks /clock there (a second sim would refuse to start).
+    env = dict(ros_env.isolated_env(), QPICAR_DATA_DIR=str(tmp_path / "data"), PYTHONUNBUFFERED="1")
     sim = Watched(launcher.executable_command("sim"), env)
     try:
         on_wall = Watched(launcher.executable_command("discretiser"), env)
@@ -27,7 +26,7 @@ def test_a_discretiser_started_by_hand_beside_the_sim_names_use_sim_time_and_wit
 
         on_clock = Watched([*launcher.executable_command("discretiser"), "--ros-args", "-p", "use_sim_time:=true"],
                            env)
-        state = receive_one(executor, spin_until, Int32MultiArray, STATE_TOPIC, timeout=60)
+        state = receive_one_in(env, Int32MultiArray, STATE_TOPIC, timeout=60)
         assert len(state.data) == 8  # five levels, the crash flag, the stamp
         assert on_clock.stop() == 0, on_clock.text
         assert on_clock.first("from the clock") is None, on_clock.text
