@@ -51,16 +51,18 @@ class LivelinessWatch:
         self.losses = 0  # times a publisher stopped asserting its liveliness
         self.heard = time.monotonic()  # wall time of the last message (from poll's subscription on)
         self.lost_since = 0.0  # wall time `lost` last became true
+        self._own: bytes | None = None  # this node's participant GUID prefix, once the graph lists it
 
     def poll(self) -> None:
         if self.subscription is not None:
             return
         lease_ns = LIVELINESS_LEASE * 1e9
-        own = self._own_participant()
+        if self._own is None:  # a graph query per poll is enough (an agent without recovery polls for good)
+            self._own = self._own_participant()
         # A publisher in this node's own DDS participant (nodes composed in one process: tests, one-process
         # graphs) shares its process, so it cannot die alone; and its lease was seen lost 0.2 s after matching.
         if any(info.qos_profile.liveliness_lease_duration.nanoseconds <= lease_ns
-               and bytes(info.endpoint_gid)[:GUID_PREFIX] != own
+               and bytes(info.endpoint_gid)[:GUID_PREFIX] != self._own
                for info in self.node.get_publishers_info_by_topic(self.topic)):
             self.subscription = self.node.create_subscription(
                 self.msg_type, self.topic, self._heard, with_lease(self.qos), raw=True,
