@@ -13,6 +13,10 @@ from pathlib import Path
 class FileInUseError(ValueError):
     """Another process holds the file's lock (a ValueError: node_runner refuses the start in one line)."""
 
+    def __init__(self, message: str, holder: str):
+        super().__init__(message)
+        self.holder = holder  # what the holder wrote into the lock file: "<owner> pid N, ROS_DOMAIN_ID D"
+
 
 class FileLock:
     def __init__(self, path: Path, owner: str):
@@ -35,8 +39,9 @@ class FileLock:
         except BlockingIOError:
             holder = os.pread(fd, 200, 0).decode("utf-8", "replace").strip() if self.lock_path != self.path else ""
             os.close(fd)
-            raise FileInUseError(f"{self.path}: in use by another graph ({holder or 'holder unknown'}; lock "
-                                 f"{self.lock_path}); give this graph its own file or QPICAR_DATA_DIR") from None
+            holder = holder or "holder unknown"
+            raise FileInUseError(f"{self.path}: in use by another graph ({holder}; lock {self.lock_path}); give this "
+                                 f"graph its own file or QPICAR_DATA_DIR", holder) from None
         if self.lock_path != self.path:
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{owner} pid {os.getpid()}, ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}".encode(),

@@ -12,6 +12,8 @@ The node is the clock source: it never uses sim time itself, and stamps everythi
 """
 import math
 import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -27,6 +29,7 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from qpicar_ros.file_lock import FileInUseError, FileLock
 from qpicar_ros.graphs import RECORDER
 from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.messages import SonarSetEncoder, stamp_ns
@@ -54,28 +57,42 @@ SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 # sim's clients read the latest. Offered with a liveliness lease: the nodes on its clock hear at once that the
 # sim is gone (liveliness.ClockWatch).
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
-# Wall s a starting sim process listens for another graph's /clock before it makes its own (check_start). Above
+# Wall s a starting sim process listens for another host's /clock before it makes its own (check_start). Above
 # the longest pause of a live sim's /clock (a lockstep sim waiting for a silent commander ticks every
-# lockstep_timeout, 0.5 s) plus discovery on localhost (0.1-0.3 s measured).
+# lockstep_timeout, 0.5 s) plus discovery on localhost when it is quick (0.01-0.3 s measured).
 SECOND_GRAPH_WINDOW = 1.0
 
 
+def domain_lock_path(domain: str) -> Path:
+    """The file a sim process holds (flock) while it runs in ROS domain `domain` on this machine."""
+    return Path(tempfile.gettempdir()) / "qpicar_ros_sims" / f"domain_{domain}"
+
+
 class SecondGraphError(ValueError):
-    """Another graph's sim ticks /clock in this ROS domain: this one refuses to start (node_runner's one line)."""
+    """Another graph's sim runs in this ROS domain: this one refuses to start (node_runner's one line)."""
 
 
 class SimNode(Node):
     PARAMETERS = (SimParams,)
+    domain_lock: FileLock | None = None  # held by a sim process for its life (check_start)
 
     @staticmethod
     def check_start() -> None:
         """The graph started second in a ROS domain refuses (issue 22); node_runner calls this before the node is
-        made, so a refused sim never publishes. "Second" is known by listening: a /clock that ticks while this
-        sim has not published any is another graph's. Only a ticking /clock counts, not a /clock publisher in
-        the graph: a kill -9'd sim stays in DDS discovery for 20 s and must not block a restart. The first
-        graph's sim is past this window and keeps running; its nodes report the second graph's publishers
-        (ERROR "more than one publisher") until the second graph's launch has stopped them. Two graphs started
-        within one window of each other may both refuse. In-process nodes (tests) skip the check."""
+        made, so a refused sim never publishes. On this machine "second" is known from a lock, not from DDS
+        discovery (which took up to 2.2 s here, so a listening window missed half the second graphs): the sim
+        process holds `domain_lock_path(ROS_DOMAIN_ID)` while it runs, and the kernel releases it when the
+        process dies, even by kill -9, so a restart is never blocked. A graph on another host (a discovery range
+        beyond LOCALHOST) is only heard: a /clock that ticks within SECOND_GRAPH_WINDOW while this sim has
+        published none. The first graph keeps running. In-process nodes (tests) skip the check."""
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        advice = (f"start this graph with its own ROS_DOMAIN_ID (a namespace does not separate {CLOCK_TOPIC}), or "
+                  f"stop the other one")
+        try:
+            SimNode.domain_lock = FileLock(domain_lock_path(domain), "sim")
+        except FileInUseError as err:
+            raise SecondGraphError(f"another graph's sim runs in ROS_DOMAIN_ID {domain} on this machine "
+                                   f"({err.holder}): {advice}") from None
         probe = rclpy.create_node("sim_start_check", use_global_arguments=False, start_parameter_services=False,
                                   enable_rosout=False)
         try:
@@ -85,10 +102,8 @@ class SimNode(Node):
             probe.destroy_node()
         if heard:
             t = clock.clock.sec + clock.clock.nanosec * 1e-9
-            raise SecondGraphError(
-                f"another graph's {CLOCK_TOPIC} ticks in ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} (at "
-                f"{t:.2f} s): start this graph with its own ROS_DOMAIN_ID (a namespace does not separate "
-                f"{CLOCK_TOPIC}), or stop the other one")
+            raise SecondGraphError(f"another graph's {CLOCK_TOPIC} ticks in ROS_DOMAIN_ID {domain} (at {t:.2f} s): "
+                                   f"{advice}")
 
     def __init__(self, **kwargs):
         super().__init__("sim", **kwargs)

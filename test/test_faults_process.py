@@ -519,7 +519,9 @@ def test_a_second_sim_graph_in_the_same_domain_refuses_at_start_and_the_first_ke
         assert out.returncode != 0, text
         lines = [line for line in text.splitlines() if "refusing to start" in line]
         assert len(lines) == 1 and "[sim]" in lines[0], text
-        assert "another graph's /clock ticks in ROS_DOMAIN_ID" in lines[0] and "Traceback" not in text, text
+        # Known from the first sim's domain lock, not from discovery (which missed it in CI: the launch ran on)
+        assert f"another graph's sim runs in ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')} on this machine " \
+               f"(sim pid {g.procs['sim'].pid}" in lines[0] and "Traceback" not in text, text
         print(lines[0])
         assert all(p.poll() is None for p in g.procs.values()), g.logs()  # the first graph is still up ...
         cmds = len(g.cmds)
@@ -527,3 +529,33 @@ def test_a_second_sim_graph_in_the_same_domain_refuses_at_start_and_the_first_ke
     finally:
         codes = g.stop()
     assert codes == {"sim": 0, "discretiser": 0, "recovery": 0, "agent": 0}, (codes, g.logs())
+
+
+SIM_LOCK_HOLDER = """
+import sys, time
+import rclpy
+from sim_bridge.sim_node import SimNode
+rclpy.init()
+SimNode.check_start()
+print("held", flush=True)
+time.sleep(120)
+"""
+
+
+def test_the_sim_domain_lock_refuses_a_second_sim_at_once_and_is_freed_by_kill_9(tmp_path):
+    from qpicar_ros.file_lock import FileLock
+    from qpicar_ros.ros_env import isolated_env
+    from sim_bridge.sim_node import domain_lock_path
+    env = isolated_env(node_env(tmp_path))  # a domain of its own: the holder's listening window hears no sim
+    holder = subprocess.Popen([sys.executable, "-c", SIM_LOCK_HOLDER], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        out = subprocess.run([*launcher.executable_command("sim")], env=env, capture_output=True, text=True,
+                             timeout=60)
+        line = assert_one_line_refusal(out, f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} on this machine",
+                                       f"sim pid {holder.pid}")
+        assert "[sim]" in line
+    finally:
+        holder.kill()  # kill -9: no handler runs, only the kernel releases the lock
+        holder.wait(timeout=20)
+    FileLock(domain_lock_path(env["ROS_DOMAIN_ID"]), "sim").release()  # free: a restart is not blocked
