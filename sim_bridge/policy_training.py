@@ -131,10 +131,18 @@ class TrainingConfig:
                          noise=self.noise)
 
 
-def _fitness(runs: list[dict]) -> float:
-    """policy_search.fitness over a candidate's drives together."""
+def _pooled_fitness(runs: list[dict]) -> float:
+    """policy_search.fitness over drives together."""
     forward = sum(r["forward_share"] * r["duration_s"] for r in runs) / sum(r["duration_s"] for r in runs)
     return fitness(sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs), forward)
+
+
+def _fitness(runs: list[dict], in_room: list[bool]) -> float:
+    """A candidate's fitness: over its drives in the circle pooled and over its drives in rooms pooled, the mean
+    of the two weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
+    one room drive of three made the fitness that room's."""
+    groups = [[r for r, room in zip(runs, in_room, strict=True) if room == kind] for kind in (False, True)]
+    return sum(len(g) * _pooled_fitness(g) for g in groups if g) / len(runs)
 
 
 def train(config: TrainingConfig, out: Path, overwrite: bool = False,
@@ -156,9 +164,12 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             candidates = search.ask()
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
-            runs = run([(AGENT, s, seconds, config.training_sim(s), c) for c in candidates for s in seeds])
+            sims = [config.training_sim(s) for s in seeds]
+            in_room = ["segment_obstacles" in sim for sim in sims]
+            runs = run([(AGENT, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
-            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives]) for i in range(len(candidates))]
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], in_room)
+                       for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
@@ -167,7 +178,8 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                 valid = run([(AGENT, s, config.validation_seconds, sim, search.mean)
                              for s, sim in config.validation_sims()])
                 cpu += sum(r["cpu_s"] for r in valid)
-                record["validation"] = _fitness(valid)
+                valid_rooms = ["segment_obstacles" in sim for _, sim in config.validation_sims()]
+                record["validation"] = _fitness(valid, valid_rooms)
                 plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
                 # the plain car profile's (the learning curve against reactive) apart from the rooms'
                 record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))

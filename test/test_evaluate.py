@@ -84,6 +84,24 @@ def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_ov
         train(config, tmp_path)
 
 
+def test_a_room_drive_weighs_as_one_drive_in_the_fitness_not_by_its_crashes():
+    import math
+
+    from sim_bridge.policy_training import _fitness
+
+    def drive(crashes):
+        return {"duration_s": 600.0, "crashes": crashes, "forward_share": 0.3}
+
+    circle = [drive(1), drive(1)]
+    # without rooms: the circle's drives pooled, as the committed policy was trained
+    assert _fitness(circle, [False, False]) == pytest.approx(math.log(1200 / 3))
+    # one room drive of three counts a third, whatever its crashes (pooled, its 59 crashes made it all)
+    with_room = _fitness([*circle, drive(59)], [False, False, True])
+    assert with_room == pytest.approx((2 * math.log(1200 / 3) + math.log(600 / 60)) / 3)
+    better_circle = _fitness([drive(0), drive(0), drive(59)], [False, False, True])
+    assert better_circle - with_room == pytest.approx(2 / 3 * math.log(3))  # the circle's gain still shows
+
+
 def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validation_meets_both():
     from sim_bridge.policy_training import ARENA_RADIUS, ROOM_WALLS, VALIDATION_SEEDS, random_room
 
