@@ -74,4 +74,25 @@ def spin(node) -> None:
         while node.context.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
     finally:
-        executor.shutdown(timeout_sec=0)
+        _shut_down(executor)
+
+
+# Wall s shutdown waits for a spin to end: none runs here (spin_once has returned), so this only bounds a hang.
+EXECUTOR_SHUTDOWN_S = 2.0
+
+
+def _shut_down(executor) -> None:
+    """Shut `executor` down, removing the callbacks it registered with rcl. rclpy's EventsExecutor aborts the
+    process from its destructor when any are left ("Destroying callback manager with callbacks remaining", then
+    SIGABRT: exit -6 after a clean Ctrl-C, seen once in CI when a signal hit the sim's shutdown). So a shutdown
+    that fails (an exception, or False: the spin lock not taken) is logged to stderr and the executor is kept
+    alive to the process's end: a leak at exit, instead of an abort after everything was saved."""
+    try:
+        done = executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
+    except Exception as err:  # noqa: BLE001 - any failure here must not become an abort
+        print(f"executor shutdown failed ({type(err).__name__}: {err}): kept until exit", file=sys.stderr)
+        done = False
+    if done is False and type(executor).__name__ == "EventsExecutor":
+        import ctypes
+
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(executor))  # not even interpreter finalisation destroys it
