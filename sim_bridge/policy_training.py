@@ -34,7 +34,7 @@ import numpy as np
 from qpicar_ros.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.observation import CAR_OBSERVATION
-from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, fitness
+from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, fitness, survival
 from sim_bridge import evaluation
 
 AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
@@ -107,6 +107,7 @@ class TrainingConfig:
     seed: int = 0
     workers: int = 2
     room_share: float = 0.0  # of the drives in a random_room (the committed policy: none); the others in the circle
+    room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
     def seconds(self, generation: int) -> float:
@@ -131,18 +132,23 @@ class TrainingConfig:
                          noise=self.noise)
 
 
-def _pooled_fitness(runs: list[dict]) -> float:
-    """policy_search.fitness over drives together."""
-    forward = sum(r["forward_share"] * r["duration_s"] for r in runs) / sum(r["duration_s"] for r in runs)
-    return fitness(sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs), forward)
+def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
+    """policy_search.fitness over drives together; without forward_floor only the time between crashes counts."""
+    seconds, crashes = sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs)
+    if not forward_floor:
+        return survival(seconds, crashes)
+    return fitness(seconds, crashes, sum(r["forward_share"] * r["duration_s"] for r in runs) / seconds)
 
 
-def _fitness(runs: list[dict], in_room: list[bool]) -> float:
+def _fitness(runs: list[dict], in_room: list[bool], room_forward_floor: bool = True) -> float:
     """A candidate's fitness: over its drives in the circle pooled and over its drives in rooms pooled, the mean
     of the two weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
-    one room drive of three made the fitness that room's."""
+    one room drive of three made the fitness that room's. In rooms the forward floor applies only with
+    room_forward_floor: the forward share asked of the car is the circle's (issue 20's bar), and in a room a
+    policy held to it drives forward into walls."""
     groups = [[r for r, room in zip(runs, in_room, strict=True) if room == kind] for kind in (False, True)]
-    return sum(len(g) * _pooled_fitness(g) for g in groups if g) / len(runs)
+    floors = (True, room_forward_floor)
+    return sum(len(g) * _pooled_fitness(g, floor) for g, floor in zip(groups, floors, strict=True) if g) / len(runs)
 
 
 def train(config: TrainingConfig, out: Path, overwrite: bool = False,
@@ -168,7 +174,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             in_room = ["segment_obstacles" in sim for sim in sims]
             runs = run([(AGENT, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
-            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], in_room)
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], in_room, config.room_forward_floor)
                        for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
@@ -179,7 +185,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                              for s, sim in config.validation_sims()])
                 cpu += sum(r["cpu_s"] for r in valid)
                 valid_rooms = ["segment_obstacles" in sim for _, sim in config.validation_sims()]
-                record["validation"] = _fitness(valid, valid_rooms)
+                record["validation"] = _fitness(valid, valid_rooms, config.room_forward_floor)
                 plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
                 # the plain car profile's (the learning curve against reactive) apart from the rooms'
                 record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))

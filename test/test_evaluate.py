@@ -100,6 +100,10 @@ def test_a_room_drive_weighs_as_one_drive_in_the_fitness_not_by_its_crashes():
     assert with_room == pytest.approx((2 * math.log(1200 / 3) + math.log(600 / 60)) / 3)
     better_circle = _fitness([drive(0), drive(0), drive(59)], [False, False, True])
     assert better_circle - with_room == pytest.approx(2 / 3 * math.log(3))  # the circle's gain still shows
+    # the forward floor: in the circle always; in rooms only with room_forward_floor
+    timid = [*circle, {**drive(59), "forward_share": 0.0}]
+    assert _fitness(timid, [False, False, True]) == pytest.approx(with_room - 5.0 * 0.25 / 3)
+    assert _fitness(timid, [False, False, True], room_forward_floor=False) == pytest.approx(with_room)
 
 
 def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validation_meets_both():

@@ -56,6 +56,11 @@ MIN_FORWARD = 0.25  # the forward share a policy must reach (the reactive contro
 FORWARD_PENALTY = 5.0  # per unit of forward share short of MIN_FORWARD, in log seconds per crash
 
 
+def survival(seconds: float, crashes: int) -> float:
+    """log(seconds / (crashes + 1)): fitness without its forward floor (a crash-free drive counts one crash)."""
+    return math.log(seconds / (crashes + 1))
+
+
 def fitness(seconds: float, crashes: int, forward_share: float) -> float:
     """log(seconds / (crashes + 1)) - FORWARD_PENALTY * max(0, MIN_FORWARD - forward_share).
 
@@ -65,7 +70,7 @@ def fitness(seconds: float, crashes: int, forward_share: float) -> float:
     (a crash every ~34 s, never forward) is the search's trap: every candidate that drives forward early on
     crashes sooner, and a per-step reward that charges crashes linearly makes the circle win every generation.
     """
-    return math.log(seconds / (crashes + 1)) - FORWARD_PENALTY * max(0.0, MIN_FORWARD - forward_share)
+    return survival(seconds, crashes) - FORWARD_PENALTY * max(0.0, MIN_FORWARD - forward_share)
 
 
 class CrossEntropySearch:

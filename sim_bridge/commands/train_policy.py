@@ -28,6 +28,8 @@ def register(subparsers) -> None:
     p.add_argument("--validate-every", type=int, default=d.validate_every, help="generations between validations")
     p.add_argument("--room-share", type=float, default=d.room_share,
                    help="share of the drives in a random room (%(default)s; 0: the empty circle only)")
+    p.add_argument("--no-room-forward-floor", dest="room_forward_floor", action="store_false",
+                   help="in rooms, only the time between crashes counts (not the forward floor)")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
     p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
@@ -42,7 +44,8 @@ def run(args) -> int:
                             drive_seconds=args.drive_seconds,
                             first_drive_seconds=min(TrainingConfig.first_drive_seconds, args.drive_seconds),
                             validate_every=args.validate_every, seed=args.seed,
-                            workers=args.workers, room_share=args.room_share)
+                            workers=args.workers, room_share=args.room_share,
+                            room_forward_floor=args.room_forward_floor)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
