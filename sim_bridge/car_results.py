@@ -230,13 +230,11 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path, root_rel: str
         "| | |", "|---|---|",
         "| checkpoint | [policy.npz](policy.npz) (numpy, no pickle; `qpicar evaluate docs/results/best/policy.npz`) |",
         f"| observation | {', '.join(f'`{n}`' for n in training['observation'])} |",
-        "| fitness | log(seconds per crash), less 5 per unit of forward share below 0.25 "
-        "(qpicar_ros.learning.policy_search.fitness), over each candidate's drives together |",
+        f"| fitness | {_fitness_words(config)} |",
         "| algorithm | cross-entropy method, population "
         f"{config['population']}, elite {config['elite']}, noise {config['noise']}, {config['drives']} drives per "
         f"candidate of {config['first_drive_seconds']:g} to {config['drive_seconds']:g} simulated s |",
-        f"| training command | `qpicar train-policy --out docs/results/best --budget-minutes "
-        f"{config['budget_minutes']:g} --workers {config['workers']} --seed {config['seed']}` |",
+        f"| training command | `{training_command(config)}` |",
         f"| budget | {training['cpu_s'] / 60:.1f} CPU-minutes of drives ({training['cpu_s'] / 120:.1f} min of 2 cores; "
         f"{training['wall_s'] / 60:.1f} min wall on a shared machine), {len(training['generations'])} generations, "
         f"{sum(g['sim_s'] for g in training['generations']) / 3600:.0f} simulated hours |",
@@ -246,6 +244,28 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path, root_rel: str
         f"{training['best_validation']:.3f}) |", "",
         "## Evaluation (car profile; [training.json](training.json), eval/*.json)", "",
         section(evals, training, ".", online_dir, root_rel), ""])
+
+
+def training_command(config: dict) -> str:
+    """The train-policy command line of a training.json config (its options that differ from the defaults)."""
+    words = [f"qpicar train-policy --out docs/results/best --budget-minutes {config['budget_minutes']:g} "
+             f"--workers {config['workers']} --seed {config['seed']}"]
+    if config.get("room_share", 0.0) > 0:
+        words.append(f"--room-share {config['room_share']:g}")
+        if not config.get("room_forward_floor", True):
+            words.append("--no-room-forward-floor")
+    return " ".join(words)
+
+
+def _fitness_words(config: dict) -> str:
+    words = ("log(seconds per crash), less 5 per unit of forward share below 0.25 "
+             "(qpicar_ros.learning.policy_search.fitness)")
+    if config.get("room_share", 0.0) <= 0:
+        return words + ", over each candidate's drives together"
+    rooms = ("log(seconds per crash) only (policy_search.survival)" if not config.get("room_forward_floor", True)
+             else "the same")
+    return (f"{words} over a candidate's drives in the circle together; in a random room ({config['room_share']:g} "
+            f"of the drives, sim_bridge.policy_training.random_room) {rooms}; the two weighted by their drives")
 
 
 def render(readme: Path, best_dir: Path) -> tuple[str, str]:
