@@ -36,7 +36,8 @@ def policy_overrides(policy: str) -> dict:
     from qpicar_ros.learning import checkpoint
 
     path = Path(policy)
-    metadata, _ = checkpoint.load(path)  # CheckpointError: not a checkpoint (the message names the file)
+    # CheckpointError: not a checkpoint (the message names the file); a DQN's file is read without torch
+    metadata, _ = checkpoint.load(path, tensors=False)
     saved = metadata.get("hyperparameters", {})
     kept = {k: (tuple(v) if isinstance(v, list) else v) for k, v in saved.items() if k in _KEPT_HYPERPARAMETERS}
     return {**kept, "algorithm": _ALGORITHM_OF[metadata["kind"]], "checkpoint": str(path)}

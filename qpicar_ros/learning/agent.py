@@ -34,6 +34,7 @@ from qpicar_ros.learning.agent_config import (  # noqa: F401 - the agent's publi
     AgentConfig,
 )
 from qpicar_ros.learning.baselines import BASELINES, reactive_action
+from qpicar_ros.learning.greedy_dqn import GreedyQNetwork
 from qpicar_ros.learning.observation import (
     CAR_OBSERVATION,
     RANGE_INPUTS,
@@ -59,11 +60,14 @@ class EpisodeStats:
 
 
 class AgentCore:
-    def __init__(self, config: AgentConfig, run_id: str | None = None):
+    def __init__(self, config: AgentConfig, run_id: str | None = None, greedy: bool = False):
+        """greedy: a DQN that only acts (learn=false), from numpy copies of the weights load() restores."""
         self.config = config
         self.run_id = run_id or uuid.uuid4().hex
         self.rng = np.random.default_rng(config.seed)
-        if config.algorithm == "dqn":
+        if config.algorithm == "dqn" and greedy:
+            self.learner = GreedyQNetwork(config.dqn_config())  # no torch: its seconds of import (issue 23)
+        elif config.algorithm == "dqn":
             import torch  # here, not at the top: a Q-table or cem agent never pays its seconds of import
 
             from qpicar_ros.learning.dqn import DQNLearner
@@ -264,8 +268,9 @@ class AgentCore:
         Refuses (CheckpointError) a file of the other algorithm, another state encoding or, for
         a DQN, another network shape, input or mode.
         """
+        greedy = config.algorithm == "dqn" and not config.learn  # the torch network's actions without torch
         try:
-            meta, payload = checkpoint.load(path, KIND_OF[config.algorithm])
+            meta, payload = checkpoint.load(path, KIND_OF[config.algorithm], tensors=not greedy)
         except checkpoint.KindMismatch as err:  # e.g. a DQN file evaluated with the default algorithm: name the fix
             fits = [name for name, kind in KIND_OF.items() if kind == err.found]
             if not fits:
@@ -286,7 +291,7 @@ class AgentCore:
             ]
             if diff:
                 raise checkpoint.CheckpointError(f"{path}: the saved network does not match ({'; '.join(diff)})")
-        core = cls(config, run_id=meta.get("run_id"))
+        core = cls(config, run_id=meta.get("run_id"), greedy=greedy)
         try:
             core.learner.restore(payload, meta)
         except KeyError as e:  # str(e) alone read "('optimizer')" (issue 22): name the field, as check_values does

@@ -2,7 +2,8 @@
 each with one metadata record.
 
 Neither format can execute code on load: numpy reads with allow_pickle=False (the metadata is a
-JSON string in a unicode array), torch with weights_only=True. Writes are atomic (temp file,
+JSON string in a unicode array), torch with weights_only=True (and torch_file, for a greedy DQN without torch,
+resolves no global but tensors' and OrderedDict). Writes are atomic (temp file,
 fsync, rename). Loading checks the values too (`check_values`): every number of the payload must be
 finite and every counter of the metadata a whole number in 0..MAX_COUNTER, so a damaged file is
 refused with one line naming the file and the field instead of steering the car by NaN. A file is
@@ -19,6 +20,7 @@ import numpy as np
 
 from qpicar_ros import unsaved
 from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.learning import torch_file
 
 FORMAT = "qpicar_ros.checkpoint"
 FORMAT_VERSION = 1
@@ -70,10 +72,11 @@ def _save(path: Path, kind: str, metadata: dict, payload: dict, overwrite: bool)
     atomic_write_bytes(path, buf.getvalue())
 
 
-def load(path: str | os.PathLike, kind: str | None = None) -> tuple[dict, dict]:
-    """(metadata, payload) of a checkpoint; CheckpointError if it is not one, or not of `kind`."""
+def load(path: str | os.PathLike, kind: str | None = None, tensors: bool = True) -> tuple[dict, dict]:
+    """(metadata, payload) of a checkpoint; CheckpointError if it is not one, or not of `kind`. tensors=False: a
+    DQN's file is read without importing torch where torch_file can read it (its tensors as numpy arrays)."""
     path = Path(path)
-    metadata, payload = _read(path)
+    metadata, payload = _read(path, tensors)
     if metadata.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a qpicar_ros checkpoint (format {metadata.get('format')!r})")
     if metadata.get("format_version") != FORMAT_VERSION:
@@ -125,7 +128,7 @@ def _arrays(tree, prefix: str = ""):
         yield prefix.rstrip("."), np.float64(tree)
 
 
-def _read(path: Path) -> tuple[dict, dict]:
+def _read(path: Path, tensors: bool = True) -> tuple[dict, dict]:
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint file")
     errors = []
@@ -137,6 +140,11 @@ def _read(path: Path) -> tuple[dict, dict]:
             errors.append(f"npz without metadata and payload arrays ({', '.join(data.files) or 'empty'})")
     except Exception as e:  # noqa: BLE001 - any failure means "not this format"; the message says why
         errors.append(f"not an npz file ({type(e).__name__}: {e})")
+    if not tensors:
+        try:
+            return _metadata_and_payload(path, torch_file.read(path), errors)
+        except torch_file.Unsupported:
+            pass  # torch.load below reads it, or says why not
     import torch  # not an npz: a DQN's file, the only kind that needs it
 
     try:
@@ -144,10 +152,15 @@ def _read(path: Path) -> tuple[dict, dict]:
     except Exception as e:  # noqa: BLE001
         errors.append(f"not a torch weights file ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})")
     else:
-        if isinstance(data, dict) and isinstance(data.get("metadata"), str):
-            payload = {k: v for k, v in data.items() if k != "metadata"}
-            return _parse(path, data["metadata"]), payload
-        errors.append("torch file without a metadata record")
+        return _metadata_and_payload(path, data, errors)
+    raise CheckpointError(f"{path}: not a qpicar_ros checkpoint: " + "; ".join(errors))
+
+
+def _metadata_and_payload(path: Path, data, errors: list[str]) -> tuple[dict, dict]:
+    """A torch file's saved dict split into its metadata and payload; CheckpointError without a metadata record."""
+    if isinstance(data, dict) and isinstance(data.get("metadata"), str):
+        return _parse(path, data["metadata"]), {k: v for k, v in data.items() if k != "metadata"}
+    errors.append("torch file without a metadata record")
     raise CheckpointError(f"{path}: not a qpicar_ros checkpoint: " + "; ".join(errors))
 
 

@@ -40,6 +40,20 @@ class QNetwork(nn.Module):
         return self.network(x)
 
 
+def q_values(network: QNetwork, obs: np.ndarray) -> np.ndarray:
+    """The network's Q-values of one observation: what the agent acts on (DQNLearner.greedy, GreedyQNetwork)."""
+    with torch.no_grad():
+        return network(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
+
+
+def network_of(config: DQNConfig, policy: Mapping[str, np.ndarray]) -> QNetwork:
+    """A policy network holding these weights (a state dict's arrays), on one thread as AgentCore runs a DQN."""
+    torch.set_num_threads(1)
+    network = QNetwork(config.hidden, config.activation, config.n_inputs)
+    network.load_state_dict({name: torch.from_numpy(values) for name, values in policy.items()})
+    return network
+
+
 class ReplayBuffer:
     """A ring buffer of transitions in numpy arrays, sampled uniformly with the agent's own Generator."""
 
@@ -112,8 +126,7 @@ class DQNLearner:
         self.learn_steps = 0
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return self.q_network(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
+        return q_values(self.q_network, obs)
 
     def greedy(self, obs: np.ndarray) -> int:
         return int(np.argmax(self.q_values(obs)))
