@@ -49,8 +49,10 @@ class GraphConfig:
     agent_node: AgentNodeParams
 
     @classmethod
-    def of(cls, overrides: Mapping[str, Mapping] | None = None) -> "GraphConfig":
-        p = graph_parameters(overrides)
+    def of(cls, overrides: Mapping[str, Mapping] | None = None, parameters: Mapping[str, Mapping] | None = None
+           ) -> "GraphConfig":
+        """parameters: graph_parameters(overrides), where the caller has them (each call reads four YAML files)."""
+        p = graph_parameters(overrides) if parameters is None else parameters
         return cls(build(SimParams, p["sim"]), build(DiscretiserParams, p["discretiser"]),
                    build(RecoveryParams, p["recovery"]), build(AgentConfig, p["agent"]),
                    build(AgentNodeParams, p["agent"]))
@@ -61,7 +63,7 @@ class HeadlessRun:
 
     def __init__(self, overrides: Mapping[str, Mapping] | None = None):
         self.params = graph_parameters(overrides)
-        self.config = c = GraphConfig.of(overrides)
+        self.config = c = GraphConfig.of(parameters=self.params)
         self.world = World(c.sim.world, seed=c.sim.seed)
         self.writer = CrashLogWriter(in_data_dir(c.recovery.crash_log, CRASH_LOG_NAME))
         self.recovery = RecoveryController(c.recovery.recovery, seed=c.recovery.seed,
