@@ -8,8 +8,9 @@ Per round and arm, each in a fresh process of this .venv with the arm's tree fir
   start       the sim graph (dqn) under the project's launcher: launch -> first cmd_vel (the agent's answer to
               the first state; scripts/bench_processes.py's one_run). Target <= 3 s.
   evaluate    `qpicar evaluate POLICY --profile car --seeds 100-109 --minutes 10` (2 workers, the default) for the
-              reactive baseline, the committed cem policy (docs/results/best/policy.npz) and a DQN checkpoint
-              (made here, untrained: the cost of loading and driving a network); wall time of the whole command,
+              reactive baseline, the committed cem policy (docs/results/best/policy.npz), a DQN checkpoint
+              (made here, untrained: the cost of loading and driving a network) and a trained one (TRAINED_DQN,
+              whose near ties this tree's greedy network hands to torch); wall time of the whole command,
               interpreter start included. Target <= 10 s. Each seed's crashes, duration and forward share must be
               the same on both arms.
 The ratio reference/this in each round is the measure; the machine is shared, so absolute times swing with its
@@ -40,6 +41,7 @@ TARGET_FIRST_COMMAND_S = 3.0
 TARGET_EVALUATE_S = 10.0
 SEEDS, MINUTES = "100-109", 10.0
 EVALUATE = "import sys\nfrom qpicar_ros.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+TRAINED_DQN = ROOT / "docs/results/online/forward/runs/dqn_car_forward/seed0/checkpoint.pt"  # modern, car, 64-64
 SAME = ("seed", "crashes", "duration_s", "forward_share", "crash_free_s")  # per seed, identical on both arms
 
 
@@ -114,7 +116,7 @@ def main() -> int:
         tmp = Path(tmp)
         trees = {"reference": unpack(args.reference, tmp), "this": ROOT}
         policies = {"reactive": "reactive", "cem": str(ROOT / "docs/results/best/policy.npz"),
-                    "dqn": str(dqn_checkpoint(tmp / "dqn.ckpt"))}
+                    "dqn": str(dqn_checkpoint(tmp / "dqn.ckpt")), "dqn_trained": str(TRAINED_DQN)}
 
         def start_one(k: int, arm: str) -> dict:
             r = measure(START, trees[arm], {}, str(trees[arm]))
