@@ -87,15 +87,48 @@ def test_the_greedy_network_chooses_the_torch_networks_action(tmp_path, which):
         config, path = AgentConfig(algorithm="dqn"), tmp_path / "untrained.pt"
         AgentCore(config).save(path)
     greedy, network = greedy_and_torch(config, path)
-    rng = np.random.default_rng(23)
-    for _ in range(3000):
+    rng, finer = np.random.default_rng(23), 0
+    for _ in range(1500):
         obs = (rng.random(greedy.config.n_inputs) * rng.choice([1.0, 2.0, 3.0])).astype(np.float32)
         q_torch = dqn.q_values(network, obs)
         q, bound = greedy.q_values_and_bound(obs)
         assert np.all(np.abs(q.astype(np.float64) - q_torch) <= bound)
         np.testing.assert_allclose(q, q_torch, rtol=1e-5, atol=1e-4)
         assert greedy.greedy(obs) == int(np.argmax(q_torch))
-    assert greedy.torch_actions < 300  # near ties only
+        passes = greedy.float32_pass(obs)
+        proved = greedy.proved_action(obs, passes)  # the finer bound alone, on every observation
+        assert proved in (None, int(np.argmax(q_torch)))
+        finer += proved is not None and not first_test_proves(*passes[-1])
+    assert greedy.torch_actions < 15  # near ties only
+    if which.startswith("trained"):
+        assert finer > 0  # the finer bound was put to the test
+
+
+def first_test_proves(q, bound) -> bool:
+    best = int(np.argmax(q))
+    return all(q[best] - q[j] > 2.0 * (bound[best] + bound[j]) for j in range(len(q)) if j != best)
+
+
+def test_at_the_boundary_between_two_actions_the_greedy_network_still_chooses_torchs():
+    """Bisected to where torch's argmax changes: there numpy's own argmax is often not torch's; greedy's always is."""
+    config = AgentConfig(algorithm="dqn", dqn_mode="modern", input="car", hidden=(64, 64))
+    greedy, network = greedy_and_torch(config, TRAINED)
+
+    def torch_action(obs):
+        return int(np.argmax(dqn.q_values(network, obs)))
+
+    rng, pairs, numpy_wrong = np.random.default_rng(5), 0, 0
+    while pairs < 50:
+        a, b = (rng.random((2, greedy.config.n_inputs)) * 2.0).astype(np.float32)
+        if torch_action(a) == torch_action(b):
+            continue
+        pairs += 1
+        for _ in range(40):
+            middle = ((a + b) / 2.0).astype(np.float32)
+            assert greedy.greedy(middle) == torch_action(middle)
+            numpy_wrong += int(np.argmax(greedy.q_values(middle))) != torch_action(middle)
+            a, b = (middle, b) if torch_action(middle) == torch_action(a) else (a, middle)
+    assert numpy_wrong > 0  # the test bites: a plain numpy argmax would fail it
 
 
 def test_a_near_tie_and_an_unbounded_activation_are_torchs_call(tmp_path):
