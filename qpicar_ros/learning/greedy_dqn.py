@@ -13,8 +13,8 @@ ReLU moves no value further from the exact one. So the forward pass carries a bo
 holds for numpy's Q-values and torch's alike (twice gamma, for the float64 rounding of E itself; flushed
 denormals). Where numpy's best Q-value beats every other by more than 2 (E_best + E_other), torch's argmax is
 the same action. Else a finer bound (proved_action: the difference of two Q-values, each rounding's way to it)
-decides most of the rest (a trained net leaves some 1 in 10^4 decisions); a true near tie (Q-values 1e-6 apart
-do occur) is the torch network's own call, that network built on first need. A tanh or softplus network (not
+decides most of the rest (the committed car nets leave 0 to 6 in 10^4 decisions); a true near tie (Q-values
+1e-6 apart do occur) is the torch network's own call, that network built on first need. A tanh or softplus network (not
 bounded here) always acts through torch.
 """
 from collections.abc import Mapping
