@@ -11,7 +11,8 @@ every node took before the parameter; `rclpy.spin`'s executor).
 """
 import sys
 
-EXECUTORS = ("events", "single")
+from qpicar_ros.node_params import EXECUTORS
+
 SPIN_TIMEOUT_S = 0.1  # wall s one spin_once waits: how often the loop looks at the context
 
 

@@ -9,12 +9,13 @@ from dataclasses import dataclass
 from qpicar_ros import params
 from qpicar_ros.car_model import CarModel
 from qpicar_ros.discretise import Thresholds
-from qpicar_ros.executors import EXECUTORS
 from qpicar_ros.recovery import RecoveryConfig
 
 # The recorder's subscriptions (qpicar_ros/recording/subscriber.py): the publishers' reliability (the default, as
 # ros2 bag record), or best-effort.
 RELIABILITIES = ("match", "best_effort")
+# The executors a node may spin on (ExecutorParams.executor); qpicar_ros/executors.py makes them.
+EXECUTORS = ("events", "single")
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,9 @@ from qpicar_ros.car_model import CarModel
 from qpicar_ros.crashlog import CrashLogWriter
 from qpicar_ros.discretise import Thresholds, is_crash, levels
 from qpicar_ros.layout import RECOVERY_SENSORS, SONAR_NAMES, STATE_SENSORS
-from qpicar_ros.learning.observation import RangeLineup
 from qpicar_ros.message_records import CrashEvent, RecoveryEnd, StateRecord
 from qpicar_ros.outputs import AgentOutput, RecoveryOutput
+from qpicar_ros.range_lineup import RangeLineup
 from qpicar_ros.rate_guard import RateGuard
 from qpicar_ros.recovery import STOP, RecoveryController, RecoveryStep
 from qpicar_ros.recovery_gate import RecoveryGate

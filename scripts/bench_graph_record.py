@@ -34,9 +34,9 @@ from bench_record import write_record  # noqa: E402
 from bench_sim import process_cpu_seconds  # noqa: E402
 
 from qpicar_ros import launcher, ros_env  # noqa: E402
-from qpicar_ros.commands.topics import spin_for  # noqa: E402
 from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
 from qpicar_ros.node_params import RELIABILITIES  # noqa: E402
+from qpicar_ros.topic_probe import spin_for  # noqa: E402
 from sim_bridge.reports.readme_bench import RECORDING_TARGET, graph_cpu  # noqa: E402
 from sim_bridge.reports.stats import bootstrap_ci  # noqa: E402
 

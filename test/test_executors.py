@@ -5,6 +5,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from qpicar_ros import executors
+from qpicar_ros.node_params import EXECUTORS
 
 
 def test_a_kind_outside_the_choices_is_refused():
@@ -23,7 +24,7 @@ def test_events_falls_back_to_the_single_threaded_executor_where_rclpy_has_none(
         context.try_shutdown()
 
 
-@pytest.mark.parametrize("kind", executors.EXECUTORS)
+@pytest.mark.parametrize("kind", EXECUTORS)
 def test_spin_ticks_timers_and_ends_at_the_context_shutdown(kind):
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -8,7 +8,7 @@ from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_S
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.dqn import DQNConfig, DQNLearner, NStep
-from qpicar_ros.learning.observation import CAR_OBSERVATION, ObservationHistory, RangeLineup
+from qpicar_ros.learning.observation import CAR_OBSERVATION, ObservationHistory
 from qpicar_ros.learning.policy_search import (
     MIN_FORWARD,
     CEMConfig,
@@ -18,6 +18,7 @@ from qpicar_ros.learning.policy_search import (
     fitness,
 )
 from qpicar_ros.learning.reward import TASK_CRASH, TASK_FORWARD, TASK_STEP, task_reward
+from qpicar_ros.range_lineup import RangeLineup
 
 OPEN = (2, 2, 2, 2, 2)
 CRASH = (2, -1, 2, 2, 2)

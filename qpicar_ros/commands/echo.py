@@ -13,7 +13,7 @@ import sys
 import yaml
 from rclpy.executors import ExternalShutdownException
 
-from qpicar_ros.commands.topics import (
+from qpicar_ros.topic_probe import (
     message_class,
     probe_node,
     resolve_topic,

@@ -14,10 +14,10 @@ import time
 
 from rclpy.executors import ExternalShutdownException
 
-from qpicar_ros.commands.topics import probe_node, resolve_topic
 from qpicar_ros.node_params import RELIABILITIES
 from qpicar_ros.recording.subscriber import TopicRecorder, losses
 from qpicar_ros.recording.writer import COMPRESSIONS, McapRecording
+from qpicar_ros.topic_probe import probe_node, resolve_topic
 
 
 def register(subparsers) -> None:

@@ -22,7 +22,7 @@ class PrivateDomain:
 
 
 def claim_private_domain(executor: str = "single") -> PrivateDomain:
-    """A claimed ROS domain that no node uses, its monitor spun by an `executor` (qpicar_ros.executors.EXECUTORS).
+    """A claimed ROS domain that no node uses, its monitor spun by an `executor` (qpicar_ros.node_params.EXECUTORS).
 
     ros_env.claim_domain_id only knows the domains other claimers hold; a manual run with
     ROS_DOMAIN_ID=N does not take the lock, and its nodes would talk to ours (foreign
