@@ -8,7 +8,8 @@ PACKAGE = "qpicar_ros"
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, f"{PACKAGE}.commands", f"{PACKAGE}.learning", f"{PACKAGE}.hardware", f"{PACKAGE}.recording",
+    packages=[PACKAGE, *(f"{PACKAGE}.{sub}" for sub in ("core", "learning", "ros", "hardware", "recording", "nodes",
+                                                         "cli", "cli.commands")),
               "sim_bridge", "sim_bridge.commands", "sim_bridge.experiment", "sim_bridge.reports", "sim_bridge.sweep"],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -28,18 +29,18 @@ setup(
     description="Q-learning and DQN for the six-sonar QPiCar robot car in ROS 2",
     license="MIT",
     tests_require=["pytest"],
-    # Each node's script imports its module lazily (qpicar_ros/entry_points.py): Ctrl-C during start-up is quiet.
+    # Each node's script imports its module lazily (qpicar_ros/cli/entry_points.py): a Ctrl-C in start-up is quiet.
     entry_points={
         "console_scripts": [
             "sim = sim_bridge.node_scripts:sim",
-            "discretiser = qpicar_ros.entry_points:discretiser",
-            "recovery = qpicar_ros.entry_points:recovery",
-            "agent = qpicar_ros.entry_points:agent",
-            "hardware = qpicar_ros.entry_points:hardware",
-            "recorder = qpicar_ros.entry_points:recorder",
-            "qpicar = qpicar_ros.cli:main",
+            "discretiser = qpicar_ros.cli.entry_points:discretiser",
+            "recovery = qpicar_ros.cli.entry_points:recovery",
+            "agent = qpicar_ros.cli.entry_points:agent",
+            "hardware = qpicar_ros.cli.entry_points:hardware",
+            "recorder = qpicar_ros.cli.entry_points:recorder",
+            "qpicar = qpicar_ros.cli.main:main",
         ],
-        # The lab's `qpicar` verbs (qpicar_ros/cli.py: COMMAND_GROUP), each a module with register(subparsers).
+        # The lab's `qpicar` verbs (qpicar_ros/cli/main.py: COMMAND_GROUP), each a module with register(subparsers)
         "qpicar.commands": [
             "calibrate = sim_bridge.commands.calibrate",
             "evaluate = sim_bridge.commands.evaluate",

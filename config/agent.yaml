@@ -1,6 +1,6 @@
 # The agent node (msg_notes/agent.md). Defaults are the report's (FACTS.md); times in seconds of ROS time.
-# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
-# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# Every key repeats the default of its dataclass field (qpicar_ros/core/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/core/graphs.py or on
 # the command line (name:=value).
 agent:
   ros__parameters:
@@ -40,7 +40,7 @@ agent:
     cem_initial_std: 1.0        # cem: std of the first generation's weights
     cem_noise: 0.01             # cem: added to the elite's weight variance each generation
     cem_candidate_steps: 240    # cem, learn=true: a candidate drives until a crash or this many steps (60 s)
-    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # The car model (qpicar_ros/core/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m
     max_steering: 0.7853981633974483  # rad (45 deg) either side of straight

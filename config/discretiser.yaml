@@ -1,6 +1,6 @@
 # The discretiser node (msg_notes/discretiser.md). Distances in metres, times in seconds of ROS time.
-# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
-# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# Every key repeats the default of its dataclass field (qpicar_ros/core/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/core/graphs.py or on
 # the command line (name:=value).
 discretiser:
   ros__parameters:

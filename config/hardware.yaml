@@ -1,7 +1,7 @@
 # The hardware driver on the real car (msg_notes/hardware.md). Defaults; ros2 run qpicar_ros hardware
 #   --ros-args --params-file config/hardware.yaml   (also read by `qpicar hardware-check --params-file`).
-# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
-# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# Every key repeats the default of its dataclass field (qpicar_ros/core/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/core/graphs.py or on
 # the command line (name:=value).
 hardware:
   ros__parameters:
@@ -33,7 +33,7 @@ hardware:
     servo_min_pulse: 0.0006       # s at servo angle 0 deg (the kit's Servo.py)
     servo_max_pulse: 0.0024       # s at servo angle 180 deg
     servo_left_decreases_angle: true
-    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # The car model (qpicar_ros/core/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m
     max_steering: 0.7853981633974483  # rad (45 deg) either side of straight

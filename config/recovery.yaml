@@ -1,6 +1,6 @@
 # The crash-recovery node (msg_notes/recovery.md). Distances in metres, speeds m/s, angles rad, times s (ROS time).
-# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
-# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# Every key repeats the default of its dataclass field (qpicar_ros/core/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/core/graphs.py or on
 # the command line (name:=value).
 recovery:
   ros__parameters:
@@ -10,7 +10,7 @@ recovery:
     corner_margin: 0.05       # ... or a diagonal at or below crash_distance - corner_margin
     near_distance: 0.20       # only validated here (ascending thresholds), used by the discretiser
     far_distance: 0.32
-    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # The car model (qpicar_ros/core/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m
     max_steering: 0.7853981633974483  # rad (45 deg) either side of straight

@@ -1,7 +1,7 @@
 # The simulator node (msg_notes/sim.md). SI units: m, s, rad. The node is the clock source and never uses sim
 # time itself. Every parameter is read-only after start-up.
-# Every key repeats the default of its dataclass field (qpicar_ros/params.py; test/test_params.py checks
-# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/graphs.py or on
+# Every key repeats the default of its dataclass field (qpicar_ros/core/params.py; test/test_params.py checks
+# name, type, range and value): change a default in the code, deviate per graph in qpicar_ros/core/graphs.py or on
 # the command line (name:=value).
 sim:
   ros__parameters:
@@ -21,7 +21,7 @@ sim:
     car_length: 0.25
     car_width: 0.16
     rear_axle_x: -0.07          # rear axle position ahead of the car's centre (base_link)
-    # The car model (qpicar_ros/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
+    # The car model (qpicar_ros/core/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14             # m
     max_steering: 0.7853981633974483  # rad (45 deg) either side of straight

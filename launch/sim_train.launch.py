@@ -2,16 +2,16 @@
 
     ros2 launch qpicar_ros sim_train.launch.py [namespace:=/car1] [algorithm:=dqn] [seed:=1] [node.param:=value ...]
 
-Each node starts with its config/<node>.yaml, then what graph "sim" of qpicar_ros/graphs.py gives it (the same
+Each node starts with its config/<node>.yaml, then what graph "sim" of qpicar_ros/core/graphs.py gives it (the same
 graph as `qpicar launch sim`), then the command line's. Every parameter a node declares is an argument too
-(--show-args lists them all), and an unknown one is refused (qpicar_ros/launch_files.py).
+(--show-args lists them all), and an unknown one is refused (qpicar_ros/ros/launch_files.py).
 """
 from functools import partial
 
 from launch.actions import DeclareLaunchArgument
 from launch_ros.actions import Node
 
-from qpicar_ros.launch_files import graph_launch_description, graph_parameters, if_recording
+from qpicar_ros.ros.launch_files import graph_launch_description, graph_parameters, if_recording
 
 GRAPH = "sim"
 params = partial(graph_parameters, GRAPH)

@@ -18,7 +18,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros.ros_env import claim_domain_id, localhost_only  # noqa: E402
+from qpicar_ros.ros.ros_env import claim_domain_id, localhost_only  # noqa: E402
 
 CONFIGS = {
     "qlearning": {"algorithm": "qlearning"},
@@ -89,7 +89,7 @@ def _agent_and_driver(context, executor, overrides: dict, tmp: str):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64MultiArray, Int32MultiArray
 
-    from qpicar_ros.agent_node import AgentNode
+    from qpicar_ros.nodes.agent_node import AgentNode
 
     params = [Parameter(k, value=v) for k, v in overrides.items()]
     # One file per learner: each agent node holds its checkpoint's lock until the process ends.
@@ -112,7 +112,7 @@ def _agent_and_driver(context, executor, overrides: dict, tmp: str):
 
 def _round_trips(executor, agent, received: list, pub, end_pub, n: int) -> list:
     """Publish n states; the seconds from each driving state to its Twist (crash states: recovery hands back)."""
-    from qpicar_ros.messages import RecoveryEnd, StateRecord, encode_record, encode_state
+    from qpicar_ros.ros.messages import RecoveryEnd, StateRecord, encode_record, encode_state
 
     round_trips = []
     for i, (levels, crash) in enumerate(states(n)):

@@ -33,10 +33,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench_record import write_record  # noqa: E402
 from bench_sim import process_cpu_seconds  # noqa: E402
 
-from qpicar_ros import launcher, ros_env  # noqa: E402
-from qpicar_ros.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
-from qpicar_ros.node_params import RELIABILITIES  # noqa: E402
-from qpicar_ros.topic_probe import spin_for  # noqa: E402
+from qpicar_ros.core.layout import SONAR_SET_TOPIC, SONARS  # noqa: E402
+from qpicar_ros.core.node_params import RELIABILITIES  # noqa: E402
+from qpicar_ros.ros import launcher, ros_env  # noqa: E402
+from qpicar_ros.ros.topic_probe import spin_for  # noqa: E402
 from sim_bridge.reports.readme_bench import RECORDING_TARGET, graph_cpu  # noqa: E402
 from sim_bridge.reports.stats import bootstrap_ci  # noqa: E402
 

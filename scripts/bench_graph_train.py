@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros import ros_env  # noqa: E402
+from qpicar_ros.ros import ros_env  # noqa: E402
 
 REFERENCE_COMMIT = "c29c4e1"  # main before issue 23
 ARMS = ("reference", "single", "events")  # the reference first
@@ -58,7 +58,7 @@ START = """
 import json, os, sys
 sys.path.insert(0, os.path.join(sys.argv[1], "scripts"))
 from bench_processes import one_run
-from qpicar_ros import ros_env
+from qpicar_ros.ros import ros_env
 ros_env.localhost_only()
 os.environ["ROS_DOMAIN_ID"] = str(ros_env.claim_domain_id())
 extra = json.loads(sys.argv[2])

@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/bench_processes.py [--algorithm dqn] [--runs 2] [--json FILE [--quick]]
 
-Per run: the graph starts under the project's launcher (qpicar_ros.launcher.launch_graph, as
+Per run: the graph starts under the project's launcher (qpicar_ros.ros.launcher.launch_graph, as
 `qpicar launch sim` does) in a private ROS domain and data directory; "first command" is the
 wall time from the launch to the first cmd_vel on the graph (the agent's answer to the first state);
 after a few more seconds every node gets SIGINT at once and each one's exit time and code is
@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros import launcher, ros_env  # noqa: E402
+from qpicar_ros.ros import launcher, ros_env  # noqa: E402
 
 
 def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None) -> dict:

@@ -53,7 +53,7 @@ def write_record(path: Path | None, bench: str, numbers: dict, quick: bool = Fal
     if path is None:
         return
     sys.path.insert(0, str(ROOT))
-    from qpicar_ros.atomic_io import atomic_write_bytes
+    from qpicar_ros.core.atomic_io import atomic_write_bytes
 
     record = {"bench": bench, **run_info(quick, program), "numbers": numbers}
     atomic_write_bytes(path, (json.dumps(record, indent=1) + "\n").encode())

@@ -29,8 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros.executors import make_executor  # noqa: E402
-from qpicar_ros.ros_env import isolated_env  # noqa: E402
+from qpicar_ros.ros.executors import make_executor  # noqa: E402
+from qpicar_ros.ros.ros_env import isolated_env  # noqa: E402
 
 
 def bench_headless(seconds: float, profile: str = "ideal") -> float:
@@ -70,8 +70,8 @@ def make_responder(context=None):
     from rclpy.node import Node
     from sensor_msgs.msg import Range
 
-    from qpicar_ros.car_model import CarModel
-    from qpicar_ros.layout import CMD_VEL_TOPIC, SONARS
+    from qpicar_ros.core.car_model import CarModel
+    from qpicar_ros.core.layout import CMD_VEL_TOPIC, SONARS
     from sim_bridge.sim_node import SENSOR_QOS
 
     class Responder(Node):
@@ -196,7 +196,7 @@ def recorder_subscribed(responder) -> bool:
     """Whether a recorder (the one other reader) subscribes to every topic of the loop: the sim's /clock, sonars and
     debug topics, the responder's cmd_vel. Measured before, the recording would cover part of the rounds only (it
     finds the sim's topics up to seconds after the responder's)."""
-    from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
+    from qpicar_ros.core.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONARS
     from sim_bridge.visualisation import MARKERS_TOPIC
 
     wanted = {"/clock": 1, CMD_VEL_TOPIC: 2, ODOM_TOPIC: 1, CONTACT_TOPIC: 1, MARKERS_TOPIC: 1}

@@ -32,14 +32,14 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from bench_graph_train import START, geomean, interleaved, measure, unpack  # noqa: E402
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros import ros_env  # noqa: E402
+from qpicar_ros.ros import ros_env  # noqa: E402
 
 REFERENCE_COMMIT = "2270f2e"  # main before this work on issue 23's start-up and evaluation
 ARMS = ("reference", "this")
 TARGET_FIRST_COMMAND_S = 3.0
 TARGET_EVALUATE_S = 10.0
 SEEDS, MINUTES = "100-109", 10.0
-EVALUATE = "import sys\nfrom qpicar_ros.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+EVALUATE = "import sys\nfrom qpicar_ros.cli.main import main\nsys.exit(main(sys.argv[1:]))\n"
 SAME = ("seed", "crashes", "duration_s", "forward_share", "crash_free_s")  # per seed, identical on both arms
 
 

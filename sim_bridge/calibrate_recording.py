@@ -26,7 +26,7 @@ import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from sim_bridge.fidelity import CAR
 from sim_bridge.reports.recording_reader import RecordingError, _seconds, _topic, open_reader
 

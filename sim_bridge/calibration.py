@@ -8,7 +8,7 @@ The original DQN's behaviour against its real crash log (msg_notes/sim.md, "Cali
 its get_best_action took the argmax of a scalar, so its greedy action was always action 0 (full left); the run of
 crash_log_dqn_relu.txt was a constant full-lock car plus the report's epsilon-random actions. This replays exactly
 that: action 0, with probability epsilon (0.7 - 0.005 per episode, floor 0.005) a uniformly random action, the
-report's crash rule and three-step random reverse (qpicar_ros.recovery), 75 simulated minutes, several seeds:
+report's crash rule and three-step random reverse (qpicar_ros.core.recovery), 75 simulated minutes, several seeds:
 
     python -m sim_bridge.calibration dqn [--profile car] [--seeds 5] [--minutes 75] [--log crash_log_dqn_relu.txt]
 
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qpicar_ros.crash_stats import load_log
-from qpicar_ros.layout import ACTION_LEFT
+from qpicar_ros.core.crash_stats import load_log
+from qpicar_ros.core.layout import ACTION_LEFT
 from qpicar_ros.learning.baselines import BASELINES
 from qpicar_ros.learning.reward import REWARDS
 from qpicar_ros.learning.schedule import EpsilonSchedule

@@ -7,11 +7,11 @@ import math
 import statistics
 from collections.abc import Callable, Sequence
 
-from qpicar_ros.discretise import Thresholds, levels
-from qpicar_ros.layout import SONAR_NAMES
+from qpicar_ros.core.discretise import Thresholds, levels
+from qpicar_ros.core.layout import SONAR_NAMES
+from qpicar_ros.core.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.core.sonar_input import valid_range
 from qpicar_ros.learning.reward import REWARDS
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from qpicar_ros.sonar_input import valid_range
 from sim_bridge.reports.driving_metrics import driving_metrics
 from sim_bridge.world import World, WorldConfig
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import yaml
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.reward import TASK_FORWARD
 from sim_bridge.reports import stats
 from sim_bridge.reports.readme_results import with_results

@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from sim_bridge import evaluation
 from sim_bridge.reports import stats
 

@@ -30,7 +30,7 @@ from functools import cached_property
 
 import numpy as np
 
-from qpicar_ros import params
+from qpicar_ros.core import params
 from sim_bridge.fidelity_models import Board, Drivetrain, PoseHistory, measure_ping
 
 # The per-step models (fidelity_models.py) are re-exported so `from sim_bridge.fidelity import Board` holds.

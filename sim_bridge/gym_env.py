@@ -9,7 +9,7 @@ what the agent node's learner sees: the five levels (-1..2), the five ranges sca
 1], or the car observation (ranges, previous ranges, reading ages from the capture times, last two actions;
 CAR_OBSERVATION, encoded by the agent core's own function) (qpicar_ros.learning.observation). The reward is the
 agent parameter `reward`'s (qpicar_ros.learning.reward.REWARDS, from `parameters` as for the agent node: {"agent":
-{"reward": "original"}}). The World's readings go through the nodes' own tick path (qpicar_ros.tick.ControlTick:
+{"reward": "original"}}). The World's readings go through the nodes' own tick path (qpicar_ros.core.tick.ControlTick:
 the same SonarInputs, crash rule and RecoveryController as the discretiser and recovery nodes; the agent's part is
 the caller's). An episode terminates on the report's crash rule (discretise.is_crash, decided by the same
 RecoveryController as the recovery node) and is truncated after `time_limit` simulated seconds.
@@ -24,12 +24,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from qpicar_ros.discretise import Thresholds
-from qpicar_ros.layout import STATE_SENSORS
+from qpicar_ros.core.discretise import Thresholds
+from qpicar_ros.core.layout import STATE_SENSORS
+from qpicar_ros.core.recovery import RecoveryConfig, RecoveryController
+from qpicar_ros.core.tick import ControlTick, RecoverySide, StateSide
 from qpicar_ros.learning.observation import CAR_OBSERVATION, INPUTS, ObservationHistory, level_vector, range_vector
 from qpicar_ros.learning.reward import REWARDS
-from qpicar_ros.recovery import RecoveryConfig, RecoveryController
-from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
 from sim_bridge.headless import GraphConfig
 from sim_bridge.world import World, WorldConfig
 

@@ -6,25 +6,25 @@
 
 One iteration is one tick of the lockstep protocol of msg_notes/topics.md:
 the World's readings (what the sim node publishes) go through the one tick
-path of the nodes (qpicar_ros.tick.ControlTick: the discretiser's, the
+path of the nodes (qpicar_ros.core.tick.ControlTick: the discretiser's, the
 recovery node's and the agent node's parts, their SonarInputs, crash rule,
 RecoveryController with its crash log, RecoveryGate and AgentCore); exactly
 one command drives the World one control period. Every
 parameter comes from the same place as the nodes': config/<node>.yaml
-under the caller's overrides (qpicar_ros.graphs.node_parameters).
+under the caller's overrides (qpicar_ros.core.graphs.node_parameters).
 """
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from qpicar_ros import graphs
-from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.core import graphs
+from qpicar_ros.core.crashlog import CrashLogWriter
+from qpicar_ros.core.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
+from qpicar_ros.core.params import build
+from qpicar_ros.core.paths import CRASH_LOG_NAME, in_data_dir
+from qpicar_ros.core.recovery import RecoveryController
+from qpicar_ros.core.tick import ControlTick, RecoverySide, StateSide
 from qpicar_ros.learning.agent import AgentConfig, default_checkpoint_name, load_or_create
-from qpicar_ros.node_params import AgentNodeParams, DiscretiserParams, RecoveryParams
-from qpicar_ros.params import build
-from qpicar_ros.paths import CRASH_LOG_NAME, in_data_dir
-from qpicar_ros.recovery import RecoveryController
-from qpicar_ros.scalar_log import EpisodeScalars, ScalarLogger
-from qpicar_ros.tick import ControlTick, RecoverySide, StateSide
+from qpicar_ros.learning.scalar_log import EpisodeScalars, ScalarLogger
 from sim_bridge.reports.driving_metrics import DrivingLog
 from sim_bridge.sim_params import SimParams
 from sim_bridge.world import World
@@ -40,7 +40,7 @@ def graph_parameters(overrides: Mapping[str, Mapping] | None = None, graph: str 
 
 @dataclass(frozen=True)
 class GraphConfig:
-    """The dataclasses the sim graph's nodes declare, built from the same parameters (qpicar_ros/params.py)."""
+    """The dataclasses the sim graph's nodes declare, built from the same parameters (qpicar_ros/core/params.py)."""
 
     sim: SimParams
     discretiser: DiscretiserParams
@@ -91,7 +91,7 @@ class HeadlessRun:
     state_input = property(lambda self: self.control.state_side.input)
 
     def tick(self) -> None:
-        """One control period: the World's readings through the tick (qpicar_ros/tick.py), its command to the World."""
+        """One control period: the World's readings through the tick (qpicar_ros/core/tick.py), its command to it."""
         cfg = self.world.config
         crashes = self.control.crashes
         result = self.result

@@ -13,7 +13,7 @@ distance it reads, across +-sonar_half_angle; a reading of +inf (no echo) is dra
 import math
 from dataclasses import dataclass
 
-from qpicar_ros.layout import SONARS
+from qpicar_ros.core.layout import SONARS
 from sim_bridge.sonar import mount_points
 from sim_bridge.world import StepResult, WorldConfig
 

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.observation import CAR_OBSERVATION
 from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, fitness

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qpicar_ros.crash_stats import Session
-from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.core.crash_stats import Session
+from qpicar_ros.core.crashlog import CrashLogWriter
 from sim_bridge.gym_env import QPiCarEnv
 
 SB3_DQN_DEFAULTS = {
@@ -103,7 +103,7 @@ def main(argv=None) -> None:
     import argparse
     import time
 
-    from qpicar_ros.crash_stats import summarize
+    from qpicar_ros.core.crash_stats import summarize
 
     parser = argparse.ArgumentParser(description="Train SB3's DQN on QPiCarEnv, then evaluate it greedily.")
     parser.add_argument("--minutes", type=float, default=75.0, help="simulated training minutes (default 75)")

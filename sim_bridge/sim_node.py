@@ -7,7 +7,7 @@ the six capture stamps), sim/odom and sim/contact once per control period; drive
             without a command for lockstep_timeout wall seconds the world advances with a zero command (the
             commander is silent: a dead agent must not keep the car driving) and /diagnostics says so.
             With use_stamped_cmd_vel, only the first TwistStamped stamped with the current tick's time
-            advances it (qpicar_ros/cmd_vel.py): a late or second command for a tick is dropped and counted.
+            advances it (qpicar_ros/ros/cmd_vel.py): a late or second command for a tick is dropped and counted.
 The node is the clock source: it never uses sim time itself, and stamps everything with the world's time.
 """
 import math
@@ -29,12 +29,13 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from qpicar_ros.file_lock import FileInUseError, FileLock
-from qpicar_ros.graphs import RECORDER
-from qpicar_ros.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
-from qpicar_ros.messages import SonarSetEncoder, stamp_ns
-from qpicar_ros.node_runner import quiet_at_shutdown, spin
-from qpicar_ros.ros_wiring import (
+from qpicar_ros.core.file_lock import FileInUseError, FileLock
+from qpicar_ros.core.graphs import RECORDER
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
+from qpicar_ros.core.sonar_input import capture_stamps
+from qpicar_ros.ros.messages import SonarSetEncoder, stamp_ns
+from qpicar_ros.ros.node_runner import quiet_at_shutdown, spin
+from qpicar_ros.ros.ros_wiring import (
     CLOCK_QOS,
     CLOCK_TOPIC,
     ERROR,
@@ -46,7 +47,6 @@ from qpicar_ros.ros_wiring import (
     publishers_status,
     with_lease,
 )
-from qpicar_ros.sonar_input import capture_stamps
 from sim_bridge.sim_params import SimParams
 from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig

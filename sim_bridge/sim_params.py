@@ -1,12 +1,12 @@
 """The sim node's parameters (no ROS): the World's, the node's own and how it takes cmd_vel.
 
-The sim node declares them (qpicar_ros.ros_wiring.declare_params); the
+The sim node declares them (qpicar_ros.ros.ros_wiring.declare_params); the
 headless runner builds the same dataclass from the graph's plain dict.
 """
 from dataclasses import dataclass
 
-from qpicar_ros import params
-from qpicar_ros.node_params import CmdVelParams, ExecutorParams
+from qpicar_ros.core import params
+from qpicar_ros.core.node_params import CmdVelParams, ExecutorParams
 from sim_bridge.world import WorldConfig
 
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from qpicar_ros.layout import SONARS
+from qpicar_ros.core.layout import SONARS
 
 
 def mount_points(car_length: float, car_width: float) -> dict[str, tuple[float, float]]:

@@ -20,7 +20,7 @@ from geometry_msgs.msg import Point, TransformStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
 
-from qpicar_ros.layout import SONARS
+from qpicar_ros.core.layout import SONARS
 from sim_bridge.markers import FRAME, LINE_LIST, MarkerSpec, scene_markers, step_markers
 from sim_bridge.sonar import mount_points
 

@@ -6,7 +6,7 @@
     result.readings["front"], result.contact, result.pose, result.time
 
 The car is a kinematic pymunk body (a rectangle) moved by the bicycle model of
-qpicar_ros.car_model.CarModel, integrated exactly over substeps short enough
+qpicar_ros.core.car_model.CarModel, integrated exactly over substeps short enough
 that no substep moves it further than the contact skin. A substep that would
 push the car's body into the wall or an obstacle is refused and the car stops
 there, touching: `contact` is the pymunk overlap of the car (plus the skin)
@@ -17,8 +17,8 @@ import math
 import numpy as np
 import pymunk
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_BY_NAME
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import SONAR_BY_NAME
 from sim_bridge.fidelity_models import Board, Drivetrain, PoseHistory, measure_ping
 from sim_bridge.sonar import SonarArray, measure
 from sim_bridge.world_config import OBSTACLE_WIDTHS, StepResult, WorldConfig, grouped_obstacles

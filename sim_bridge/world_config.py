@@ -6,9 +6,9 @@ sim_bridge.world re-exports every name here.
 import math
 from dataclasses import dataclass, field
 
-from qpicar_ros import params
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from qpicar_ros.core import params
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
 from sim_bridge.fidelity import PROFILES, FidelityProfile, FidelitySettings, fidelity_profile
 
 

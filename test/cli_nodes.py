@@ -13,7 +13,7 @@ import time
 from rclpy.node import Node
 from sensor_msgs.msg import Range
 
-from qpicar_ros.node_runner import spin
+from qpicar_ros.ros.node_runner import spin
 
 
 class TalkerNode(Node):

@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from qpicar_ros.ros_env import claim_domain_id, localhost_only
+from qpicar_ros.ros.ros_env import claim_domain_id, localhost_only
 
 # Before any rclpy context exists: rclpy reads both at init.
 localhost_only()
@@ -69,7 +69,7 @@ def colcon_install(tmp_path_factory):
 # more (measured), here rather than in each file.
 ROS_FIXTURES = {"ros_context", "executor", "spin_until"}
 PROCESS_FIXTURES = {"colcon_install"}
-PROCESS_MODULES = ("subprocess", "multiprocessing", "qpicar_ros.launcher", "qpicar_ros.cli")
+PROCESS_MODULES = ("subprocess", "multiprocessing", "qpicar_ros.ros.launcher", "qpicar_ros.cli.main")
 MARKED = {
     "test_experiment.py::test_a_headless_experiment_writes_every_output_file": ("slow",),
     "test_experiment.py::test_headless_and_the_ros_graph_as_processes_agree_statistically": ("integration", "slow"),

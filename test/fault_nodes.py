@@ -19,8 +19,8 @@ from pathlib import Path
 import rclpy
 from rclpy.node import Node
 
-from qpicar_ros.crashlog import CrashLogWriter
-from qpicar_ros.node_runner import spin
+from qpicar_ros.core.crashlog import CrashLogWriter
+from qpicar_ros.ros.node_runner import spin
 
 TAKE_ERROR = "Unable to convert call argument '0' to Python object"
 SLOW_SAVE_S = 1.0

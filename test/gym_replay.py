@@ -1,5 +1,5 @@
 """Replaying a headless run in the Gymnasium env: same parameters, seeds and actions must give the same run."""
-from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.core.crashlog import CrashLogWriter
 from sim_bridge.gym_env import QPiCarEnv
 from sim_bridge.headless import HeadlessRun, graph_parameters
 

@@ -5,7 +5,7 @@ from contextlib import contextmanager
 import rclpy
 from rclpy.context import Context
 
-from qpicar_ros import graphs
+from qpicar_ros.core import graphs
 from sim_bridge.sim_node import SimNode
 
 

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
-from qpicar_ros.layout import (
+from qpicar_ros.core.layout import (
     CMD_VEL_TOPIC,
     CRASH_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
@@ -25,7 +25,7 @@ from qpicar_ros.layout import (
     SONAR_SET_TOPIC,
     STATE_TOPIC,
 )
-from qpicar_ros.messages import SonarSetEncoder
+from qpicar_ros.ros.messages import SonarSetEncoder
 
 SIM_TIME = [Parameter("use_sim_time", value=True)]
 CLEAR = dict.fromkeys(SONAR_NAMES, 1.0)

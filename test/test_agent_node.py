@@ -11,14 +11,14 @@ from sensor_msgs.msg import Range
 from sonar_rig import handled, published
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray, MultiArrayDimension
 
-from qpicar_ros.agent_node import AgentNode
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_BY_NAME, STATE_SENSORS
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import SONAR_BY_NAME, STATE_SENSORS
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.checkpoint import CheckpointError
-from qpicar_ros.messages import Progress, RecoveryEnd, StateRecord, decode_record, encode_record, encode_state
-from qpicar_ros.ros_wiring import LATCHED
+from qpicar_ros.nodes.agent_node import AgentNode
+from qpicar_ros.ros.messages import Progress, RecoveryEnd, StateRecord, decode_record, encode_record, encode_state
+from qpicar_ros.ros.ros_wiring import LATCHED
 
 OPEN = (2, 2, 2, 2, 2)
 CRASH = (2, -1, 2, 2, 2)
@@ -268,8 +268,8 @@ def test_crash_without_a_recovery_node_resumes_after_the_grace_states(harness):
 def test_ranges_input_takes_the_readings_its_ticks_sonar_set_names(harness):
     """Readings stamped with their capture times, further before the state than ranges_window, some stamped 0
     (pinged before the simulation's time 0): the state's ranges are the ones the tick's sonar/set names."""
-    from qpicar_ros.layout import SONAR_SET_TOPIC
-    from qpicar_ros.messages import SonarSetEncoder
+    from qpicar_ros.core.layout import SONAR_SET_TOPIC
+    from qpicar_ros.ros.messages import SonarSetEncoder
 
     set_pub = harness.node.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, 10)
     assert harness.spin_until(lambda: set_pub.get_subscription_count() == 1)

@@ -11,8 +11,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sim_from_files import sim_node_from
 
-from qpicar_ros.cli import main as qpicar
-from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
+from qpicar_ros.cli.main import main as qpicar
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.recording.subscriber import TopicRecorder
 from qpicar_ros.recording.writer import McapRecording
 from sim_bridge.calibrate_recording import SonarRecording, estimate, profile_yaml, read_sonars, spurious_runs

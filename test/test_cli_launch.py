@@ -1,4 +1,4 @@
-"""The launcher (qpicar_ros/launcher.py) and `qpicar launch`: graphs come up as processes and go away completely."""
+"""The launcher (qpicar_ros/ros/launcher.py) and `qpicar launch`: graphs come up as processes and go away completely."""
 import io
 import os
 import subprocess
@@ -13,8 +13,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros import graphs, launcher
-from qpicar_ros.cli import main as qpicar
+from qpicar_ros.cli.main import main as qpicar
+from qpicar_ros.core import graphs
+from qpicar_ros.ros import launcher
 
 TALKER = str(Path(__file__).with_name("cli_nodes.py"))
 
@@ -153,7 +154,7 @@ def test_qpicar_launch_brings_the_graph_up_and_ctrl_c_ends_every_process(graph, 
         executor.add_node(probe)
         states, commands = [], []
         probe.create_subscription(Int32MultiArray, "state", states.append, 10)
-        # The sim graph stamps its commands with the tick they answer (qpicar_ros/cmd_vel.py); the car's are Twist.
+        # The sim graph stamps its commands with the tick they answer (qpicar_ros/ros/cmd_vel.py); the car's are Twist.
         command_type = TwistStamped if graph == "sim" else Twist
         probe.create_subscription(command_type, "cmd_vel", commands.append, 10)
         # The graph works: the discretiser turns the sonars into states, the agent answers them (moving commands:

@@ -2,7 +2,7 @@
 runs the files under `ros2 launch`).
 
 What is checked is what could go wrong in our files: they compile, show the nodes of the right graph of
-qpicar_ros/graphs.py with existing executables and config files, honour the namespace and name:=value
+qpicar_ros/core/graphs.py with existing executables and config files, honour the namespace and name:=value
 arguments, add the recorder only on record:=true, and end the launch when a node exits.
 """
 import importlib.util
@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from qpicar_ros import graphs, launch_files, launcher
+from qpicar_ros.core import graphs
+from qpicar_ros.ros import launch_files, launcher
 
 LAUNCH_DIR = Path(__file__).resolve().parents[1] / "launch"
 FILES = {"sim_train.launch.py": "sim", "sim_eval.launch.py": "eval", "car.launch.py": "car"}

@@ -12,10 +12,11 @@ from cli_helpers import receive_one_in, until_discovered
 from sensor_msgs.msg import Range
 from std_msgs.msg import Int32MultiArray, MultiArrayDimension
 
-from qpicar_ros import graphs, launcher, ros_env
-from qpicar_ros.cli import main as qpicar
-from qpicar_ros.commands.echo import flatten, to_plain, to_yaml
-from qpicar_ros.layout import SONARS
+from qpicar_ros.cli.commands.echo import flatten, to_plain, to_yaml
+from qpicar_ros.cli.main import main as qpicar
+from qpicar_ros.core import graphs
+from qpicar_ros.core.layout import SONARS
+from qpicar_ros.ros import launcher, ros_env
 
 # The sim on its own, in real time (its config's default), so it publishes without a driver.
 SIM = graphs.NodeSpec("sim", "sim", "sim.yaml", {"real_time_factor": 4.0})

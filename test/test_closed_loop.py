@@ -8,13 +8,20 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.layout import ACTION_FORWARD, CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, RECOVERY_ACTIVE_TOPIC, STATE_TOPIC
-from qpicar_ros.messages import CrashEvent, decode_record, decode_state
-from qpicar_ros.recovery_node import RecoveryNode
-from qpicar_ros.ros_wiring import LATCHED
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.crashlog import read_crash_log
+from qpicar_ros.core.layout import (
+    ACTION_FORWARD,
+    CMD_VEL_TOPIC,
+    CRASH_TOPIC,
+    ODOM_TOPIC,
+    RECOVERY_ACTIVE_TOPIC,
+    STATE_TOPIC,
+)
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.nodes.recovery_node import RecoveryNode
+from qpicar_ros.ros.messages import CrashEvent, decode_record, decode_state
+from qpicar_ros.ros.ros_wiring import LATCHED
 from sim_bridge.sim_node import SimNode
 
 SIM_TIME = [Parameter("use_sim_time", value=True)]

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros.crash_stats import (
+from qpicar_ros.core.crash_stats import (
     FORMAT_DQN,
     FORMAT_QPICAR,
     FORMAT_QTABLE,
@@ -15,7 +15,7 @@ from qpicar_ros.crash_stats import (
     session_from_crash_rows,
     summarize,
 )
-from qpicar_ros.crashlog import CrashLogWriter, CrashRow
+from qpicar_ros.core.crashlog import CrashLogWriter, CrashRow
 
 # The original experiment's DQN (ReLU) log, committed whole (test/data/README.md).
 RELU_LOG = Path(__file__).resolve().parent / "data" / "crash_log_dqn_relu.txt"

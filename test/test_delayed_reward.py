@@ -21,7 +21,7 @@ raw reward, learner.greedy, DQN q_values), with a uniformly random behaviour pol
 import numpy as np
 import pytest
 
-from qpicar_ros.layout import ACTION_LEFT
+from qpicar_ros.core.layout import ACTION_LEFT
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 
 GAMMA = 0.9

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.discretise import N_STATES, Thresholds, is_crash, level, levels, state_index
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_NAMES, STATE_SENSORS
-from qpicar_ros.sonar_input import SonarInput, SonarSet, capture_stamps, valid_range
+from qpicar_ros.core.discretise import N_STATES, Thresholds, is_crash, level, levels, state_index
+from qpicar_ros.core.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_NAMES, STATE_SENSORS
+from qpicar_ros.core.sonar_input import SonarInput, SonarSet, capture_stamps, valid_range
 
 TH = Thresholds()
 EPS = 0.001  # 1 mm: the first distance past a boundary

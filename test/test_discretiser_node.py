@@ -5,9 +5,9 @@ import pytest
 from rclpy.parameter import Parameter
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, timer_runs
 
-from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, STATE_SENSORS, STATE_TOPIC
-from qpicar_ros.messages import decode_state
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.ros.messages import decode_state
 
 PERIOD = 0.1
 
@@ -202,7 +202,7 @@ def test_readings_from_set_take_the_state_from_sonar_set_alone(ros_context, exec
 def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(graph, spin_until):
     from std_msgs.msg import Float64MultiArray
 
-    from qpicar_ros.messages import SonarSetEncoder, decode_sonar_set
+    from qpicar_ros.ros.messages import SonarSetEncoder, decode_sonar_set
 
     # Seconds and nanoseconds apart, so wall-clock stamps (1.7e18 ns) stay exact in float64; None: not in the set.
     captures = {"left_diag": 5_052_000_000, "front": 1_234_567_891, "right_diag": None, "left": 0, "right": 7,

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qpicar_ros.cli import main
+from qpicar_ros.cli.main import main
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from sim_bridge import evaluation
 from sim_bridge.policy_training import CHECKPOINT_NAME, TrainingConfig, train

@@ -1,11 +1,11 @@
-"""qpicar_ros/executors.py: the node's `executor` parameter picks what node_runner spins it on."""
+"""qpicar_ros/ros/executors.py: the node's `executor` parameter picks what node_runner spins it on."""
 import pytest
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from qpicar_ros import executors
-from qpicar_ros.node_params import EXECUTORS
+from qpicar_ros.core.node_params import EXECUTORS
+from qpicar_ros.ros import executors
 
 
 def test_a_kind_outside_the_choices_is_refused():

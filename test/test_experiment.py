@@ -5,8 +5,8 @@ import math
 import pytest
 from gym_replay import gym_replay, headless_decisions
 
-from qpicar_ros import cli
-from qpicar_ros.crashlog import read_crash_log
+from qpicar_ros.cli import main as cli
+from qpicar_ros.core.crashlog import read_crash_log
 from sim_bridge.experiment import node_overrides, report_specs, run_experiment, train
 from sim_bridge.reports.results_report import REPORT_TABLE1
 

@@ -15,14 +15,21 @@ from sensor_msgs.msg import Range
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, to_time
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros.agent_node import AgentNode
-from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.file_lock import FileInUseError
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, SONAR_BY_NAME, SONAR_MAX_RANGE, SONAR_MIN_RANGE, STATE_TOPIC
-from qpicar_ros.recovery_node import RecoveryNode
-from qpicar_ros.ros_wiring import sonar_statuses
-from qpicar_ros.sonar_input import SonarInput
+from qpicar_ros.core.crashlog import read_crash_log
+from qpicar_ros.core.file_lock import FileInUseError
+from qpicar_ros.core.layout import (
+    CMD_VEL_TOPIC,
+    CRASH_TOPIC,
+    SONAR_BY_NAME,
+    SONAR_MAX_RANGE,
+    SONAR_MIN_RANGE,
+    STATE_TOPIC,
+)
+from qpicar_ros.core.sonar_input import SonarInput
+from qpicar_ros.nodes.agent_node import AgentNode
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.nodes.recovery_node import RecoveryNode
+from qpicar_ros.ros.ros_wiring import sonar_statuses
 from sim_bridge.sim_node import SimNode
 
 PERIOD = 0.1
@@ -240,7 +247,7 @@ def test_two_sims_in_one_domain_are_reported(ros_context, executor, spin_until):
     for node in (*sims, disc, watcher):
         executor.add_node(node)
     assert spin_until(lambda: disc.count_publishers("sonar/front") == 2 and sims[0].count_publishers("/clock") == 2)
-    from qpicar_ros.ros_wiring import publishers_status
+    from qpicar_ros.ros.ros_wiring import publishers_status
     s = publishers_status(sims[0], ["/clock"])
     assert s.level == DiagnosticStatus.ERROR and "/clock has 2 publishers" in s.message
     s = publishers_status(disc, ["sonar/front"])
@@ -257,7 +264,7 @@ def test_two_sims_in_one_domain_are_reported(ros_context, executor, spin_until):
 
 
 def test_a_recovery_that_never_ends_is_silent_after_its_timeout():  # hole 4, a kill -9 DDS has not noticed yet
-    from qpicar_ros.recovery_gate import RecoveryGate
+    from qpicar_ros.core.recovery_gate import RecoveryGate
     gate = RecoveryGate(silence_ns=8_000_000_000)
     gate.on_crash_state()
     gate.on_active(True)
@@ -287,7 +294,7 @@ def test_the_agents_ranges_input_refuses_a_foreign_reading_and_stops(ros_context
 def test_crash_states_with_no_recovery_message_at_all_are_silent_after_the_timeout_too():  # hole 4
     # recovery/active=true never reached the agent (the node died while sending it): the grace fallbacks
     # between crash states must not hide that nobody frees the car.
-    from qpicar_ros.recovery_gate import RecoveryGate
+    from qpicar_ros.core.recovery_gate import RecoveryGate
     gate = RecoveryGate(silence_ns=4_000_000_000)
     t = 0
     while not gate.recovery_silent:

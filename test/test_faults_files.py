@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from qpicar_ros import crashlog, unsaved
-from qpicar_ros.atomic_io import append_line_durable
-from qpicar_ros.crashlog import CrashLogError, CrashLogWriteError, CrashLogWriter, read_crash_log
+from qpicar_ros.core import crashlog, unsaved
+from qpicar_ros.core.atomic_io import append_line_durable
+from qpicar_ros.core.crashlog import CrashLogError, CrashLogWriteError, CrashLogWriter, read_crash_log
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices, make_driver
 from qpicar_ros.hardware.drive import SpeedMapping
 from qpicar_ros.hardware.pca9685 import ChannelError
@@ -265,8 +265,8 @@ def test_the_hardware_driver_on_fake_devices_imports_no_hardware_library(tmp_pat
     code = ("from qpicar_ros.hardware.config import HardwareConfig, devices_for, make_driver, make_poller\n"
             "c = HardwareConfig(use_fake_devices=True); d = devices_for(c)\n"
             "p = make_poller(c, d); print(sorted(p.poll(0.0))); make_driver(c, d)\n"
-            "import qpicar_ros.hardware_node\n"
-            "from qpicar_ros.cli import main; print('check', main(['hardware-check', '--fake', '--no-sweep']))\n")
+            "import qpicar_ros.nodes.hardware_node\n"
+            "from qpicar_ros.cli.main import main; print('check', main(['hardware-check', '--fake', '--no-sweep']))\n")
     import subprocess
 
     env = dict(os.environ, PYTHONPATH=f"{blocker}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
@@ -316,8 +316,8 @@ def test_launch_files_declare_what_users_pass_with_descriptions(launch_walk, nam
 
 
 def test_an_unknown_launch_argument_is_refused_as_qpicar_launch_refuses_it(launch_walk, capsys):
-    from qpicar_ros import graphs
-    from qpicar_ros.commands import launch as launch_command
+    from qpicar_ros.cli.commands import launch as launch_command
+    from qpicar_ros.core import graphs
 
     with pytest.raises(ValueError) as info:
         launch_walk.launched("sim_train.launch.py", {"sed": "1"}, argv=["sed:=1"])

@@ -7,11 +7,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, to_time
 
-from qpicar_ros.agent_node import AgentNode
-from qpicar_ros.discretiser_node import DiscretiserNode
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, STATE_TOPIC
 from qpicar_ros.hardware.config import fake_devices
-from qpicar_ros.hardware_node import QOS, HardwareNode
-from qpicar_ros.layout import CMD_VEL_TOPIC, STATE_TOPIC
+from qpicar_ros.nodes.agent_node import AgentNode
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.nodes.hardware_node import QOS, HardwareNode
 
 ADDR = 0x40
 
@@ -89,7 +89,7 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from qpicar_ros.ros_wiring import CLOCK_QOS, LIVELINESS_LEASE, with_lease
+    from qpicar_ros.ros.ros_wiring import CLOCK_QOS, LIVELINESS_LEASE, with_lease
 
     disc = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
     executor.add_node(disc)
@@ -139,7 +139,7 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
 FAKE_RECOVERY = """
 import rclpy
 from std_msgs.msg import Bool
-from qpicar_ros.ros_wiring import LATCHED, with_lease
+from qpicar_ros.ros.ros_wiring import LATCHED, with_lease
 rclpy.init()
 node = rclpy.create_node("fake_recovery")
 node.create_publisher(Bool, "recovery/active", with_lease(LATCHED)).publish(Bool(data=False))
@@ -154,7 +154,7 @@ def test_a_short_recovery_liveliness_loss_outside_a_recovery_does_not_stop_the_c
     import time
     from types import SimpleNamespace
 
-    from qpicar_ros.ros_wiring import LIVELINESS_LEASE
+    from qpicar_ros.ros.ros_wiring import LIVELINESS_LEASE
 
     agent = AgentNode(context=ros_context, parameter_overrides=[
         Parameter("checkpoint", value=str(tmp_path / "agent.npz"))])

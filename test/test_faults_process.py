@@ -19,11 +19,12 @@ from pathlib import Path
 import pytest
 from cli_helpers import alive, wait_gone
 
-from qpicar_ros import graphs, launcher
-from qpicar_ros.commands import launch as launch_command
+from qpicar_ros.cli.commands import launch as launch_command
+from qpicar_ros.core import graphs
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
-from qpicar_ros.node_runner import SHUTDOWN_DEADLINE
+from qpicar_ros.ros import launcher
+from qpicar_ros.ros.node_runner import SHUTDOWN_DEADLINE
 
 FAULT_NODE = str(Path(__file__).resolve().parent / "fault_nodes.py")
 
@@ -221,7 +222,8 @@ def test_a_launch_whose_node_could_not_save_exits_1(tmp_path, monkeypatch, capsy
 # --- 12 and 15: nothing outlives a killed launcher, even a node whose teardown hangs ----------------------------
 SUPERVISOR = """
 import sys, time
-from qpicar_ros import graphs, launcher
+from qpicar_ros.core import graphs
+from qpicar_ros.ros import launcher
 specs = (graphs.NodeSpec(sys.argv[1], "faulty", None, {"hang_on_destroy": True}),
          graphs.NodeSpec(sys.argv[1], "other", None, {}))
 g = launcher.launch_graph(specs, output=None)
@@ -250,7 +252,7 @@ def test_kill_9_of_the_launcher_leaves_no_orphan_even_with_a_hung_teardown(tmp_p
 SPIN_RACE = """
 import rclpy
 from rclpy.node import Node
-from qpicar_ros.node_runner import spin
+from qpicar_ros.ros.node_runner import spin
 
 class Quitter(Node):
     def __init__(self):
@@ -343,7 +345,7 @@ class Graph:
         from geometry_msgs.msg import TwistStamped
         from std_msgs.msg import Bool
 
-        from qpicar_ros.ros_wiring import LATCHED
+        from qpicar_ros.ros.ros_wiring import LATCHED
 
         self.tmp_path, self.procs = tmp_path, {}
         for spec in graphs.graph("sim"):
@@ -427,7 +429,7 @@ def detection_bound() -> float:
 def test_kill_9_of_recovery_mid_recovery_stops_the_car_and_the_agent_says_so(tmp_path):
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    from qpicar_ros.crashlog import read_crash_log
+    from qpicar_ros.core.crashlog import read_crash_log
 
     log = tmp_path / "crash_log.csv"
     # Realtime at 4x: a recovery (3.5 s) lasts about 0.9 wall s, time enough to kill it in the middle; the
@@ -543,8 +545,8 @@ time.sleep(120)
 
 
 def test_the_sim_domain_lock_refuses_a_second_sim_at_once_and_is_freed_by_kill_9(tmp_path):
-    from qpicar_ros.file_lock import FileLock
-    from qpicar_ros.ros_env import isolated_env
+    from qpicar_ros.core.file_lock import FileLock
+    from qpicar_ros.ros.ros_env import isolated_env
     from sim_bridge.sim_node import domain_lock_path
     env = isolated_env(node_env(tmp_path))  # a domain of its own: the holder's listening window hears no sim
     holder = subprocess.Popen([sys.executable, "-c", SIM_LOCK_HOLDER], env=env, stdout=subprocess.PIPE, text=True)

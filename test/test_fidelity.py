@@ -115,7 +115,7 @@ def test_each_reading_is_captured_in_its_channels_slot_from_the_pose_at_that_tim
     w.set_pose(-0.3, 0.0, 0.0)
     for _ in range(3):
         result = w.step(SPEED, 0.0)
-    from qpicar_ros.layout import SONAR_BY_NAME
+    from qpicar_ros.core.layout import SONAR_BY_NAME
     for name, t in result.capture_times.items():
         k = round((t - phase) / 0.06)
         assert t == pytest.approx(phase + k * 0.06, abs=1e-9)
@@ -296,7 +296,7 @@ def test_plain_python_wall_echo_equals_the_vectorised_cast():
 
 
 def test_profile_and_fidelity_parameters_reach_the_world_on_every_path(tmp_path):
-    from qpicar_ros import params
+    from qpicar_ros.core import params
     from sim_bridge.gym_env import QPiCarEnv
     from sim_bridge.headless import GraphConfig, HeadlessRun
 

@@ -8,13 +8,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64MultiArray
 
-from qpicar_ros.agent_node import AgentNode
-from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.discretiser_node import DiscretiserNode
+from qpicar_ros.core.crashlog import read_crash_log
 from qpicar_ros.learning import checkpoint
-from qpicar_ros.messages import CrashEvent, Progress, decode_record
-from qpicar_ros.recovery_node import RecoveryNode
-from qpicar_ros.ros_wiring import LATCHED
+from qpicar_ros.nodes.agent_node import AgentNode
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.nodes.recovery_node import RecoveryNode
+from qpicar_ros.ros.messages import CrashEvent, Progress, decode_record
+from qpicar_ros.ros.ros_wiring import LATCHED
 from sim_bridge.sim_node import SimNode
 
 

@@ -7,10 +7,10 @@ import pytest
 gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from qpicar_ros.discretise import Thresholds, is_crash, levels  # noqa: E402
-from qpicar_ros.layout import ACTION_FORWARD  # noqa: E402
+from qpicar_ros.core.discretise import Thresholds, is_crash, levels  # noqa: E402
+from qpicar_ros.core.layout import ACTION_FORWARD  # noqa: E402
+from qpicar_ros.core.recovery import RecoveryConfig  # noqa: E402
 from qpicar_ros.learning.reward import reward  # noqa: E402
-from qpicar_ros.recovery import RecoveryConfig  # noqa: E402
 from sim_bridge.gym_env import ENV_ID, QPiCarEnv  # noqa: E402
 
 
@@ -111,7 +111,7 @@ def test_registered_with_gymnasium():
 
 def test_sb3_peer_row_logs_every_crash(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from qpicar_ros.crash_stats import load_log, summarize
+    from qpicar_ros.core.crash_stats import load_log, summarize
     from sim_bridge.sb3_peer import evaluate, train_sb3_dqn
 
     log = tmp_path / "sb3_dqn.csv"

@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from qpicar_ros import params
+from qpicar_ros.core import params
+from qpicar_ros.core.layout import SONAR_BY_NAME
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices, make_driver, make_poller
 from qpicar_ros.hardware.fakes import FakeOctasonicSpi, FakeReadClock, FakeSMBus
 from qpicar_ros.hardware.octasonic import OctasonicBoard, RangeConversion, open_board
 from qpicar_ros.hardware.pca9685 import MODE1, PCA9685, PRE_SCALE, prescale_for
-from qpicar_ros.layout import SONAR_BY_NAME
 
 ADDR = 0x40
 PERIOD_COUNTS_PER_SECOND = 25e6 / 122  # 4096 counts per period at 25 MHz / (4096 * (121 + 1))

@@ -1,7 +1,7 @@
 """`qpicar hardware-check` on fake devices."""
 import pytest
 
-from qpicar_ros.cli import main as qpicar
+from qpicar_ros.cli.main import main as qpicar
 from qpicar_ros.hardware.check import check
 from qpicar_ros.hardware.config import HardwareConfig, fake_devices
 
@@ -70,7 +70,7 @@ def test_params_file_as_launch_writes_it(tmp_path):
 def test_wheel_angle_from_the_full_lock_circle(capsys):
     import math
 
-    from qpicar_ros.car_model import wheel_angle_from_circle
+    from qpicar_ros.core.car_model import wheel_angle_from_circle
 
     # 30 deg wheels, 0.14 m wheelbase: the rear axle runs on R = 0.14 / tan 30 deg = 0.24249 m, D = 0.48497 m.
     assert math.degrees(wheel_angle_from_circle(0.48497, 0.14)) == pytest.approx(30.0, abs=0.001)

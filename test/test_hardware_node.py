@@ -15,12 +15,12 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
-from qpicar_ros import hardware_node
+from qpicar_ros.core.layout import SONAR_BY_NAME, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.hardware.config import fake_devices
 from qpicar_ros.hardware.fakes import FakeReadClock
-from qpicar_ros.hardware_node import QOS, HardwareNode
-from qpicar_ros.layout import SONAR_BY_NAME, SONAR_SET_TOPIC, SONARS
-from qpicar_ros.messages import decode_sonar_set, stamp_ns
+from qpicar_ros.nodes import hardware_node
+from qpicar_ros.nodes.hardware_node import QOS, HardwareNode
+from qpicar_ros.ros.messages import decode_sonar_set, stamp_ns
 
 ADDR = 0x40
 DISTANCES = [31, 42, 53, 64, 75, 86, 0, 0]  # per Octasonic channel
@@ -218,7 +218,7 @@ def test_destroy_stops_motors_and_centres_steering(ros_context, spin_until):
 def test_sigterm_stops_the_car_and_exits_cleanly():
     root = Path(__file__).resolve().parents[1]
     proc = subprocess.Popen(
-        [sys.executable, "-c", "from qpicar_ros.hardware_node import main; main()",
+        [sys.executable, "-c", "from qpicar_ros.nodes.hardware_node import main; main()",
          "--ros-args", "-p", "use_fake_devices:=true"],
         cwd=root, env=dict(os.environ, PYTHONUNBUFFERED="1"), stderr=subprocess.PIPE, stdout=subprocess.PIPE,
         text=True)

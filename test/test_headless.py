@@ -2,10 +2,10 @@
 import pytest
 from gym_replay import gym_replay, headless_decisions
 
-from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.discretise import Thresholds
-from qpicar_ros.params import build
-from qpicar_ros.recovery import RecoveryConfig
+from qpicar_ros.core.crashlog import read_crash_log
+from qpicar_ros.core.discretise import Thresholds
+from qpicar_ros.core.params import build
+from qpicar_ros.core.recovery import RecoveryConfig
 from sim_bridge.headless import HeadlessRun, graph_parameters
 from sim_bridge.world import WorldConfig
 

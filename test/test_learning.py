@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 
 WIDTH = 6

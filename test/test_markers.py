@@ -8,7 +8,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Range
 from visualization_msgs.msg import Marker, MarkerArray
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, SONARS
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, SONARS
 from sim_bridge.markers import CONE_ARC_POINTS, LINE_LIST, cone_length, scene_markers, step_markers
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 from sim_bridge.sonar import mount_points

@@ -1,6 +1,6 @@
 """One parameter schema: the dataclasses, the config YAML files that mirror them, and the car model group.
 
-Every node declares its parameters from dataclasses (PARAMETERS of its class, qpicar_ros/params.py). The
+Every node declares its parameters from dataclasses (PARAMETERS of its class, qpicar_ros/core/params.py). The
 config/*.yaml files repeat every default (documentation a user can copy from); this test keeps them equal.
 """
 import math
@@ -10,13 +10,13 @@ import pytest
 from rclpy.parameter import Parameter
 from sim_from_files import sim_node_from
 
-from qpicar_ros import graphs, params
-from qpicar_ros.agent_node import AgentNode
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.discretiser_node import DiscretiserNode
-from qpicar_ros.hardware_node import HardwareNode
+from qpicar_ros.core import graphs, params
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.nodes.agent_node import AgentNode
+from qpicar_ros.nodes.discretiser_node import DiscretiserNode
+from qpicar_ros.nodes.hardware_node import HardwareNode
+from qpicar_ros.nodes.recovery_node import RecoveryNode
 from qpicar_ros.recording.recorder_node import RecorderNode
-from qpicar_ros.recovery_node import RecoveryNode
 from sim_bridge.sim_node import SimNode
 
 NODE_CLASSES = {"sim": SimNode, "discretiser": DiscretiserNode, "recovery": RecoveryNode, "agent": AgentNode,

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros.crashlog import read_crash_log
+from qpicar_ros.core.crashlog import read_crash_log
 from sim_bridge.experiment import report_specs, run_experiment
 from sim_bridge.headless import HeadlessRun
 

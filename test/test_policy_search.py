@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
+from qpicar_ros.core.range_lineup import RangeLineup
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.dqn import DQNConfig, DQNLearner, NStep
@@ -18,7 +19,6 @@ from qpicar_ros.learning.policy_search import (
     fitness,
 )
 from qpicar_ros.learning.reward import TASK_CRASH, TASK_FORWARD, TASK_STEP, task_reward
-from qpicar_ros.range_lineup import RangeLineup
 
 OPEN = (2, 2, 2, 2, 2)
 CRASH = (2, -1, 2, 2, 2)

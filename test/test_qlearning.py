@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.discretise import state_index
+from qpicar_ros.core.discretise import state_index
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.qlearning import QLearningConfig, QTableLearner
 from qpicar_ros.learning.reward import reward

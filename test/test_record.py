@@ -21,12 +21,12 @@ from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import Range
 
-from qpicar_ros.cli import main as qpicar
-from qpicar_ros.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
-from qpicar_ros.msgdefs import DELIMITER, full_definition
+from qpicar_ros.cli.main import main as qpicar
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, ODOM_TOPIC, SONARS
 from qpicar_ros.recording.subscriber import TAKE_PERIOD, TopicRecorder
 from qpicar_ros.recording.writer import McapRecording
-from qpicar_ros.topic_probe import resolve_topic
+from qpicar_ros.ros.msgdefs import DELIMITER, full_definition
+from qpicar_ros.ros.topic_probe import resolve_topic
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 
 TICKS = 25

@@ -8,10 +8,10 @@ import textwrap
 
 import pytest
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.crashlog import HEADER, MAGIC, CrashLogError, CrashLogWriter, read_crash_log
-from qpicar_ros.message_records import CrashEvent
-from qpicar_ros.recovery import STOP, RecoveryConfig, RecoveryController
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.crashlog import HEADER, MAGIC, CrashLogError, CrashLogWriter, read_crash_log
+from qpicar_ros.core.message_records import CrashEvent
+from qpicar_ros.core.recovery import STOP, RecoveryConfig, RecoveryController
 
 PERIOD = 0.1
 CLEAR = {"front": 1.0, "left_diag": 1.0, "right_diag": 1.0, "rear": 1.0}
@@ -207,7 +207,7 @@ def test_kill_9_loses_no_earlier_rows(tmp_path):
     path = tmp_path / "crash_log.csv"
     writer_script = textwrap.dedent(f"""
         import sys
-        from qpicar_ros.crashlog import CrashLogWriter
+        from qpicar_ros.core.crashlog import CrashLogWriter
         writer = CrashLogWriter({str(path)!r})
         t = 0.0
         while True:

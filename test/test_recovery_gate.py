@@ -1,5 +1,5 @@
 """The agent's view of a recovery: which states it answers, whatever order the messages come in."""
-from qpicar_ros.recovery_gate import RecoveryGate
+from qpicar_ros.core.recovery_gate import RecoveryGate
 
 T = 250_000_000  # one control period, ns
 

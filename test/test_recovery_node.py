@@ -3,11 +3,11 @@ import pytest
 from rclpy.parameter import Parameter
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published
 
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.crashlog import read_crash_log
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_SENSORS, SONAR_BY_NAME
-from qpicar_ros.messages import CrashEvent, RecoveryEnd, decode_record
-from qpicar_ros.recovery_node import RecoveryNode
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.crashlog import read_crash_log
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, CRASH_TOPIC, RECOVERY_ACTIVE_TOPIC, RECOVERY_SENSORS, SONAR_BY_NAME
+from qpicar_ros.nodes.recovery_node import RecoveryNode
+from qpicar_ros.ros.messages import CrashEvent, RecoveryEnd, decode_record
 
 PERIOD = 0.1
 CRASHED = {**CLEAR, "front": 0.10}
@@ -109,7 +109,7 @@ def test_rear_blocked_during_the_second_step_cuts_it_short(ros_context, executor
 def test_restart_continues_the_log_numbering(ros_context, executor, spin_until, tmp_path):
     log = tmp_path / "crash_log.csv"
     log_rows_before = [(0.0, 3.0), (5.0, 6.5)]
-    from qpicar_ros.crashlog import CrashLogWriter
+    from qpicar_ros.core.crashlog import CrashLogWriter
 
     writer = CrashLogWriter(log)
     for start_time, end_time in log_rows_before:
@@ -123,7 +123,7 @@ def test_restart_continues_the_log_numbering(ros_context, executor, spin_until, 
 def test_same_seed_same_reverse_steerings(ros_context, executor, spin_until, tmp_path):
     node, rig = start(ros_context, executor, spin_until, tmp_path / "log.csv", seed=42)
     recover(node, rig, spin_until, 1.0)
-    from qpicar_ros.recovery import RecoveryController
+    from qpicar_ros.core.recovery import RecoveryController
 
     expected = RecoveryController(node.controller.config, seed=42)
     expected.tick(0.0, CRASHED)

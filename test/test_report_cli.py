@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from qpicar_ros.cli import main
-from qpicar_ros.crashlog import CrashLogWriter
+from qpicar_ros.cli.main import main
+from qpicar_ros.core.crashlog import CrashLogWriter
 
 RELU_LOG = Path(__file__).resolve().parent / "data" / "crash_log_dqn_relu.txt"  # the original log (data/README.md)
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -74,7 +74,7 @@ def test_report_on_the_original_relu_log(capsys):
 
 
 def test_figures_of_a_run_without_a_crash_and_the_running_mean(tmp_path):
-    from qpicar_ros.crash_stats import Session, summarize
+    from qpicar_ros.core.crash_stats import Session, summarize
     from sim_bridge.reports.plots import running_mean, write_report_figures
 
     assert running_mean([2.0, 4.0, 6.0, 8.0], 2) == [2.0, 3.0, 5.0, 7.0]

@@ -8,10 +8,10 @@ from PIL import Image
 from rclpy.serialization import serialize_message
 from visualization_msgs.msg import MarkerArray
 
-from qpicar_ros.cli import main as qpicar
-from qpicar_ros.messages import CrashEvent, encode_record
-from qpicar_ros.msgdefs import full_definition
+from qpicar_ros.cli.main import main as qpicar
 from qpicar_ros.recording.writer import McapRecording
+from qpicar_ros.ros.messages import CrashEvent, encode_record
+from qpicar_ros.ros.msgdefs import full_definition
 from sim_bridge.markers import scene_markers
 from sim_bridge.reports.recording_reader import read_run
 from sim_bridge.visualisation import to_marker

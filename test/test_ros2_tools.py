@@ -25,8 +25,9 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros import graphs, launch_files
+from qpicar_ros.core import graphs
 from qpicar_ros.learning import checkpoint
+from qpicar_ros.ros import launch_files
 
 VENV_BIN = Path(sys.executable).parent
 ROS2 = shutil.which("ros2", path=str(VENV_BIN))

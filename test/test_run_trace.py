@@ -1,7 +1,7 @@
 """A simulated run collected step by step and drawn: the hook the experiment's greedy evaluation calls."""
 from PIL import Image
 
-from qpicar_ros.layout import ACTION_FORWARD
+from qpicar_ros.core.layout import ACTION_FORWARD
 from sim_bridge.run_trace import RunTrace
 from sim_bridge.world import World, WorldConfig
 

@@ -3,7 +3,7 @@ import builtins
 
 import pytest
 
-from qpicar_ros.scalar_log import ScalarLogger
+from qpicar_ros.learning.scalar_log import ScalarLogger
 
 
 def test_without_tensorboard_it_warns_once_and_does_nothing(tmp_path, monkeypatch):

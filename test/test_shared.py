@@ -5,11 +5,11 @@ import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qpicar_ros import ros_env
-from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
-from qpicar_ros.messages import (
+from qpicar_ros.core.atomic_io import atomic_write_bytes
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
+from qpicar_ros.ros import ros_env
+from qpicar_ros.ros.messages import (
     CrashEvent,
     Progress,
     StateRecord,
@@ -18,7 +18,7 @@ from qpicar_ros.messages import (
     encode_record,
     encode_state,
 )
-from qpicar_ros.ros_wiring import declare
+from qpicar_ros.ros.ros_wiring import declare
 
 
 def test_state_record_round_trip_and_foreign_layout_refused():

@@ -14,7 +14,7 @@ from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
-from qpicar_ros.layout import (
+from qpicar_ros.core.layout import (
     CMD_VEL_TOPIC,
     CONTACT_TOPIC,
     ODOM_TOPIC,
@@ -23,8 +23,8 @@ from qpicar_ros.layout import (
     SONAR_SET_TOPIC,
     SONARS,
 )
-from qpicar_ros.messages import decode_sonar_set, stamp_ns
-from qpicar_ros.sonar_input import capture_stamps
+from qpicar_ros.core.sonar_input import capture_stamps
+from qpicar_ros.ros.messages import decode_sonar_set, stamp_ns
 from sim_bridge.sim_node import SENSOR_QOS, SimNode
 from sim_bridge.world import WorldConfig
 

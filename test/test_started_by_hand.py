@@ -7,8 +7,8 @@ readings all look stale. It must say which parameter to set, and with it set the
 from cli_helpers import Watched, receive_one_in
 from std_msgs.msg import Int32MultiArray
 
-from qpicar_ros import launcher, ros_env
-from qpicar_ros.layout import STATE_TOPIC
+from qpicar_ros.core.layout import STATE_TOPIC
+from qpicar_ros.ros import launcher, ros_env
 
 HINT = "--ros-args -p use_sim_time:=true"
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros import params
+from qpicar_ros.core import params
 from sim_bridge import stress
 from sim_bridge.fidelity import CAR, FidelityProfile
 from sim_bridge.headless import GraphConfig, HeadlessRun

@@ -10,7 +10,7 @@ from dataclasses import asdict
 
 import pytest
 
-from qpicar_ros import cli
+from qpicar_ros.cli import main as cli
 from sim_bridge.sweep import summary
 from sim_bridge.sweep.backends import LocalBackend, RayBackend
 from sim_bridge.sweep.grid import Configuration, SweepError, SweepSpec, parse_seeds, spec_from_yaml

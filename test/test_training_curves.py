@@ -9,7 +9,7 @@ import math
 import pytest
 from test_agent_node import CRASH, OPEN, Harness, make_agent
 
-from qpicar_ros.car_model import CarModel
+from qpicar_ros.core.car_model import CarModel
 from qpicar_ros.learning.reward import REWARDS
 from sim_bridge.experiment import report_specs, run_experiment, train
 from sim_bridge.experiment.run import curves_dir
@@ -137,7 +137,8 @@ def test_the_experiment_writes_one_run_folder_per_row_and_seed(tmp_path, capsys)
 
 
 def test_the_experiment_command_without_tensorboard_says_so_and_runs(tmp_path, capsys, monkeypatch):
-    from qpicar_ros import cli, scalar_log
+    from qpicar_ros.cli import main as cli
+    from qpicar_ros.learning import scalar_log
 
     monkeypatch.setattr(scalar_log, "tensorboard_installed", lambda: False)
     assert cli.main(["experiment", "--headless", "--rows", "qtable", "--minutes-q", "0.1", "--eval-runs", "0",

@@ -1,4 +1,4 @@
-"""The sinks the tick's parts report to are typed (qpicar_ros/outputs.py), so mypy (mypy.ini, run by
+"""The sinks the tick's parts report to are typed (qpicar_ros/core/outputs.py), so mypy (mypy.ini, run by
 scripts/test.sh over qpicar_ros/) finds a sink whose methods do not match before anything runs."""
 import subprocess
 import sys
@@ -8,7 +8,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SINKS = '''
-from qpicar_ros.tick import AgentSide, RecoverySide, RecoveryTick
+from qpicar_ros.core.tick import AgentSide, RecoverySide, RecoveryTick
 
 
 class AgentSink:

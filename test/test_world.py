@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_NAMES
+from qpicar_ros.core.layout import SONAR_MAX_RANGE, SONAR_NAMES
 from sim_bridge.sonar import measure
 from sim_bridge.world import World, WorldConfig
 

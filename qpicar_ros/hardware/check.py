@@ -5,8 +5,8 @@ from pathlib import Path
 
 import yaml
 
+from qpicar_ros.core.layout import SONAR_NAMES
 from qpicar_ros.hardware.config import make_driver, make_poller
-from qpicar_ros.layout import SONAR_NAMES
 
 
 def load_params(path: Path) -> dict:

@@ -1,6 +1,6 @@
 """Every setting of the hardware driver in one dataclass, and the devices built from it (no ROS).
 
-The node declares one parameter per field (qpicar_ros/params.py: description and range
+The node declares one parameter per field (qpicar_ros/core/params.py: description and range
 from the field) and `qpicar hardware-check` reads the same fields from config/hardware.yaml,
 so both drive the car with the same channel map and calibration. The car model
 (wheelbase, max_steering, forward_speed, reverse_speed) is the group every node shares.
@@ -10,8 +10,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from qpicar_ros import params
-from qpicar_ros.car_model import CarModel
+from qpicar_ros.core import params
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import SONAR_BY_NAME, SONAR_MIN_RANGE, SONAR_NAMES
 from qpicar_ros.hardware.drive import CarDriver, RearMotors, ServoCalibration, SpeedMapping, SteeringServo
 from qpicar_ros.hardware.octasonic import (
     MAX_MEANS,
@@ -22,7 +23,6 @@ from qpicar_ros.hardware.octasonic import (
     valid_board_max_distance,
 )
 from qpicar_ros.hardware.pca9685 import PCA9685, prescale_for
-from qpicar_ros.layout import SONAR_BY_NAME, SONAR_MIN_RANGE, SONAR_NAMES
 
 
 def _param(default, description, low=None, high=None, choices=None):

@@ -12,7 +12,7 @@ Servo.py, back_wheels.py, TB6612.py):
 import math
 from dataclasses import dataclass
 
-from qpicar_ros.car_model import CarModel
+from qpicar_ros.core.car_model import CarModel
 from qpicar_ros.hardware.pca9685 import check_channel
 
 

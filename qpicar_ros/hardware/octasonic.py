@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from qpicar_ros.layout import SONAR_MIN_RANGE
+from qpicar_ros.core.layout import SONAR_MIN_RANGE
 
 ZERO_MEANS = ("invalid", "too_close")  # raw 0 -> NaN, or -inf
 MAX_MEANS = ("no_echo", "max_range")  # raw max_distance -> +inf, or max_range itself

@@ -2,7 +2,7 @@
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from qpicar_ros import params
+from qpicar_ros.core import params
 from qpicar_ros.learning.baselines import BASELINES
 from qpicar_ros.learning.dqn_config import ACTIVATIONS, MODES, N_INPUTS, DQNConfig
 from qpicar_ros.learning.observation import CAR_OBSERVATION, INPUTS
@@ -22,7 +22,7 @@ DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Every agent hyperparameter, each an agent node parameter (qpicar_ros/params.py) of the field's name.
+    """Every agent hyperparameter, each an agent node parameter (qpicar_ros/core/params.py) of the field's name.
 
     The learners' defaults are read from their own configs (QLearningConfig, DQNConfig): one place each.
     """

@@ -1,7 +1,7 @@
 """Baseline policies on the learners' own input, the five state levels (no ROS).
 
     policy = BASELINES["reactive"](seed=0)
-    action = policy(levels)          # levels in STATE_SENSORS order (qpicar_ros.discretise.levels)
+    action = policy(levels)          # levels in STATE_SENSORS order (qpicar_ros.core.discretise.levels)
 
 random: a uniformly random action every step. full_left: always action 0 (sensorless: the original DQN's greedy
 action, see sim_bridge/calibration.py). reactive: a hand-written controller: turn away from the nearer front
@@ -12,8 +12,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from qpicar_ros.discretise import LEVEL_FAR
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
+from qpicar_ros.core.discretise import LEVEL_FAR
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
 
 Policy = Callable[[Sequence[int]], int]
 _I = {name: i for i, name in enumerate(STATE_SENSORS)}

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qpicar_ros import unsaved
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core import unsaved
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 
 FORMAT = "qpicar_ros.checkpoint"
 FORMAT_VERSION = 1

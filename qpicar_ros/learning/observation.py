@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qpicar_ros.discretise import state_index
-from qpicar_ros.layout import SONAR_MAX_RANGE, STATE_SENSORS
+from qpicar_ros.core.discretise import state_index
+from qpicar_ros.core.layout import SONAR_MAX_RANGE, STATE_SENSORS
 
 STATE_ENCODING_VERSION = 1  # bump when state_index, the level table or the input vectors change
 INPUTS = ("levels", "ranges", "car")

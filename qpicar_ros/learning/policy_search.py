@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qpicar_ros.layout import ACTION_FORWARD
+from qpicar_ros.core.layout import ACTION_FORWARD
 from qpicar_ros.learning.qlearning import N_ACTIONS
 
 

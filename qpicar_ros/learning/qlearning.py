@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qpicar_ros.discretise import N_STATES
-from qpicar_ros.layout import ACTION_NAMES
+from qpicar_ros.core.discretise import N_STATES
+from qpicar_ros.core.layout import ACTION_NAMES
 
 N_ACTIONS = len(ACTION_NAMES)
 

@@ -29,7 +29,7 @@ AgentCore, the headless runner and the gym env (default DEFAULT_REWARD; msg_note
 """
 from collections.abc import Sequence
 
-from qpicar_ros.layout import ACTION_FORWARD, FRONT_SENSORS, STATE_SENSORS
+from qpicar_ros.core.layout import ACTION_FORWARD, FRONT_SENSORS, STATE_SENSORS
 
 FRONT_REWARD = {-1: -100.0, 0: 5.0, 1: 15.0, 2: 25.0}
 SIDE_REWARD = {2: 25.0, 1: 15.0}

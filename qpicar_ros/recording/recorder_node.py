@@ -12,12 +12,12 @@ import time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from qpicar_ros.node_params import RecorderParams
-from qpicar_ros.node_runner import spin
-from qpicar_ros.paths import user_data_dir
+from qpicar_ros.core.node_params import RecorderParams
+from qpicar_ros.core.paths import user_data_dir
 from qpicar_ros.recording.subscriber import TopicRecorder, losses
 from qpicar_ros.recording.writer import McapRecording
-from qpicar_ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
+from qpicar_ros.ros.node_runner import spin
+from qpicar_ros.ros.ros_wiring import OK, WARN, Diagnostics, declare_params, diagnostic_status
 
 DIAGNOSTICS_PERIOD = 1.0  # wall s
 

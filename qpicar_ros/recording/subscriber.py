@@ -31,10 +31,10 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from qpicar_ros.msgdefs import DefinitionNotFound, full_definition
-from qpicar_ros.node_params import RELIABILITIES
+from qpicar_ros.core.node_params import RELIABILITIES
 from qpicar_ros.recording.writer import McapRecording
-from qpicar_ros.topic_probe import message_class, resolve_topic, subscriber_qos
+from qpicar_ros.ros.msgdefs import DefinitionNotFound, full_definition
+from qpicar_ros.ros.topic_probe import message_class, resolve_topic, subscriber_qos
 
 QUEUE_DEPTH = 1000
 # Wall s between batches, each also a look for new topics. One timer, woken 10 times a second: each wake-up of

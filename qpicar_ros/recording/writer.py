@@ -6,7 +6,7 @@
     # run.mcap now exists, complete: chunk index, statistics, summary
 
 The layout is the MCAP `ros2` profile as rosbag2's MCAP storage writes it: schema encoding `ros2msg` with the
-complete concatenated message definition (qpicar_ros.msgdefs), message encoding `cdr`, the publishers'
+complete concatenated message definition (qpicar_ros.ros.msgdefs), message encoding `cdr`, the publishers'
 QoS in each channel's `offered_qos_profiles`, so `ros2 bag info/play FILE.mcap`, Foxglove, rosbags and
 mcap-ros2-support read it. The file is written under a hidden temporary name beside the target and renamed
 to it only once the summary is on disk: a reader never sees a half-written recording under the real name,
@@ -20,7 +20,7 @@ from pathlib import Path
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
-from qpicar_ros.atomic_io import publish_file
+from qpicar_ros.core.atomic_io import publish_file
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 

@@ -1,1 +1,1 @@
-"""`qpicar` subcommands that drive the simulator (qpicar_ros/cli.py lists them by module path)."""
+"""`qpicar` subcommands that drive the simulator (qpicar_ros/cli/main.py lists them by module path)."""

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from sim_bridge.calibrate_recording import SETTLE, estimate, profile_yaml, read_sonars
 from sim_bridge.fidelity import CAR
 from sim_bridge.reports.recording_reader import RecordingError

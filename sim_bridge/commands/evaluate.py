@@ -78,7 +78,7 @@ def run(args) -> int:
     for key in (k for k in s if k.startswith("return:")):
         print(f"mean discounted return per decision, {key[len('return:'):]}: {format_estimate(Estimate(**s[key]))}")
     if args.json is not None:
-        from qpicar_ros.atomic_io import atomic_write_bytes
+        from qpicar_ros.core.atomic_io import atomic_write_bytes
 
         atomic_write_bytes(args.json, (json.dumps(result, indent=1) + "\n").encode())
         print(f"wrote {args.json}")

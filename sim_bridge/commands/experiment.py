@@ -55,7 +55,7 @@ def _pick(value, quick: bool, key: str, default):
 
 
 def run(args) -> int:
-    from qpicar_ros.scalar_log import tensorboard_installed
+    from qpicar_ros.learning.scalar_log import tensorboard_installed
     from sim_bridge.commands.progress import ProgressBar, print_evaluation
     from sim_bridge.experiment import report_specs, run_experiment
 

@@ -5,7 +5,15 @@ import math
 import sys
 from pathlib import Path
 
-from qpicar_ros.crash_stats import FORMAT_DQN, FORMAT_QPICAR, FORMAT_QTABLE, CrashLogError, Summary, load_log, summarize
+from qpicar_ros.core.crash_stats import (
+    FORMAT_DQN,
+    FORMAT_QPICAR,
+    FORMAT_QTABLE,
+    CrashLogError,
+    Summary,
+    load_log,
+    summarize,
+)
 
 FORMAT_NAMES = {FORMAT_QPICAR: "qpicar_ros crash log", FORMAT_DQN: "original DQN log",
                 FORMAT_QTABLE: "original Q-table log"}

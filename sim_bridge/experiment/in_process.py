@@ -8,7 +8,7 @@ class InProcessGraph:
         import rclpy.logging
         from rclpy.parameter import Parameter
 
-        from qpicar_ros import graphs
+        from qpicar_ros.core import graphs
 
         self.processes = []  # no child processes: memory is this process's
         self.executor = executor
@@ -39,7 +39,7 @@ def node_class(executable: str):
 
     from rclpy.node import Node
 
-    from qpicar_ros.entry_points import node_module
+    from qpicar_ros.cli.entry_points import node_module
 
     (entry,) = [ep for ep in metadata.entry_points(group="console_scripts", name=executable)
                 if ep.value.startswith(("qpicar_ros.", "sim_bridge."))]

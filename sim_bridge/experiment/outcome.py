@@ -3,8 +3,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from qpicar_ros.crash_stats import Summary, session_from_crash_rows, summarize
-from qpicar_ros.crashlog import read_crash_log
+from qpicar_ros.core.crash_stats import Summary, session_from_crash_rows, summarize
+from qpicar_ros.core.crashlog import read_crash_log
 from sim_bridge.experiment.specs import RunSpec, checkpoint_name
 from sim_bridge.reports.driving_metrics import DrivingLog
 

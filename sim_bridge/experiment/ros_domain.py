@@ -11,7 +11,7 @@ DOMAIN_TRIES = 10
 class PrivateDomain:
     env: dict  # the environment for the graph's processes (ROS_DOMAIN_ID set)
     context: object  # rclpy Context of this process in that domain
-    executor: object  # the executor on the context spinning the monitor (qpicar_ros/executors.py)
+    executor: object  # the executor on the context spinning the monitor (qpicar_ros/ros/executors.py)
     monitor: object  # sim_bridge.experiment.run_monitor.RunMonitorNode
 
     def close(self) -> None:
@@ -22,13 +22,13 @@ class PrivateDomain:
 
 
 def claim_private_domain(executor: str = "single") -> PrivateDomain:
-    """A claimed ROS domain that no node uses, its monitor spun by an `executor` (qpicar_ros.node_params.EXECUTORS).
+    """A claimed ROS domain that no node uses, its monitor spun by an `executor` (core.node_params.EXECUTORS).
 
     ros_env.claim_domain_id only knows the domains other claimers hold; a manual run with
     ROS_DOMAIN_ID=N does not take the lock, and its nodes would talk to ours (foreign
     cmd_vel, sonars, clocks), so a domain with any node already in it is skipped.
     """
-    from qpicar_ros.ros_env import isolated_env
+    from qpicar_ros.ros.ros_env import isolated_env
 
     busy = []
     for _ in range(DOMAIN_TRIES):
@@ -48,7 +48,7 @@ def _open(env: dict, kind: str) -> PrivateDomain:
     import rclpy
     from rclpy.context import Context
 
-    from qpicar_ros.executors import make_executor
+    from qpicar_ros.ros.executors import make_executor
     from sim_bridge.experiment.run_monitor import RunMonitorNode
 
     context = Context()

@@ -21,8 +21,8 @@ def train_ros(spec: RunSpec, overrides: dict, progress: Callable[[float, int, fl
               single: bool = False):
     """(simulated s, wall s, {pid: peak kB}, the sim's lockstep counters, the monitor's DrivingLog);
     progress(sim_time, crashes, mean)."""
-    from qpicar_ros import graphs
-    from qpicar_ros.node_params import ExecutorParams
+    from qpicar_ros.core import graphs
+    from qpicar_ros.core.node_params import ExecutorParams
 
     # ros-single: the nodes and the monitor on one SingleThreadedExecutor (the tick's order, every time); ros: the
     # monitor on the executor of the graph's processes (the sim's `executor`), one more reader of every tick.
@@ -53,7 +53,7 @@ def train_ros(spec: RunSpec, overrides: dict, progress: Callable[[float, int, fl
 
 
 def _process_launcher():
-    from qpicar_ros.launcher import launch_graph
+    from qpicar_ros.ros.launcher import launch_graph
 
     return lambda specs, overrides, env, output: launch_graph(specs, overrides, env=env, output=output)
 

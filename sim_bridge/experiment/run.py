@@ -8,7 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import LEARNER
 from sim_bridge.experiment.headless_runs import train_headless
 from sim_bridge.experiment.outcome import EvalOutcome, RunOutcome, RunProgress, run_summary

@@ -13,8 +13,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from qpicar_ros.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_SET_TOPIC, STATE_TOPIC
-from qpicar_ros.messages import CrashEvent, Progress, decode_record
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, CRASH_TOPIC, ODOM_TOPIC, PROGRESS_TOPIC, SONAR_SET_TOPIC, STATE_TOPIC
+from qpicar_ros.ros.messages import CrashEvent, Progress, decode_record
 from sim_bridge.reports.driving_metrics import DrivingLog
 
 

@@ -7,7 +7,7 @@ import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-# ros: every node its own process (qpicar_ros.launcher); ros-single: the same nodes in one executor of this
+# ros: every node its own process (qpicar_ros.ros.launcher); ros-single: the same nodes in one executor of this
 # process (real DDS, deterministic callback order); headless: the core classes without ROS.
 PATHS = ("ros", "ros-single", "headless")
 

@@ -9,7 +9,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT
 
 COVERAGE_CELL = 0.05  # m, side of the square cells counted for coverage
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.crash_stats import Summary
+from qpicar_ros.core.atomic_io import atomic_write_bytes
+from qpicar_ros.core.crash_stats import Summary
 
 RUNNING_MEAN_EPISODES = 20
 WINDOWS = {"crashes_per_10min.png": 600.0, "crashes_per_5min.png": 300.0}

@@ -4,7 +4,7 @@ import json
 import statistics
 from pathlib import Path
 
-from qpicar_ros.node_params import RELIABILITIES
+from qpicar_ros.core.node_params import RELIABILITIES
 from sim_bridge.reports.bench_train_lines import graph_train_lines
 
 BENCH_FILES = ("graph_train", "start_eval", "sim", "graph_record", "graph_record_own_cpu", "sim_record", "agent",

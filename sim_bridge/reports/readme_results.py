@@ -14,7 +14,7 @@ import os
 import sys
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from sim_bridge.reports.readme_bench import bench_section, load_bench, value_span
 from sim_bridge.reports.results_report import (
     REPORT_TABLE1,

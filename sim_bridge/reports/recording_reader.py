@@ -18,8 +18,8 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from qpicar_ros.layout import CRASH_TOPIC, ODOM_TOPIC
-from qpicar_ros.messages import CrashEvent, decode_record
+from qpicar_ros.core.layout import CRASH_TOPIC, ODOM_TOPIC
+from qpicar_ros.ros.messages import CrashEvent, decode_record
 from sim_bridge.reports.trajectory_plots import Arena, drives
 
 MARKERS_TOPIC = "sim/markers"  # as sim_bridge.visualisation publishes it

@@ -11,8 +11,8 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
-from qpicar_ros.crash_stats import Summary
+from qpicar_ros.core.atomic_io import atomic_write_bytes
+from qpicar_ros.core.crash_stats import Summary
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@
 
 No ROS and no display: matplotlib's Figure on the Agg canvas, the GIF by matplotlib.animation's PillowWriter.
 Positions are in the arena's frame (`odom`: the centre is the origin, x/y in m). Both files are written under
-a temporary name and renamed (qpicar_ros.atomic_io); an existing file is kept unless overwrite=True.
+a temporary name and renamed (qpicar_ros.core.atomic_io); an existing file is kept unless overwrite=True.
 The path is split where it jumps (a reset moves the car without driving), so no line crosses the arena.
 """
 import io
@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-from qpicar_ros.atomic_io import atomic_write_bytes, publish_file
+from qpicar_ros.core.atomic_io import atomic_write_bytes, publish_file
 
 JUMP_M = 0.2  # consecutive poses further apart than this are not one drive
 

@@ -19,7 +19,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from qpicar_ros.crash_stats import Summary
+from qpicar_ros.core.crash_stats import Summary
 from sim_bridge.experiment.outcome import run_summary
 from sim_bridge.experiment.run import train
 from sim_bridge.experiment.specs import checkpoint_name, node_overrides

@@ -10,7 +10,7 @@ import json
 import shutil
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from sim_bridge.sweep.grid import Configuration, SweepError, SweepSpec
 
 SPEC_FILE = "sweep.json"

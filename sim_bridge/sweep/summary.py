@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from sim_bridge.reports import stats
 from sim_bridge.reports.readme_results import with_results
 from sim_bridge.reports.results_report import REPORT_TABLE1

@@ -1,0 +1,1 @@
+"""The car's `qpicar` verbs, one module each with register(subparsers) (cli/main.py: COMMANDS)."""
