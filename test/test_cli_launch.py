@@ -72,7 +72,8 @@ def test_one_node_dying_stops_the_graph(tmp_path):
 def test_killed_supervisor_leaves_no_orphans(tmp_path):
     script = (
         "import sys, time\n"
-        "from qpicar_ros import graphs, launcher\n"
+        "from qpicar_ros.core import graphs\n"
+        "from qpicar_ros.ros import launcher\n"
         f"g = launcher.launch_graph([graphs.NodeSpec({TALKER!r}, 'orphan', None, {{'pid_file': sys.argv[1]}})])\n"
         "time.sleep(60)\n"
     )

@@ -34,7 +34,8 @@ def test_install_has_the_ros2_layout(install):
 def test_installed_package_finds_its_executables_and_config_through_the_ament_index(install):
     probe = (
         "from ament_index_python.packages import get_package_prefix\n"
-        "from qpicar_ros import graphs, launcher\n"
+        "from qpicar_ros.core import graphs\n"
+        "from qpicar_ros.ros import launcher\n"
         "print(get_package_prefix('qpicar_ros'))\n"
         "print(graphs.config_dir())\n"
         "print(launcher.executable_command('sim')[0])\n"

@@ -210,11 +210,46 @@ def names_a_module(name: str) -> bool:
     return False
 
 
+# An import in code inside a string (`python -c`, a script a test writes): it names modules too.
+OURS = r"(?:qpicar_ros|sim_bridge)[\w.]*"
+CODE_IMPORT = re.compile(rf"^[ \t]*(?:from ({OURS}) import ([\w ,]+)|import ({OURS}))", re.M)
+
+
+def named_modules(path: Path) -> set[str]:
+    """imported_modules, the imports of code inside its strings, and for `from <a qpicar_ros package> import name`
+    the module `name` itself (the __init__.py files of qpicar_ros define nothing, so each name is a module)."""
+    found = [(name, ()) for name in imported_modules(path)]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.append((node.module, tuple(alias.name for alias in node.names)))
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            for match in CODE_IMPORT.finditer(node.value):
+                names = tuple(n.split()[0] for n in (match[2] or "").split(",") if n.strip())
+                found.append((match[1] or match[3], names))
+    modules = set()
+    for module, names in found:
+        is_package = module.partition(".")[0] == "qpicar_ros" and (ROOT.joinpath(*module.split(".")) / "__init__.py"
+                                                                   ).is_file()
+        modules.update(f"{module}.{n}" for n in names) if is_package and names else modules.add(module)
+    return modules
+
+
+def test_named_modules_sees_a_module_imported_from_a_package_in_code_inside_a_string(tmp_path):
+    source = tmp_path / "m.py"
+    source.write_text('SCRIPT = "import sys\\nfrom qpicar_ros import graphs, launcher\\n"\n'
+                      'from qpicar_ros.cli import main as cli\n')
+    assert named_modules(source) == {"qpicar_ros.graphs", "qpicar_ros.launcher", "qpicar_ros.cli",
+                                     "qpicar_ros.cli.main"}
+    assert not names_a_module("qpicar_ros.graphs") and names_a_module("qpicar_ros.cli.main")
+
+
 def test_every_module_named_in_code_or_a_string_exists():
-    """After a move no import, importlib string, `-m` argument or monkeypatch target names the old place."""
+    """After a move no import, importlib string, `-m` argument, monkeypatch target or script in a string names the
+    old place."""
     files = [*(p for d in ("qpicar_ros", "sim_bridge", "test", "scripts", "launch") for p in python_files(d)),
              ROOT / "setup.py"]
-    named = {(str(p.relative_to(ROOT)), m) for p in files for m in imported_modules(p)
+    files.remove(Path(__file__).resolve())  # its examples name missing modules on purpose
+    named = {(str(p.relative_to(ROOT)), m) for p in files for m in named_modules(p)
              if m.partition(".")[0] in ("qpicar_ros", "sim_bridge") and m not in NOT_MODULES}
     assert sorted((path, m) for path, m in named if not names_a_module(m)) == []
 
