@@ -184,14 +184,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                 valid = run([(AGENT, s, config.validation_seconds, sim, search.mean)
                              for s, sim in config.validation_sims()])
                 cpu += sum(r["cpu_s"] for r in valid)
-                valid_rooms = ["segment_obstacles" in sim for _, sim in config.validation_sims()]
-                record["validation"] = _fitness(valid, valid_rooms, config.room_forward_floor)
-                plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
-                # the plain car profile's (the learning curve against reactive) apart from the rooms'
-                record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))
-                if rooms:
-                    record["validation_room_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"]
-                                                                                 for r in rooms]))
+                record |= _validation_record(valid, config)
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}
@@ -204,6 +197,18 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     _save(checkpoint, best["weights"], search, overwrite)
     atomic_write_bytes(out / "training.json", (json.dumps(result, indent=1) + "\n").encode())
     return result
+
+
+def _validation_record(valid: list[dict], config: TrainingConfig) -> dict:
+    """A validation's fitness, and its seconds per crash in the plain car profile (the learning curve against
+    reactive) apart from its rooms'."""
+    in_room = ["segment_obstacles" in sim for _, sim in config.validation_sims()]
+    record = {"validation": _fitness(valid, in_room, config.room_forward_floor)}
+    plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
+    record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))
+    if rooms:
+        record["validation_room_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in rooms]))
+    return record
 
 
 def _save(path: Path, weights: np.ndarray, search: CrossEntropySearch, overwrite: bool) -> None:
