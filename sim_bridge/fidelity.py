@@ -25,6 +25,7 @@ white noise per control period.
 """
 import dataclasses
 import math
+import typing
 from dataclasses import dataclass, field, fields
 from functools import cached_property
 
@@ -36,7 +37,7 @@ from sim_bridge.fidelity_models import Board, Drivetrain, PoseHistory, measure_p
 # The per-step models (fidelity_models.py) are re-exported so `from sim_bridge.fidelity import Board` holds.
 __all__ = [
     "CAR", "PROFILES", "ActuationFidelity", "Board", "Drivetrain", "FidelityProfile", "FidelitySettings",
-    "PARAMETER_DESCRIPTIONS", "PoseHistory", "SensingFidelity", "fidelity_profile", "measure_ping",
+    "PoseHistory", "SensingFidelity", "fidelity_profile", "measure_ping",
 ]
 
 Param = float | tuple[float, float]  # a value, or (low, high): sampled uniformly once per episode
@@ -49,34 +50,92 @@ def _copy(obj):
     return new
 
 
-def _check(name: str, value: Param, ok) -> list[str]:
-    values = value if isinstance(value, tuple) else (value,)
-    if isinstance(value, tuple) and (len(value) != 2 or value[0] > value[1]):
-        return [f"{name} range must be (low, high) with low <= high"]
-    return [] if all(ok(float(v)) for v in values) else [name]
+@dataclass(frozen=True)
+class Interval:
+    """The values a fidelity parameter may take (each end of a [low, high] range too); `high` may name a field."""
+
+    low: float | None = None
+    high: float | str | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def holds(self, v: float, part) -> bool:
+        high = getattr(part, self.high) if isinstance(self.high, str) else self.high
+        # Written so that NaN fails: every numeric parameter has a low end.
+        return ((self.low is None or (v > self.low if self.low_open else v >= self.low))
+                and (high is None or (v < high if self.high_open else v <= high)))
+
+    def __str__(self) -> str:
+        low = "" if self.low is None else f"{self.low:g} {'<' if self.low_open else '<='} "
+        high = "" if self.high is None else f" {'<' if self.high_open else '<='} {_number(self.high)}"
+        return f"{low}v{high}"
+
+
+def _number(value) -> str:
+    return value if isinstance(value, str) else f"{value:.4g}"
+
+
+_META = "qpicar_fidelity"
+
+
+def _fidelity_field(default, unit: str, doc: str, allowed: Interval | None = None):
+    """A SensingFidelity / ActuationFidelity field: its default (the ideal profile's), unit ("" for a pure number),
+    doc and allowed values; the node parameter sensing_<field> / actuation_<field> is declared from it."""
+    return field(default=default, metadata={_META: {"unit": unit, "doc": doc, "allowed": allowed}})
+
+
+def _meta(f) -> dict:
+    return f.metadata[_META]
+
+
+def _is_ranged(f) -> bool:
+    """A field typed Param: a value or a (low, high) range sampled per episode."""
+    return tuple[float, float] in typing.get_args(f.type)
+
+
+def _problems(part) -> list[str]:
+    """The fields of `part` whose value (or either end of its range) is not allowed; a bad range is named so."""
+    bad = []
+    for f in fields(part):
+        value, allowed = getattr(part, f.name), _meta(f)["allowed"]
+        if allowed is None or value is None:  # no limits (a bool), or None where the type allows it
+            continue
+        if isinstance(value, tuple) and (len(value) != 2 or value[0] > value[1]):
+            bad.append(f"{f.name} range must be (low, high) with low <= high")
+        elif not all(allowed.holds(float(v), part) for v in (value if isinstance(value, tuple) else (value,))):
+            bad.append(f.name)
+    return bad
+
+
+_PROBABILITY, _POSITIVE = Interval(0.0, 1.0), Interval(0.0, low_open=True)
 
 
 @dataclass(frozen=True)
 class SensingFidelity:
-    ping_period: Param = 0.0  # s per board slot (one channel's ping); 0: every sonar reads at the step's instant
-    board_channels: int = 8  # slots per board cycle: the board pings sensor_count channels, 8 on the car
-    grazing_angle: Param = math.pi / 2  # rad; a surface hit at a larger incidence (from its normal) gives no echo
-    crosstalk_probability: Param = 0.0  # per ping: a spurious short echo instead of the true range
-    crosstalk_max_range: Param = 0.30  # m; a spurious echo reads uniformly in [sonar_min_range, this]
-    dropout: Param = 0.0  # per ping: no echo line (firmware 0, NaN); on top of WorldConfig.sonar_dropout
-    integer_cm: bool = False  # truncate to whole centimetres like the firmware (False: round, the ideal World's)
-    # s from the end of a reading's slot until the car has it (a stress perturbation: msg_notes/sim.md "Stress set");
-    # the reading delivered at time t is the board's reading held at t - delay, its capture time kept
-    delay: Param = 0.0
+    ping_period: Param = _fidelity_field(
+        0.0, "s", "per Octasonic board slot (one channel's ping); 0: every sonar reads at the step's instant",
+        Interval(0.0, 1.0))
+    board_channels: int = _fidelity_field(
+        8, "", "slots per board cycle (the board pings this many channels, its sensor_count, in turn)",
+        Interval(1, 8))
+    grazing_angle: Param = _fidelity_field(
+        math.pi / 2, "rad", "a surface hit at a larger incidence (from its normal) sends no echo",
+        Interval(0.0, math.pi / 2, low_open=True))
+    crosstalk_probability: Param = _fidelity_field(
+        0.0, "", "per ping: a spurious short echo instead of the true range", _PROBABILITY)
+    crosstalk_max_range: Param = _fidelity_field(
+        0.30, "m", "a spurious echo reads uniformly in [sonar_min_range, this]", _POSITIVE)
+    dropout: Param = _fidelity_field(
+        0.0, "", "per ping: no echo line (the firmware's 0: NaN); on top of sonar_dropout", _PROBABILITY)
+    integer_cm: bool = _fidelity_field(
+        False, "", "truncate to whole centimetres like the firmware (false: round to 1 cm, the ideal World's)")
+    # A stress perturbation (msg_notes/sim.md "Stress set"), not an effect of the real car.
+    delay: Param = _fidelity_field(
+        0.0, "s", "a reading reaches the car this much later: at time t it gets the reading the board held at "
+        "t - delay (capture times kept); 0: at once", Interval(0.0, 5.0))
 
     def problems(self) -> list[str]:
-        return (_check("ping_period", self.ping_period, lambda v: 0.0 <= v <= 1.0)
-                + ([] if 1 <= self.board_channels <= 8 else ["board_channels"])
-                + _check("grazing_angle", self.grazing_angle, lambda v: 0.0 < v <= math.pi / 2)
-                + _check("crosstalk_probability", self.crosstalk_probability, lambda v: 0.0 <= v <= 1.0)
-                + _check("crosstalk_max_range", self.crosstalk_max_range, lambda v: v > 0.0)
-                + _check("dropout", self.dropout, lambda v: 0.0 <= v <= 1.0)
-                + _check("delay", self.delay, lambda v: 0.0 <= v <= 5.0))
+        return _problems(self)
 
     @cached_property
     def is_ideal(self) -> bool:
@@ -85,27 +144,28 @@ class SensingFidelity:
 
 @dataclass(frozen=True)
 class ActuationFidelity:
-    servo_slew_rate: Param = math.inf  # rad/s the steering servo turns at most
-    max_wheel_angle: Param | None = None  # rad the wheels turn at the servo's full lock; None: the servo's angle
-    motor_time_constant: Param = 0.0  # s, first-order lag of the speed; 0: instant
-    forward_duty: float = 0.65  # PWM duty of CarModel.forward_speed (the driver's speed_scale, the report's 65 %)
-    deadband_duty: Param = 0.0  # PWM duty below which the motor does not turn
-    battery: Param = 1.0  # speed at forward_duty / CarModel.forward_speed (charge, motor spread)
-    yaw_rate_scale: Param = 1.0  # actual / kinematic yaw rate (slip; < 1 understeer)
-    yaw_rate_noise_std: Param = 0.0  # rad/s, Gaussian, drawn once per control period
-    substeps: int = 1  # integration steps per control period for the slew and the lag
+    servo_slew_rate: Param = _fidelity_field(math.inf, "rad/s", "the steering servo turns at most this fast", _POSITIVE)
+    max_wheel_angle: Param | None = _fidelity_field(
+        None, "rad", "the wheels turn this far at the servo's full lock (the linkage; ideal: the servo's angle)",
+        Interval(0.0, math.pi / 2, low_open=True, high_open=True))
+    motor_time_constant: Param = _fidelity_field(
+        0.0, "s", "first-order lag of the speed; 0: instant", Interval(0.0, 10.0))
+    # The driver's speed_scale (hardware/drive.py), the report's 65 %; a value only, never a range.
+    forward_duty: float = _fidelity_field(
+        0.65, "", "PWM duty of forward_speed (the driver's speed scale)", Interval(0.0, 1.0, low_open=True))
+    deadband_duty: Param = _fidelity_field(
+        0.0, "", "PWM duty below which the motor does not turn", Interval(0.0, "forward_duty", high_open=True))
+    battery: Param = _fidelity_field(
+        1.0, "", "speed at forward_duty / forward_speed (charge, motor spread)", _POSITIVE)
+    yaw_rate_scale: Param = _fidelity_field(
+        1.0, "", "actual / kinematic yaw rate (slip; < 1 understeer)", _POSITIVE)
+    yaw_rate_noise_std: Param = _fidelity_field(
+        0.0, "rad/s", "Gaussian yaw-rate noise, drawn once per control period", Interval(0.0))
+    substeps: int = _fidelity_field(
+        1, "", "integration steps per control period for the servo slew and the motor lag", Interval(1))
 
     def problems(self) -> list[str]:
-        wheel = [] if self.max_wheel_angle is None else _check(
-            "max_wheel_angle", self.max_wheel_angle, lambda v: 0.0 < v < math.pi / 2)
-        return (_check("servo_slew_rate", self.servo_slew_rate, lambda v: v > 0.0) + wheel
-                + _check("motor_time_constant", self.motor_time_constant, lambda v: 0.0 <= v <= 10.0)
-                + ([] if 0.0 < self.forward_duty <= 1.0 else ["forward_duty"])
-                + _check("deadband_duty", self.deadband_duty, lambda v: 0.0 <= v < self.forward_duty)
-                + _check("battery", self.battery, lambda v: v > 0.0)
-                + _check("yaw_rate_scale", self.yaw_rate_scale, lambda v: v > 0.0)
-                + _check("yaw_rate_noise_std", self.yaw_rate_noise_std, lambda v: v >= 0.0)
-                + ([] if self.substeps >= 1 else ["substeps"]))
+        return _problems(self)
 
     @cached_property
     def is_ideal(self) -> bool:
@@ -182,35 +242,11 @@ def fidelity_profile(name: str) -> FidelityProfile:
 
 
 # -- as node parameters ----------------------------------------------------------------------------------------
-# Every field of SensingFidelity / ActuationFidelity is a sim node parameter `sensing_<field>` / `actuation_<field>`
-# (SI units: s, rad, m, rad/s). [] (the default) keeps the profile's value; a number (or true/false) sets it; a
-# [low, high] list makes it a range sampled once per episode (the fields typed Param). [] and not "": a ROS params
-# file's [] declares the parameter unset, which a later params file may still set to a number or a list.
-# msg_notes/sim.md, "Profile files".
-PARAMETER_DESCRIPTIONS = {
-    "sensing": {
-        "ping_period": "s per Octasonic board slot (one channel's ping); 0: every sonar reads at the step's instant",
-        "board_channels": "slots per board cycle (the board pings this many channels in turn)",
-        "grazing_angle": "rad; a surface hit at a larger incidence (from its normal) sends no echo",
-        "crosstalk_probability": "per ping: a spurious short echo instead of the true range",
-        "crosstalk_max_range": "m; a spurious echo reads uniformly in [sonar_min_range, this]",
-        "dropout": "per ping: no echo line (NaN); on top of sonar_dropout",
-        "integer_cm": "truncate to whole centimetres like the firmware (false: round to 1 cm)",
-        "delay": "s a reading reaches the car later: at time t it gets the reading the board held at t - delay "
-                 "(capture times kept); 0: at once",
-    },
-    "actuation": {
-        "servo_slew_rate": "rad/s the steering servo turns at most",
-        "max_wheel_angle": "rad the wheels turn at the servo's full lock (the linkage)",
-        "motor_time_constant": "s, first-order lag of the speed; 0: instant",
-        "forward_duty": "PWM duty of forward_speed (the driver's speed scale)",
-        "deadband_duty": "PWM duty below which the motor does not turn",
-        "battery": "speed at forward_duty / forward_speed (charge, motor spread)",
-        "yaw_rate_scale": "actual / kinematic yaw rate (slip; < 1 understeer)",
-        "yaw_rate_noise_std": "rad/s, Gaussian yaw-rate noise drawn once per control period",
-        "substeps": "integration steps per control period for the servo slew and the motor lag",
-    },
-}
+# Every field of SensingFidelity / ActuationFidelity is a sim node parameter `sensing_<field>` / `actuation_<field>`,
+# declared from the field (its unit, doc and allowed values). [] (the default) keeps the profile's value; a number
+# (or true/false) sets it; a [low, high] list makes it a range sampled once per episode (the fields typed Param).
+# [] and not "": a ROS params file's [] declares the parameter unset, which a later params file may still set to a
+# number or a list. msg_notes/sim.md, "Profile files".
 _PARTS = {"sensing": SensingFidelity, "actuation": ActuationFidelity}
 
 
@@ -247,25 +283,25 @@ def _setting(value):
     return (float(value[0]), float(value[1])) if isinstance(value, list | tuple) else value
 
 
-def _kind(cls, name: str) -> str:
-    default = getattr(cls(), name)
-    if isinstance(default, bool):
-        return "bool"
-    if isinstance(default, int):
-        return "int"
-    return "float" if name == "forward_duty" else "range"
+def _kind(f) -> str:
+    if _is_ranged(f):
+        return "range"
+    return {bool: "bool", int: "int", float: "float"}[f.type]
+
+
+def parameter_description(f) -> str:
+    """What `ros2 param describe` says of the node parameter of fidelity field `f`."""
+    meta = _meta(f)
+    bounds = ", ".join(str(x) for x in (meta["unit"], meta["allowed"]) if x)
+    allowed = f" ({bounds})" if bounds else ""
+    ranged = "; [low, high]: sampled per episode" if _is_ranged(f) else ""
+    return f"{meta['doc']}{allowed}{ranged}; []: the profile's"
 
 
 def _settings_fields():
-    out = []
-    for part, cls in _PARTS.items():
-        for f in fields(cls):
-            kind = _kind(cls, f.name)
-            ranged = "; [low, high]: sampled per episode" if kind == "range" else ""
-            desc = PARAMETER_DESCRIPTIONS[part][f.name] + ranged
-            out.append((f"{part}_{f.name}", Param | bool | int | tuple,
-                        params.field((), desc + "; []: the profile's", accepts=_accepts(kind), to_field=_setting)))
-    return out
+    return [(f"{part}_{f.name}", Param | bool | int | tuple,
+             params.field((), parameter_description(f), accepts=_accepts(_kind(f)), to_field=_setting))
+            for part, cls in _PARTS.items() for f in fields(cls)]
 
 
 def _apply(self, profile: FidelityProfile) -> FidelityProfile:
@@ -277,8 +313,8 @@ def _apply(self, profile: FidelityProfile) -> FidelityProfile:
             value = getattr(self, f"{part}_{f.name}")
             if value == ():
                 continue
-            changes[f.name] = float(value) if _kind(cls, f.name) in ("range", "float") and not isinstance(
-                value, tuple) else value
+            changes[f.name] = float(value) if _kind(f) in ("range", "float") and not isinstance(value, tuple) \
+                else value
         parts[part] = dataclasses.replace(getattr(profile, part), **changes) if changes else getattr(profile, part)
     return FidelityProfile(**parts) if any(p is not getattr(profile, k) for k, p in parts.items()) else profile
 

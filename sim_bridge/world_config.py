@@ -44,7 +44,7 @@ class WorldConfig:
         (), "extra walls: flat list x1, y1, x2, y2, ... (m)", array=float,
         to_field=lambda flat: grouped_obstacles("segment_obstacles", flat))
     # How faithful to the real car (sim_bridge/fidelity.py, msg_notes/sim.md): a named profile, each of its
-    # parameters changed by the sensing_* / actuation_* parameters ("" keeps the profile's value).
+    # parameters changed by the sensing_* / actuation_* parameters ([] keeps the profile's value).
     profile: str = params.field("car", "fidelity profile: car (the real car's sensing and actuation) or ideal "
                                 "(simultaneous exact sonars, instant actuation)", choices=tuple(PROFILES))
     fidelity_settings: FidelitySettings = params.group(FidelitySettings)
