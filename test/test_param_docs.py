@@ -15,6 +15,7 @@ import pytest
 import yaml
 from test_params import NODE_CLASSES, node_specs
 
+from qpicar_ros.core import graphs
 from sim_bridge import fidelity
 
 MSG_NOTES = Path(__file__).resolve().parents[1] / "msg_notes"
@@ -186,3 +187,15 @@ def same_fidelity(documented, declared) -> bool:
     if isinstance(declared, bool) or declared is None or declared == math.inf:
         return documented == declared
     return documented == pytest.approx(declared, rel=1e-2)  # as printed: 5.24 rad/s for 60 deg / 0.2 s
+
+
+@pytest.mark.parametrize("executable", sorted(NODE_CLASSES))
+def test_config_files_give_values_only_and_comment_out_only_declared_parameters(executable):
+    """What a parameter means is said once, by its declaration: a config key carries no comment of its own (a
+    section's comment line is fine), and a key left out in a comment (an example) names a declared parameter."""
+    specs = node_specs(executable)
+    text = (graphs.config_dir() / f"{executable}.yaml").read_text()
+    commented = [line.strip() for line in text.splitlines() if re.match(r"\s+[a-z_0-9]+: \S.*\s#", line)]
+    assert not commented, f"config/{executable}.yaml: keys with a comment (say it in the declaration): {commented}"
+    examples = re.findall(r"^\s+# ([a-z_0-9]+): ", text, re.MULTILINE)
+    assert examples == [n for n in examples if n in specs], f"config/{executable}.yaml: examples of no parameter"
