@@ -66,7 +66,7 @@ class Interval:
                 and (high is None or (v < high if self.high_open else v <= high)))
 
     def __str__(self) -> str:
-        low = "" if self.low is None else f"{self.low:g} {'<' if self.low_open else '<='} "
+        low = "" if self.low is None else f"{_number(self.low)} {'<' if self.low_open else '<='} "
         high = "" if self.high is None else f" {'<' if self.high_open else '<='} {_number(self.high)}"
         return f"{low}v{high}"
 
