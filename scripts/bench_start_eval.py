@@ -33,14 +33,13 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from bench_graph_train import START, geomean, interleaved, measure, unpack  # noqa: E402
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros import ros_env  # noqa: E402
+from qpicar_ros.ros import ros_env  # noqa: E402
 
 REFERENCE_COMMIT = "2270f2e"  # main before this work on issue 23's start-up and evaluation
 ARMS = ("reference", "this")
 TARGET_FIRST_COMMAND_S = 3.0
 TARGET_EVALUATE_S = 10.0
 SEEDS, MINUTES = "100-109", 10.0
-EVALUATE = "import sys\nfrom qpicar_ros.cli import main\nsys.exit(main(sys.argv[1:]))\n"
 TRAINED_DQN = ROOT / "docs/results/online/forward/runs/dqn_car_forward/seed0/checkpoint.pt"  # modern, car, 64-64
 SAME = ("seed", "crashes", "duration_s", "forward_share", "crash_free_s")  # per seed, identical on both arms
 
@@ -56,8 +55,9 @@ def dqn_checkpoint(path: Path) -> Path:
 def evaluate(tree: Path, policy: str, out: Path, seeds: str, minutes: float) -> dict:
     """One `qpicar evaluate` on `tree`: its wall time and each seed's result."""
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-c", EVALUATE, "evaluate", policy, "--profile", "car", "--seeds", seeds,
-                           "--minutes", f"{minutes:g}", "--json", str(out)], cwd=tree,
+    # -m qpicar_ros.cli: the command in either layout (qpicar_ros/cli.py in the reference, qpicar_ros/cli/ here)
+    proc = subprocess.run([sys.executable, "-m", "qpicar_ros.cli", "evaluate", policy, "--profile", "car",
+                           "--seeds", seeds, "--minutes", f"{minutes:g}", "--json", str(out)], cwd=tree,
                           env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True,
                           timeout=900)
     wall = time.monotonic() - t0

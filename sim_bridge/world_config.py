@@ -6,9 +6,9 @@ sim_bridge.world re-exports every name here.
 import math
 from dataclasses import dataclass, field
 
-from qpicar_ros import params
-from qpicar_ros.car_model import CarModel
-from qpicar_ros.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
+from qpicar_ros.core import params
+from qpicar_ros.core.car_model import CarModel
+from qpicar_ros.core.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE
 from sim_bridge.fidelity import PROFILES, FidelityProfile, FidelitySettings, fidelity_profile
 
 
@@ -44,7 +44,7 @@ class WorldConfig:
         (), "extra walls: flat list x1, y1, x2, y2, ... (m)", array=float,
         to_field=lambda flat: grouped_obstacles("segment_obstacles", flat))
     # How faithful to the real car (sim_bridge/fidelity.py, msg_notes/sim.md): a named profile, each of its
-    # parameters changed by the sensing_* / actuation_* parameters ("" keeps the profile's value).
+    # parameters changed by the sensing_* / actuation_* parameters ([] keeps the profile's value).
     profile: str = params.field("car", "fidelity profile: car (the real car's sensing and actuation) or ideal "
                                 "(simultaneous exact sonars, instant actuation)", choices=tuple(PROFILES))
     fidelity_settings: FidelitySettings = params.group(FidelitySettings)

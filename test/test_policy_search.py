@@ -4,11 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from qpicar_ros.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
+from qpicar_ros.core.layout import ACTION_FORWARD, ACTION_LEFT, ACTION_RIGHT, STATE_SENSORS
+from qpicar_ros.core.range_lineup import RangeLineup
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.dqn import DQNConfig, DQNLearner, NStep
-from qpicar_ros.learning.observation import CAR_OBSERVATION, ObservationHistory, RangeLineup
+from qpicar_ros.learning.observation import CAR_OBSERVATION, ObservationHistory
 from qpicar_ros.learning.policy_search import (
     MIN_FORWARD,
     CEMConfig,

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qpicar_ros import unsaved
-from qpicar_ros.atomic_io import atomic_write_bytes
+from qpicar_ros.core import unsaved
+from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning import torch_file
 
 FORMAT = "qpicar_ros.checkpoint"
