@@ -1,6 +1,7 @@
 """The README's benchmark section (sim_bridge.reports.readme_results --section bench), from the benchmark scripts'
 JSON files (docs/bench/*.json, written by `bash scripts/bench.sh`)."""
 import json
+import math
 import statistics
 from pathlib import Path
 
@@ -185,16 +186,24 @@ def _sweep_lines(numbers: dict) -> list[str]:
     return lines
 
 
+def _reference_start(median: float, starts: list[dict], ref: str, speedup: float) -> str:
+    """The reference arm's start-up, or why it has none: this venv's node scripts (sim_bridge.node_scripts) are
+    the tree's own, which a tree from before them cannot import."""
+    if math.isnan(median):
+        return "the reference tree cannot start under this venv's node scripts (not measured); "
+    return (f"reference median {median:.2f} s ({value_span((s[ref]['first_command_s'] for s in starts), '{:.2f}')}), "
+            f"{speedup:.2f}x; ")
+
+
 def _start_eval_lines(numbers: dict) -> list[str]:
     ref, new = numbers["arms"]
     first, starts = numbers["median_first_command_s"], numbers["starts"]
     met = {True: "met", False: "not met"}
     lines = [f"Issue 23's start-up and evaluation targets, this tree beside the reference (the tree of commit "
              f"{numbers['reference_commit']}, before this work), {len(starts)} round(s), the arms interleaved. "
-             "Start-up: the sim graph (dqn) under the launcher, launch -> first cmd_vel: reference median "
-             f"{first[ref]:.2f} s "
-             f"({value_span((s[ref]['first_command_s'] for s in starts), '{:.2f}')}), this tree {first[new]:.2f} s "
-             f"({value_span((s[new]['first_command_s'] for s in starts), '{:.2f}')}), {numbers['start_speedup']:.2f}x; "
+             "Start-up: the sim graph (dqn) under the launcher, launch -> first cmd_vel: "
+             f"{_reference_start(first[ref], starts, ref, numbers['start_speedup'])}this tree {first[new]:.2f} s "
+             f"({value_span((s[new]['first_command_s'] for s in starts), '{:.2f}')}); "
              f"target <= {numbers['target_first_command_s']:g} s: "
              f"{met[numbers['first_command_target_met_in_run']]} in this run.", "",
              f"`qpicar evaluate POLICY --profile car --seeds {numbers['seeds']} --minutes {numbers['minutes']:g}` "
