@@ -18,7 +18,8 @@ decides most of the rest (the committed car nets leave 0 to 6 in 10^4 decisions)
 bounded here) always acts through torch.
 """
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -41,6 +42,16 @@ class Layer:
 
     weight: np.ndarray
     bias: np.ndarray
+    # derived in __post_init__
+    weight64: np.ndarray = field(init=False)
+    bias64: np.ndarray = field(init=False)
+    gamma: float = field(init=False)
+    gamma64: float = field(init=False)
+    flushed: float = field(init=False)
+    weight_abs: np.ndarray = field(init=False)
+    weight_plus: np.ndarray = field(init=False)
+    weight_minus: np.ndarray = field(init=False)
+    bias_abs: np.ndarray = field(init=False)
 
     def __post_init__(self):
         terms = self.weight.shape[1] + 1  # of each sum: the products and the bias
@@ -62,7 +73,7 @@ class GreedyQNetwork:
         self.bounded = config.activation == "relu"
         self.layers: list[Layer] = []
         self.policy: dict[str, np.ndarray] = {}  # the policy network's state dict
-        self.torch_network = None
+        self.torch_network: Any = None  # a dqn.QNetwork once a near tie needs it (torch: imported then)
         self.torch_actions = 0  # actions torch chose (near ties, or an unbounded activation)
         self.learn_steps = 0
 

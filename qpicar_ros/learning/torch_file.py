@@ -75,7 +75,7 @@ class _Unpickler(pickle.Unpickler):
         _, dtype, key, _, numel = pid
         if key not in self.storages:
             data = self.archive.read(f"{self.root}data/{key}")
-            array = np.frombuffer(data, dtype=np.dtype(dtype).newbyteorder(self.byte_order))
+            array = np.frombuffer(data, dtype=np.dtype(dtype).newbyteorder("<" if self.byte_order == "<" else ">"))
             if array.size != numel:
                 raise Unsupported(f"storage {key}: {array.size} elements, the pickle says {numel}")
             self.storages[key] = array.astype(np.dtype(dtype), copy=False)  # native byte order
