@@ -88,6 +88,11 @@ def random_room(seed: int) -> dict[str, list[float]]:
     return {"segment_obstacles": [float(v) for v in segments], "circle_obstacles": [float(v) for v in circles]}
 
 
+def in_room(sim: dict) -> bool:
+    """Whether a drive's sim overrides put it in a random_room (which always sets segment_obstacles)."""
+    return "segment_obstacles" in sim
+
+
 @dataclass(frozen=True)
 class TrainingConfig:
     # The budget: minutes of `workers` cores. Counted as the drives' CPU time (at most budget_minutes x 60 x workers
@@ -118,8 +123,8 @@ class TrainingConfig:
     def training_sim(self, seed: int) -> dict:
         """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a
         random_room (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
-        in_room = np.random.default_rng([seed, 0x5EED]).random() < self.room_share
-        return dict(self.randomisation) | (random_room(seed) if in_room else {})
+        drawn = np.random.default_rng([seed, 0x5EED]).random() < self.room_share
+        return dict(self.randomisation) | (random_room(seed) if drawn else {})
 
     def validation_sims(self) -> list[tuple[int, dict]]:
         """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
@@ -140,13 +145,13 @@ def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
     return fitness(seconds, crashes, sum(r["forward_share"] * r["duration_s"] for r in runs) / seconds)
 
 
-def _fitness(runs: list[dict], in_room: list[bool], room_forward_floor: bool = True) -> float:
+def _fitness(runs: list[dict], rooms: list[bool], room_forward_floor: bool = True) -> float:
     """A candidate's fitness: over its drives in the circle pooled and over its drives in rooms pooled, the mean
     of the two weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
     one room drive of three made the fitness that room's. In rooms the forward floor applies only with
     room_forward_floor: the forward share asked of the car is the circle's (issue 20's bar), and in a room a
     policy held to it drives forward into walls."""
-    groups = [[r for r, room in zip(runs, in_room, strict=True) if room == kind] for kind in (False, True)]
+    groups = [[r for r, room in zip(runs, rooms, strict=True) if room == kind] for kind in (False, True)]
     floors = (True, room_forward_floor)
     return sum(len(g) * _pooled_fitness(g, floor) for g, floor in zip(groups, floors, strict=True) if g) / len(runs)
 
@@ -171,20 +176,20 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
             sims = [config.training_sim(s) for s in seeds]
-            in_room = ["segment_obstacles" in sim for sim in sims]
+            rooms = [in_room(sim) for sim in sims]
             runs = run([(AGENT, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
-            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], in_room, config.room_forward_floor)
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], rooms, config.room_forward_floor)
                        for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
                       "sim_s": len(runs) * seconds, "cpu_s": cpu}
             if search.generation % config.validate_every == 0:
-                valid = run([(AGENT, s, config.validation_seconds, sim, search.mean)
-                             for s, sim in config.validation_sims()])
+                valid_sims = config.validation_sims()
+                valid = run([(AGENT, s, config.validation_seconds, sim, search.mean) for s, sim in valid_sims])
                 cpu += sum(r["cpu_s"] for r in valid)
-                record |= _validation_record(valid, config)
+                record |= _validation_record(valid, [in_room(sim) for _, sim in valid_sims], config.room_forward_floor)
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}
@@ -199,15 +204,14 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     return result
 
 
-def _validation_record(valid: list[dict], config: TrainingConfig) -> dict:
+def _validation_record(valid: list[dict], rooms: list[bool], room_forward_floor: bool) -> dict:
     """A validation's fitness, and its seconds per crash in the plain car profile (the learning curve against
     reactive) apart from its rooms'."""
-    in_room = ["segment_obstacles" in sim for _, sim in config.validation_sims()]
-    record = {"validation": _fitness(valid, in_room, config.room_forward_floor)}
-    plain, rooms = valid[:len(VALIDATION_SEEDS)], valid[len(VALIDATION_SEEDS):]
-    record["validation_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in plain]))
-    if rooms:
-        record["validation_room_seconds_per_crash"] = float(np.mean([r["seconds_per_crash"] for r in rooms]))
+    record = {"validation": _fitness(valid, rooms, room_forward_floor)}
+    for key, kind in (("validation_seconds_per_crash", False), ("validation_room_seconds_per_crash", True)):
+        drives = [r for r, room in zip(valid, rooms, strict=True) if room == kind]
+        if drives:
+            record[key] = float(np.mean([r["seconds_per_crash"] for r in drives]))
     return record
 
 

@@ -18,7 +18,6 @@ decides most of the rest (the committed car nets leave 0 to 6 in 10^4 decisions)
 bounded here) always acts through torch.
 """
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -36,33 +35,17 @@ def gamma(terms: int, unit_roundoff: float) -> float:
     return terms * unit_roundoff / (1.0 - terms * unit_roundoff)
 
 
-@dataclass(frozen=True)
 class Layer:
     """One linear layer: its float32 weights as the network holds them, and what the bounds need of them."""
 
-    weight: np.ndarray
-    bias: np.ndarray
-    # derived in __post_init__
-    weight64: np.ndarray = field(init=False)
-    bias64: np.ndarray = field(init=False)
-    gamma: float = field(init=False)
-    gamma64: float = field(init=False)
-    flushed: float = field(init=False)
-    weight_abs: np.ndarray = field(init=False)
-    weight_plus: np.ndarray = field(init=False)
-    weight_minus: np.ndarray = field(init=False)
-    bias_abs: np.ndarray = field(init=False)
-
-    def __post_init__(self):
-        terms = self.weight.shape[1] + 1  # of each sum: the products and the bias
-        for name, value in (("weight64", self.weight.astype(np.float64)), ("bias64", self.bias.astype(np.float64)),
-                            ("gamma", gamma(terms, UNIT_ROUNDOFF)), ("gamma64", gamma(terms, UNIT_ROUNDOFF64)),
-                            ("flushed", terms * FLUSHED)):
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "weight_abs", np.abs(self.weight64))
-        object.__setattr__(self, "weight_plus", np.maximum(self.weight64, 0.0))
-        object.__setattr__(self, "weight_minus", np.maximum(-self.weight64, 0.0))
-        object.__setattr__(self, "bias_abs", np.abs(self.bias64))
+    def __init__(self, weight: np.ndarray, bias: np.ndarray):
+        self.weight, self.bias = weight, bias
+        terms = weight.shape[1] + 1  # of each sum: the products and the bias
+        self.weight64, self.bias64 = weight.astype(np.float64), bias.astype(np.float64)
+        self.gamma, self.gamma64 = gamma(terms, UNIT_ROUNDOFF), gamma(terms, UNIT_ROUNDOFF64)
+        self.flushed = terms * FLUSHED
+        self.weight_abs, self.bias_abs = np.abs(self.weight64), np.abs(self.bias64)
+        self.weight_plus, self.weight_minus = np.maximum(self.weight64, 0.0), np.maximum(-self.weight64, 0.0)
 
 
 class GreedyQNetwork:

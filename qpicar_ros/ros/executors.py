@@ -89,11 +89,13 @@ def _shut_down(executor) -> None:
     that fails (an exception, or False: the spin lock not taken) is logged to stderr and the executor is kept
     alive to the process's end: a leak at exit, instead of an abort after everything was saved."""
     try:
-        done = executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
+        failure = None if executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S) else f"not done in {EXECUTOR_SHUTDOWN_S} s"
     except Exception as err:  # noqa: BLE001 - any failure here must not become an abort
-        print(f"executor shutdown failed ({type(err).__name__}: {err}): kept until exit", file=sys.stderr)
-        done = False
-    if done is False and type(executor).__name__ == "EventsExecutor":
+        failure = f"{type(err).__name__}: {err}"
+    if failure is None:
+        return
+    print(f"executor shutdown failed ({failure})", file=sys.stderr)
+    if type(executor).__name__ == "EventsExecutor":
         import ctypes
 
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(executor))  # not even interpreter finalisation destroys it
