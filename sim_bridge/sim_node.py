@@ -30,11 +30,11 @@ from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from qpicar_ros.core.file_lock import FileInUseError, FileLock
-from qpicar_ros.core.graphs import RECORDER
 from qpicar_ros.core.layout import CMD_VEL_TOPIC, CONTACT_TOPIC, ODOM_TOPIC, SONAR_SET_TOPIC, SONARS
 from qpicar_ros.core.sonar_input import capture_stamps
 from qpicar_ros.ros.messages import SonarSetEncoder, stamp_ns
 from qpicar_ros.ros.node_runner import quiet_at_shutdown, spin
+from qpicar_ros.ros.ros_env import other_hosts_reachable
 from qpicar_ros.ros.ros_wiring import (
     CLOCK_QOS,
     CLOCK_TOPIC,
@@ -48,6 +48,7 @@ from qpicar_ros.ros.ros_wiring import (
     with_lease,
 )
 from sim_bridge.sim_params import SimParams
+from sim_bridge.tick_zero_hold import TickZeroHold
 from sim_bridge.visualisation import SimVisualisation
 from sim_bridge.world import StepResult, World, WorldConfig
 
@@ -82,9 +83,11 @@ class SimNode(Node):
         made, so a refused sim never publishes. On this machine "second" is known from a lock, not from DDS
         discovery (which took up to 2.2 s here, so a listening window missed half the second graphs): the sim
         process holds `domain_lock_path(ROS_DOMAIN_ID)` while it runs, and the kernel releases it when the
-        process dies, even by kill -9, so a restart is never blocked. A graph on another host (a discovery range
-        beyond LOCALHOST) is only heard: a /clock that ticks within SECOND_GRAPH_WINDOW while this sim has
-        published none. The first graph keeps running. In-process nodes (tests) skip the check."""
+        process dies, even by kill -9, so a restart is never blocked. A graph on another host is only heard: a
+        /clock that ticks within SECOND_GRAPH_WINDOW while this sim has published none; the sim listens only
+        where DDS can reach another host (ros_env.other_hosts_reachable: not with the discovery range LOCALHOST,
+        as every script here sets it), so a local start does not wait for it. The first graph keeps running.
+        In-process nodes (tests) skip the check."""
         domain = os.environ.get("ROS_DOMAIN_ID", "0")
         advice = (f"start this graph with its own ROS_DOMAIN_ID (a namespace does not separate {CLOCK_TOPIC}), or "
                   f"stop the other one")
@@ -93,6 +96,8 @@ class SimNode(Node):
         except FileInUseError as err:
             raise SecondGraphError(f"another graph's sim runs in ROS_DOMAIN_ID {domain} on this machine "
                                    f"({err.holder}): {advice}") from None
+        if not other_hosts_reachable():
+            return
         probe = rclpy.create_node("sim_start_check", use_global_arguments=False, start_parameter_services=False,
                                   enable_rosout=False)
         try:
@@ -145,9 +150,10 @@ class SimNode(Node):
         self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         first = self.world.reset()  # tick 0: the first sonar set, at the start pose
-        self._held = None  # hold_for_recorder: tick 0, kept back until the recorder subscribes
-        if config.hold_for_recorder and self.mode == "lockstep":
-            self._held, self._hold_timeout, self._hold_start_ns = first, config.hold_timeout, wall.now().nanoseconds
+        self._held = None  # hold_for_recorder, hold_for_commander: tick 0 kept back (TickZeroHold)
+        if self.mode == "lockstep" and (config.hold_for_recorder or config.hold_for_commander):
+            self._held = TickZeroHold(self, first, config.hold_for_recorder, config.hold_for_commander,
+                                      config.hold_timeout, self._release_tick_0)
         else:
             self.publish(first)
         self.get_logger().info(
@@ -204,26 +210,15 @@ class SimNode(Node):
             self.timer.reset()
             self.publish(self.world.step(*self.command))
 
-    def _release_when_recorded(self) -> None:
-        """hold_for_recorder: publish the held tick 0 once the recorder subscribes to every tick topic (checked on
-        the lockstep timer), or after hold_timeout without it."""
-        tick_topics = [p.topic_name for p in (self.clock_pub, *self.range_pubs, self.set_pub)]
-        missing = [t for t in tick_topics if RECORDER.name not in
-                   {i.node_name for i in self.get_subscriptions_info_by_topic(t)}]
-        waited = (self.wall.now().nanoseconds - self._hold_start_ns) * 1e-9
-        if missing and waited < self._hold_timeout:
-            return
-        if missing:
-            self.get_logger().warning(f"no recorder on {', '.join(missing)} after {waited:.1f} s: starting without")
-        else:
-            self.get_logger().info(f"the recorder subscribes to every tick topic after {waited:.1f} s: tick 0")
-        first, self._held = self._held, None
+    def _release_tick_0(self, first: StepResult) -> None:
+        self._held = None
         self.command_wall_ns = self.wall.now().nanoseconds  # the commander's silence counts from tick 0
+        self.timer.reset()
         self.publish(first)
 
     def _on_lockstep_timeout(self) -> None:
-        if self._held is not None:
-            return self._release_when_recorded()
+        if self._held is not None:  # the hold publishes tick 0
+            return
         # Nobody answered the tick: the commander is silent (dead, or slower than the timeout). The car holds
         # still, as the headless loop's tick without a command does (a stop), instead of driving on blind.
         self.timeout_ticks += 1
@@ -239,7 +234,7 @@ class SimNode(Node):
         """The sim's view of whoever commands the car: silent when the car moved on a timeout, not a command."""
         silence = self.silence_s()
         if self._held is not None:
-            return OK, "lockstep: tick 0 held until the recorder subscribes (hold_for_recorder)"
+            return OK, f"lockstep: tick 0 held until there is {', '.join(self._held.missing()) or 'nothing missing'}"
         if self.mode == "lockstep" and self.silent_ticks >= 2:  # one late answer is not silence
             return ERROR, (f"silent commander: no cmd_vel for {self.silent_ticks} ticks ({silence:.1f} s), "
                            "advancing with a zero command")

@@ -29,5 +29,10 @@ class SimParams:
     # record:=true sets it (graphs.graph_for): the recorder finds the sim's topics a second or two after start-up.
     hold_for_recorder: bool = params.field(False, "lockstep mode: publish tick 0 only once the recorder node "
                                            "subscribes to /clock, the sonars and sonar/set (a recording from tick 0)")
-    hold_timeout: float = params.field(10.0, "hold_for_recorder: wall s to wait for the recorder before starting "
-                                       "without it", low=0.0, high=600.0)
+    # The sim graphs set it (graphs._sim_graph): without it tick 0 goes out before the agent, which imports torch
+    # for seconds, listens, and the graph's first ticks come on lockstep_timeout with a zero command.
+    hold_for_commander: bool = params.field(False, "lockstep mode: publish tick 0 only once cmd_vel has a publisher "
+                                            "and sonar/set a subscriber (the graph's first command without timeout "
+                                            "ticks before it)")
+    hold_timeout: float = params.field(10.0, "hold_for_recorder, hold_for_commander: wall s to wait before starting "
+                                       "without them", low=0.0, high=600.0)

@@ -308,3 +308,16 @@ def test_crash_states_with_no_recovery_message_at_all_are_silent_after_the_timeo
     assert gate.recovery_silent
     gate.on_active(False)  # a restarted recovery node
     assert not gate.recovery_silent
+
+
+@pytest.mark.parametrize("env, reachable", [
+    ({}, True),  # Jazzy's default range: SUBNET
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}, True),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}, False),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"}, False),
+    ({"ROS_LOCALHOST_ONLY": "1"}, False),
+    ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": "192.168.0.7"}, True),
+])
+def test_the_sim_listens_for_another_hosts_graph_only_where_dds_reaches_one(env, reachable):
+    from qpicar_ros.ros.ros_env import other_hosts_reachable
+    assert other_hosts_reachable(env) is reachable

@@ -548,7 +548,7 @@ def test_the_sim_domain_lock_refuses_a_second_sim_at_once_and_is_freed_by_kill_9
     from qpicar_ros.core.file_lock import FileLock
     from qpicar_ros.ros.ros_env import isolated_env
     from sim_bridge.sim_node import domain_lock_path
-    env = isolated_env(node_env(tmp_path))  # a domain of its own: the holder's listening window hears no sim
+    env = isolated_env(node_env(tmp_path))  # a domain of its own
     holder = subprocess.Popen([sys.executable, "-c", SIM_LOCK_HOLDER], env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "held"

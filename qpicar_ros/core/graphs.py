@@ -45,7 +45,8 @@ def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
     sensing = {"use_sim_time": True, **stamped, "stale_timeout": LOCKSTEP_STALE_TIMEOUT, "readings_from_set": True}
     agent = {"use_sim_time": True, **stamped} if learn else {"use_sim_time": True, **stamped, "learn": False}
     return (
-        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", **stamped}),
+        # Tick 0 once the agent publishes cmd_vel: the first command without waiting for a timeout tick.
+        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", "hold_for_commander": True, **stamped}),
         NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
         NodeSpec("recovery", "recovery", "recovery.yaml", sensing),
         NodeSpec("agent", "agent", "agent.yaml", agent),

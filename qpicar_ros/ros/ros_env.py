@@ -21,6 +21,17 @@ def localhost_only(env: dict | None = None) -> dict:
     return env
 
 
+def other_hosts_reachable(env: dict | None = None) -> bool:
+    """Whether DDS may discover participants on other hosts: not with ROS_AUTOMATIC_DISCOVERY_RANGE LOCALHOST or
+    OFF (or the deprecated ROS_LOCALHOST_ONLY=1), unless ROS_STATIC_PEERS names some."""
+    env = os.environ if env is None else env
+    if env.get("ROS_STATIC_PEERS", "").strip():
+        return True
+    local = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() in ("LOCALHOST", "OFF") \
+        or env.get("ROS_LOCALHOST_ONLY") == "1"
+    return not local
+
+
 def claim_domain_id() -> int:
     """Return a ROS domain id no other process on this machine holds, and hold it."""
     lock_dir = os.path.join(tempfile.gettempdir(), "qpicar_ros_domains")

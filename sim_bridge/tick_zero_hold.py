@@ -1,0 +1,50 @@
+"""A lockstep sim's tick 0, held until its readers and its commander are there (hold_for_recorder,
+hold_for_commander in sim_params.SimParams).
+
+Without it, tick 0 goes out as the sim starts: a recorder started beside it misses the first ticks, and an
+agent that imports torch for seconds misses tick 0, so the graph's first command waits for a timeout tick.
+"""
+from qpicar_ros.core.graphs import RECORDER
+from qpicar_ros.core.layout import CMD_VEL_TOPIC, SONAR_SET_TOPIC
+
+# Wall s between checks: the graph's start-up waits at most this long after the last peer is there.
+HOLD_POLL = 0.01
+
+
+class TickZeroHold:
+    """Holds tick 0 of `sim` (a SimNode) and calls `release(first)` once nothing is missing for it, or after
+    `timeout` wall s (a warning naming what is missing)."""
+
+    def __init__(self, sim, first, recorder: bool, commander: bool, timeout: float, release):
+        self.sim, self.first, self.timeout, self.release = sim, first, timeout, release
+        self.waits_for = {"recorder": recorder, "commander": commander}
+        self.start_ns = sim.wall.now().nanoseconds
+        self.timer = sim.create_timer(HOLD_POLL, self._check, clock=sim.wall)
+
+    def missing(self) -> list[str]:
+        """What tick 0 still waits for: the recorder on every tick topic (hold_for_recorder); a publisher of
+        cmd_vel and a subscriber of sonar/set (hold_for_commander: the graph's agent and sensing nodes)."""
+        sim, missing = self.sim, []
+        if self.waits_for["recorder"]:
+            tick_topics = [p.topic_name for p in (sim.clock_pub, *sim.range_pubs, sim.set_pub)]
+            missing += [f"the recorder on {t}" for t in tick_topics if RECORDER.name not in
+                        {i.node_name for i in sim.get_subscriptions_info_by_topic(t)}]
+        if self.waits_for["commander"]:
+            if not sim.count_publishers(CMD_VEL_TOPIC):
+                missing.append(f"a {CMD_VEL_TOPIC} publisher")
+            if not sim.set_pub.get_subscription_count():
+                missing.append(f"a {SONAR_SET_TOPIC} subscriber")
+        return missing
+
+    def _check(self) -> None:
+        missing = self.missing()
+        waited = (self.sim.wall.now().nanoseconds - self.start_ns) * 1e-9
+        if missing and waited < self.timeout:
+            return
+        if missing:
+            self.sim.get_logger().warning(f"no {', '.join(missing)} after {waited:.1f} s: starting without")
+        else:
+            waited_for = " and ".join(k for k, on in self.waits_for.items() if on)
+            self.sim.get_logger().info(f"tick 0 after {waited:.2f} s of waiting for the {waited_for}")
+        self.sim.destroy_timer(self.timer)
+        self.release(self.first)
