@@ -14,7 +14,10 @@ Each round trains the row once per arm (sim_bridge.experiment.run.train, path `r
 order turning each round, so the machine's load hits all alike: each round's wall-time ratio reference/events is
 the measure, its absolute figures beside it. Then `--starts` start-ups per arm, interleaved the same way: launch
 -> first cmd_vel (scripts/bench_processes.py's one_run). Issue 23's targets: 75 simulated minutes in <= 45 s of
-run wall (>= 100x real time), first command <= 3 s after launch; printed as met or not in this run.
+run wall (>= 100x real time), first command <= 3 s after launch. The issue measured the reference path on this
+machine at 94 s and 4.35 s, so each target is decided as a ratio to the reference arm in the same run, which
+the machine's load slows alike: a speed-up of at least 94 / 45 = 2.09 and a start-up at least 4.35 / 3 = 1.45
+times as quick. The absolute figures are printed beside them (met or not on this run's machine load).
 """
 import argparse
 import io
@@ -41,6 +44,9 @@ ARMS = ("reference", "single", "events")  # the reference first
 GRAPH_NODES = ("sim", "discretiser", "recovery", "agent")
 TARGET_SPEEDUP = 100.0  # simulated s per wall s: 75 simulated min in <= 45 s
 TARGET_FIRST_COMMAND_S = 3.0
+# Issue 23's own measurements of the reference path on this machine; the targets as ratios to it (module doc)
+ISSUE_REFERENCE = {"wall_s": 94.0, "first_command_s": 4.35}
+TARGET_RATIO = {"train": ISSUE_REFERENCE["wall_s"] / 45.0, "start": ISSUE_REFERENCE["first_command_s"] / 3.0}
 
 # One measurement in a process of its own, on the tree first on PYTHONPATH; prints one JSON line.
 TRAIN = """
@@ -110,13 +116,16 @@ def summarise(train: list[dict], starts: list[dict], minutes: float, reference: 
     numbers = {"minutes": minutes, "reference_commit": reference, "arms": list(ARMS), "rounds": train,
                "speedup_over_reference": {a: geomean(r[ref]["wall_s"] / r[a]["wall_s"] for r in train) for a in ARMS},
                "median_wall_s": {a: statistics.median(r[a]["wall_s"] for r in train) for a in ARMS},
-               "target_speedup": TARGET_SPEEDUP,
-               "target_met_in_run": statistics.median(r[new]["speedup"] for r in train) >= TARGET_SPEEDUP}
+               "target_speedup": TARGET_SPEEDUP, "issue_reference": ISSUE_REFERENCE, "target_ratio": TARGET_RATIO,
+               "absolute_target_met_in_run": statistics.median(r[new]["speedup"] for r in train) >= TARGET_SPEEDUP}
+    numbers["target_met_in_run"] = numbers["speedup_over_reference"][new] >= TARGET_RATIO["train"]
     if starts:
         first = {a: statistics.median(s[a]["first_command_s"] for s in starts) for a in ARMS}
-        numbers.update({"starts": starts, "median_first_command_s": first,
+        quicker = {a: geomean(s[ref]["first_command_s"] / s[a]["first_command_s"] for s in starts) for a in ARMS}
+        numbers.update({"starts": starts, "median_first_command_s": first, "start_speedup_over_reference": quicker,
                         "target_first_command_s": TARGET_FIRST_COMMAND_S,
-                        "first_command_target_met_in_run": first[new] <= TARGET_FIRST_COMMAND_S})
+                        "first_command_target_met_in_run": quicker[new] >= TARGET_RATIO["start"],
+                        "absolute_first_command_target_met_in_run": first[new] <= TARGET_FIRST_COMMAND_S})
     return numbers
 
 
@@ -126,14 +135,20 @@ def verdict(numbers: dict) -> str:
     lines = ["training, median wall: " + ", ".join(f"{a} {med[a]:.1f} s" for a in ARMS),
              "speed-up over the reference (geometric mean of the rounds): " + ", ".join(
                  f"{a} {up[a]:.2f}x" for a in ARMS[1:]),
-             f"target >= {TARGET_SPEEDUP:.0f}x real time ({new}, median of the rounds): "
-             f"{'met' if numbers['target_met_in_run'] else 'not met'} in this run"]
+             f"target: {new} >= {TARGET_RATIO['train']:.2f}x the reference's speed: "
+             f"{_met(numbers['target_met_in_run'])}; absolute, >= {TARGET_SPEEDUP:.0f}x real time (median of the "
+             f"rounds, at this run's load): {_met(numbers['absolute_target_met_in_run'])}"]
     if "median_first_command_s" in numbers:
-        first = numbers["median_first_command_s"]
+        first, quicker = numbers["median_first_command_s"], numbers["start_speedup_over_reference"]
         lines.append("first command, median: " + ", ".join(f"{a} {first[a]:.2f} s" for a in ARMS) +
-                     f"; target <= {TARGET_FIRST_COMMAND_S:g} s ({new}): "
-                     f"{'met' if numbers['first_command_target_met_in_run'] else 'not met'} in this run")
+                     f"; {new} {quicker[new]:.2f}x as quick as the reference (geometric mean); target >= "
+                     f"{TARGET_RATIO['start']:.2f}x: {_met(numbers['first_command_target_met_in_run'])}; absolute, "
+                     f"<= {TARGET_FIRST_COMMAND_S:g} s: {_met(numbers['absolute_first_command_target_met_in_run'])}")
     return "\n".join(lines)
+
+
+def _met(met: bool) -> str:
+    return "met in this run" if met else "not met in this run"
 
 
 def main() -> int:

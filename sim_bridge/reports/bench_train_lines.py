@@ -25,17 +25,29 @@ def graph_train_lines(numbers: dict) -> list[str]:
                      + " / ".join(str(r[a]["crashes"]) for a in arms) + " |")
     up = numbers["speedup_over_reference"]
     median_new = statistics.median(r[new]["speedup"] for r in rounds)
+    issue, ratio = numbers["issue_reference"], numbers["target_ratio"]
+    target_s = numbers["minutes"] * 60 / numbers["target_speedup"]
     lines += ["", "Speed-up over the reference in this run (geometric mean of the rounds): "
-              + ", ".join(f"{words[a]} {up[a]:.2f}x" for a in arms[1:]) + f". Target >= {numbers['target_speedup']:g}x "
-              f"real time ({numbers['minutes']:g} simulated min in <= "
-              f"{numbers['minutes'] * 60 / numbers['target_speedup']:.0f} s): "
-              f"{'met' if numbers['target_met_in_run'] else 'not met'} in this run ({new}: median {median_new:.1f}x)."]
+              + ", ".join(f"{words[a]} {up[a]:.2f}x" for a in arms[1:]) + ". Target, as a ratio (issue 23 measured "
+              f"the reference at {issue['wall_s']:g} s on this machine, to be {target_s:.0f} s): >= "
+              f"{ratio['train']:.2f}x: {_met(numbers['target_met_in_run'])}. Absolute, >= "
+              f"{numbers['target_speedup']:g}x real time ({numbers['minutes']:g} simulated min in <= {target_s:.0f} s) "
+              f"at this run's load: {_met(numbers['absolute_target_met_in_run'])} ({new}: median {median_new:.1f}x)."]
     if "starts" in numbers:
         first = {a: [s[a]["first_command_s"] for s in numbers["starts"]] for a in arms}
+        quicker = numbers["start_speedup_over_reference"]
         lines += ["", f"Start-up of the sim graph (dqn) under the launcher, launch -> first cmd_vel, "
                       f"{len(numbers['starts'])} start(s) per arm, interleaved: " + ", ".join(
                           f"{a} median {statistics.median(first[a]):.2f} s ({min(first[a]):.2f} to "
                           f"{max(first[a]):.2f})" for a in arms)
-                  + f". Target <= {numbers['target_first_command_s']:g} s ({new}): "
-                  f"{'met' if numbers['first_command_target_met_in_run'] else 'not met'} in this run."]
+                  + f"; {new} {quicker[new]:.2f}x as quick as the reference (geometric mean of the starts). Target, "
+                  f"as a ratio (issue 23: {issue['first_command_s']:g} s, to be "
+                  f"{numbers['target_first_command_s']:g} s): >= {ratio['start']:.2f}x: "
+                  f"{_met(numbers['first_command_target_met_in_run'])}. Absolute, <= "
+                  f"{numbers['target_first_command_s']:g} s ({new}) at this run's load: "
+                  f"{_met(numbers['absolute_first_command_target_met_in_run'])}."]
     return lines
+
+
+def _met(met: bool) -> str:
+    return "met in this run" if met else "not met in this run"
