@@ -24,9 +24,11 @@ import io
 import json
 import math
 import os
+import re
 import statistics
 import subprocess
 import sys
+import sysconfig
 import tarfile
 import tempfile
 import time
@@ -79,19 +81,44 @@ def on(executor: str) -> dict[str, dict]:
 
 
 def unpack(commit: str, into: Path) -> Path:
-    """The tree of `commit` (git archive) under `into`."""
+    """The tree of `commit` (git archive) under `into`, with a Python of its own (reference_python)."""
     archive = subprocess.run(["git", "archive", "--format=tar", commit], cwd=ROOT, capture_output=True, check=True)
     tree = into / commit
     tree.mkdir()
     with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
         tar.extractall(tree, filter="data")
+    reference_python(tree, archive_file(commit, "setup.py"))
     return tree
+
+
+def archive_file(commit: str, path: str) -> str:
+    return subprocess.run(["git", "show", f"{commit}:{path}"], cwd=ROOT, capture_output=True, text=True,
+                          check=True).stdout
+
+
+def reference_python(tree: Path, setup_py: str) -> Path:
+    """A venv for `tree` (tree/.venv_ref) that sees this .venv's packages, but installs the tree's own console
+    scripts as the package's entry points: the launcher finds a node's entry point in the installed metadata,
+    and this .venv's name this tree's modules (qpicar_ros.cli.entry_points), which an older tree lacks. No
+    scripts in its bin, so the launcher runs `python -c "from <module> import <function> ..."` for each node."""
+    venv = tree / ".venv_ref"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    (site,) = venv.glob("lib/python*/site-packages")
+    (site / "this_venv.pth").write_text(f"import site; site.addsitedir({sysconfig.get_path('purelib')!r})\n")
+    block = setup_py[setup_py.index('"console_scripts"'):]
+    scripts = re.findall(r'"(\w+) = ([\w.]+:\w+)"', block[:block.index("]")])
+    dist = site / "qpicar_ros-0.0.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: qpicar_ros\nVersion: 0.0.0\n")
+    (dist / "entry_points.txt").write_text("[console_scripts]\n" + "".join(f"{n} = {e}\n" for n, e in scripts))
+    return venv / "bin" / "python"
 
 
 def measure(code: str, tree: Path, extra: dict, *args: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    proc = subprocess.run([sys.executable, "-c", code, *args, json.dumps(extra)], cwd=tree, env=env,
-                          capture_output=True, text=True, timeout=1800)
+    python = tree / ".venv_ref" / "bin" / "python"
+    proc = subprocess.run([str(python) if python.exists() else sys.executable, "-c", code, *args,
+                           json.dumps(extra)], cwd=tree, env=env, capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
         raise RuntimeError(f"a measurement on {tree} failed:\n{proc.stderr[-3000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])

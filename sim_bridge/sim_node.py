@@ -150,6 +150,7 @@ class SimNode(Node):
         self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
         first = self.world.reset()  # tick 0: the first sonar set, at the start pose
+        self.last_result = first  # what /diagnostics reports, also while tick 0 is held
         self._held = None  # hold_for_recorder, hold_for_commander: tick 0 kept back (TickZeroHold)
         if self.mode == "lockstep" and (config.hold_for_recorder or config.hold_for_commander):
             self._held = TickZeroHold(self, first, config.hold_for_recorder, config.hold_for_commander,

@@ -353,6 +353,7 @@ def test_hold_for_commander_keeps_tick_0_until_cmd_vel_has_a_publisher(ros_conte
     assert not spin_until(lambda: sets, timeout=0.3)
     level, message = sim.commander_status()
     assert level == DiagnosticStatus.OK and message.endswith(f"a {CMD_VEL_TOPIC} publisher"), message
+    sim._publish_diagnostics()  # its 1 s timer fires while a slow agent is still coming up
     reader.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)  # the commander is there
     assert spin_until(lambda: sets, timeout=10.0)
     assert sets[0].tick_ns == 0 and sim.timeout_ticks <= 1, (sets[0].tick_ns, sim.timeout_ticks)
