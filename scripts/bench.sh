@@ -18,13 +18,15 @@ out=docs/bench
 mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
   sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 20 --seconds 6) agent=(--states 3000)
-  sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 2) start_eval=(--rounds 3)
+  sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 3) start_eval=(--rounds 3)
+  online=(--seeds 5 --minutes 15)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)
   sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1) train=(--minutes 2 --rounds 1 --starts 1)
-  start_eval=(--rounds 1)
+  start_eval=(--rounds 1) online=(--seeds 1 --minutes 2)
 fi
 $py -u scripts/bench_graph_train.py "${train[@]}" --json "$out/graph_train.json" "${quick[@]}"
+$py -u scripts/bench_online_speed.py "${online[@]}" --json "$out/online_speed.json" "${quick[@]}"
 $py -u scripts/bench_start_eval.py "${start_eval[@]}" --json "$out/start_eval.json" "${quick[@]}"
 $py -u scripts/bench_sim.py "${sim[@]}" --json "$out/sim.json" "${quick[@]}"
 $py -u scripts/bench_sim.py --record "${record[@]}" --json "$out/sim_record.json" "${quick[@]}"

@@ -1,5 +1,7 @@
 """The README's lines of docs/bench/graph_train.json (scripts/bench_graph_train.py): training through the full ROS
-graph, this tree beside a reference tree in one run, and the graph's start-up (sim_bridge.reports.readme_results)."""
+graph, this tree beside a reference tree in one run, and the graph's start-up; and of docs/bench/online_speed.json
+(scripts/bench_online_speed.py): the online DQN through the graph beside DQN (ReLU). For
+sim_bridge.reports.readme_results."""
 import statistics
 
 ARM_WORDS = {"reference": "reference (commit {commit})", "single": "this tree, `executor:=single`",
@@ -51,3 +53,18 @@ def graph_train_lines(numbers: dict) -> list[str]:
 
 def _met(met: bool) -> str:
     return "met in this run" if met else "not met in this run"
+
+
+def online_speed_lines(numbers: dict) -> list[str]:
+    rounds, ratios = numbers["rounds"], numbers["ratio_per_seed"]
+    lines = [f"Issue 20's speed line: the online budget's DQN ({numbers['online_file']}: input car, task reward, "
+             f"n-step 4, 64-64, replay) and DQN (ReLU), the report's row, each training {numbers['minutes']:g} "
+             f"simulated min through the sim graph (path `ros`, every node its own process) per seed, in fresh "
+             f"processes, the order turning with the seed.", "",
+             "| seed | DQN (ReLU): wall s | online DQN: wall s | online / ReLU |", "|---|---|---|---|"]
+    for seed, (r, ratio) in enumerate(zip(rounds, ratios, strict=True)):
+        lines.append(f"| {seed} | {r['dqn_relu']['wall_s']:.1f} | {r['online']['wall_s']:.1f} | {ratio:.2f} |")
+    lines += ["", f"Geometric mean of the ratios {numbers['ratio_geomean']:.2f}: the online DQN trains "
+              f"{'no slower' if numbers['no_slower_in_run'] else 'slower'} than DQN (ReLU) through the graph in "
+              "this run (the line asks for at most 1)."]
+    return lines

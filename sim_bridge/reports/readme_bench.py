@@ -6,10 +6,10 @@ import statistics
 from pathlib import Path
 
 from qpicar_ros.core.node_params import RELIABILITIES
-from sim_bridge.reports.bench_train_lines import graph_train_lines
+from sim_bridge.reports.bench_train_lines import graph_train_lines, online_speed_lines
 
-BENCH_FILES = ("graph_train", "start_eval", "sim", "graph_record", "graph_record_own_cpu", "sim_record", "agent",
-               "sweep", "processes")
+BENCH_FILES = ("graph_train", "online_speed", "start_eval", "sim", "graph_record", "graph_record_own_cpu",
+               "sim_record", "agent", "sweep", "processes")
 AGENT_ROWS = {"qlearning": "Q-learning", "dqn-thesis": "DQN thesis", "dqn-modern": "DQN modern"}
 RECORDING_TARGET = -0.10  # the most ticks/s recording may cost (issue 14's acceptance, retired); the benches print it
 
@@ -43,7 +43,8 @@ def bench_section(records: dict[str, dict], bench_dir: str) -> str:
         lines += [f"**Quick run, not the benchmark:** {', '.join(f'{n}.json' for n in quick)} came from "
                   "`bash scripts/bench.sh --quick`, every measurement shortened; `bash scripts/bench.sh` on a quiet "
                   "machine replaces them.", ""]
-    for name, render in (("graph_train", graph_train_lines), ("start_eval", _start_eval_lines),
+    for name, render in (("graph_train", graph_train_lines), ("online_speed", online_speed_lines),
+                         ("start_eval", _start_eval_lines),
                          ("sim", _sim_lines), ("graph_record", _graph_record_lines),
                          ("graph_record_own_cpu", _graph_record_lines), ("sim_record", _record_lines),
                          ("agent", _agent_lines),
