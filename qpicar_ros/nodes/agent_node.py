@@ -156,14 +156,14 @@ class AgentNode(Node):
         try:
             record = decode_state(msg)
         except ValueError as err:
-            self._bad(f"state: {err}")
+            self.bad(f"state: {err}")
             return
         self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
         problem = metadata_problem(name, msg)
         if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
-            self._bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
+            self.bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
             return
         # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it; near
         # clock 0 it is the simulator's first tick (and the pings before it, capture_stamps), as there too.
@@ -247,9 +247,6 @@ class AgentNode(Node):
         self.commands.publish(linear_x, angular_z, answers_ns)
         self.latencies.append(time.perf_counter() - received)
 
-    def episode_ended(self) -> None:
-        self._end_of_episode()
-
     def warn(self, text: str, throttle: bool) -> None:
         # Two call sites: rclpy raises (ValueError: the agent died mid-training) if one line logs throttled and not.
         if throttle:
@@ -258,9 +255,6 @@ class AgentNode(Node):
             self.get_logger().warning(text)
 
     def bad(self, reason: str) -> None:
-        self._bad(reason)
-
-    def _bad(self, reason: str) -> None:
         """Bad input never kills the node: count it, log it (throttled) and stop the car."""
         self.bad_messages += 1
         self.get_logger().warning(f"{reason} ({self.bad_messages} bad so far); stopping the car",
@@ -270,7 +264,7 @@ class AgentNode(Node):
 
     # --- episodes, progress, checkpoints -----------------------------------------------------------------------
 
-    def _end_of_episode(self) -> None:
+    def episode_ended(self) -> None:
         s = self.core.stats()
         self.progress_pub.publish(encode_record(Progress(s.episode, s.epsilon, s.duration, s.mean_duration, s.loss)))
         self.get_logger().info(
