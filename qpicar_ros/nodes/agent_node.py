@@ -118,7 +118,7 @@ class AgentNode(Node):
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
         if self.lineup is not None:  # input=ranges: the state's own readings, matched by the tick's sonar/set
             self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
-            self.sets = SonarSetSubscription(self, lambda stamps: self.tick.sonar_set(stamps.tick_ns, stamps.captures))
+            self.sets = SonarSetSubscription(self, self._on_set)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._watch_peers(node.clock_timeout)
@@ -171,6 +171,11 @@ class AgentNode(Node):
         if stamp == 0 and now_ns > STAMP_TOLERANCE * 1e9:
             stamp = now_ns
         self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp)
+
+    def _on_set(self, stamps, readings) -> None:
+        for reading in readings:  # readings_from_set: each at its capture stamp, then the set (ControlTick.sense)
+            self.tick.range(*reading)
+        self.tick.sonar_set(stamps.tick_ns, stamps.captures)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))

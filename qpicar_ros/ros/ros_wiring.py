@@ -131,21 +131,37 @@ def sonar_subscriptions(node, names, callback) -> list:
 
 class SonarSetSubscription:
     """`sonar/set` in (reliable, keep last 10, as the sonars): each well-formed message goes to
-    `on_set(SonarSetStamps)`; one of another layout is counted (`malformed`) and logged, never raised."""
+    `on_set(SonarSetStamps, readings)`; one of another layout is counted (`malformed`) and logged, never raised.
 
-    def __init__(self, node, on_set):
+    `readings_of` (readings_from_set): the sonars whose readings each set must carry (the sim's layout,
+    messages.SONAR_SET_READINGS_LABEL); `readings` are those captured in it, each (name, value, min_range, max_range,
+    capture stamp) as its Range would bring it, for the node to feed as the headless loop feeds them (tick.
+    ControlTick.sense): each reading, then the set. A set without them is counted `malformed` and not used.
+    Without `readings_of`, `readings` is empty."""
+
+    def __init__(self, node, on_set, readings_of=None):
         self.node, self.on_set, self.malformed = node, on_set, 0
+        self.readings_of = None if readings_of is None else tuple(readings_of)
         self.subscription = node.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, self._receive, 10)
 
     def _receive(self, msg: Float64MultiArray) -> None:
         try:
             stamps = decode_sonar_set(msg)
         except ValueError as err:
-            self.malformed += 1
-            self.node.get_logger().warning(f"{SONAR_SET_TOPIC}: {err}; {self.malformed} so far, not used",
-                                           throttle_duration_sec=LOG_THROTTLE_SEC)
+            self._not_used(str(err))
             return
-        self.on_set(stamps)
+        if self.readings_of is None:
+            self.on_set(stamps, ())
+        elif stamps.readings is None:
+            self._not_used("no readings in it (readings_from_set:=true needs the sim's sets)")
+        else:
+            low, high = stamps.range_limits
+            self.on_set(stamps, [(name, stamps.readings[name], low, high, stamps.captures[name])
+                                 for name in self.readings_of if stamps.captures[name] is not None])
+
+    def _not_used(self, why: str) -> None:
+        self.malformed += 1
+        warn_throttled(self.node, "sonar_set_not_used", f"{SONAR_SET_TOPIC}: {why}; {self.malformed} so far, not used")
 
 
 class SonarFeed:
@@ -153,34 +169,23 @@ class SonarFeed:
     on the node's clock `now()`; after each, `on_input(now)`: the node takes a fresh set if one is complete.
 
     `from_set` (the readings_from_set parameter): no Range subscriptions; each `sonar/set` brings its readings
-    (the sim's layout, messages.SONAR_SET_READINGS_LABEL), fed as the headless loop feeds them (tick.ControlTick.
-    sense): each reading at its capture stamp, then the set. One message a tick instead of seven, and the sim
-    builds no Range nobody reads. A set without readings is counted `malformed` and not used."""
+    (SonarSetSubscription's `readings_of`), through the same validation as a Range's (take_reading). One message a
+    tick instead of seven, and the sim builds no Range nobody reads."""
 
     def __init__(self, node, sonar_input, names, now, on_input, from_set: bool = False):
         self.node, self.input, self.now, self.on_input = node, sonar_input, now, on_input
-        self.names, self.from_set = tuple(names), from_set
         self.ranges = [] if from_set else sonar_subscriptions(node, names, self._on_range)
-        self.sets = SonarSetSubscription(node, self._on_set)
+        self.sets = SonarSetSubscription(node, self._on_set, names if from_set else None)
 
     def _on_range(self, name: str, msg: Range) -> None:
         now = self.now()
         take_range(self.node, self.input, name, msg, now)
         self.on_input(now)
 
-    def _on_set(self, stamps) -> None:
+    def _on_set(self, stamps, readings) -> None:
         now = self.now()
-        if self.from_set:
-            if stamps.readings is None:
-                self.sets.malformed += 1
-                warn_throttled(self.node, "sonar_set_no_readings", f"{SONAR_SET_TOPIC}: no readings in it (readings_"
-                               f"from_set:=true needs the sim's sets); {self.sets.malformed} so far, not used")
-                return
-            low, high = stamps.range_limits
-            for name in self.names:
-                stamp = stamps.captures[name]
-                if stamp is not None:
-                    take_reading(self.node, self.input, name, stamps.readings[name], low, high, stamp, now)
+        for reading in readings:
+            take_reading(self.node, self.input, *reading, now)
         take_sonar_set(self.node, self.input, stamps, now)
         self.on_input(now)
 
