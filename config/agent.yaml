@@ -52,4 +52,5 @@ agent:
     recovery_timeout: 8.0
     control_period: 0.25
     clock_timeout: 2.0
+    readings_from_set: false
     tensorboard_dir: ""

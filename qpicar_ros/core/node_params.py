@@ -44,9 +44,11 @@ class SonarTrustParams:
                                           "time) is flagged stuck", low=0.1, high=86400.0)
 
 
-def readings_from_set_field():
-    return params.field(False, "take the sonar readings from sonar/set (the sim's sets carry them; the sim graph sets "
-                        "true) instead of the Range topics: one message a tick instead of seven")
+def readings_from_set_field(readings: str = "the sonar readings",
+                            instead: str = "the Range topics: one message a tick instead of seven"):
+    """`readings`: what the node takes from sonar/set; `instead`: what it then does not subscribe."""
+    return params.field(False, f"take {readings} from sonar/set (the sim's sets carry them; the sim graph sets "
+                        f"true) instead of {instead}")
 
 
 # Under use_sim_time (discretiser, agent): above the sim's lockstep_timeout (0.5 s), by which a lockstep sim
@@ -107,6 +109,8 @@ class AgentNodeParams:
                                          "the agent acts on at most one state per period; states sooner are "
                                          "dropped and counted (rate_dropped); 0: no rate guard", low=0.0, high=10.0)
     clock_timeout: float = clock_timeout_field()
+    readings_from_set: bool = readings_from_set_field(
+        "the state sensors' readings (input=ranges, car)", "their five Range topics: one message a tick instead of six")
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
     tensorboard_dir: str = params.field("", "TensorBoard event files of per-episode scalars (crash-free time, epsilon, "

@@ -116,9 +116,10 @@ class AgentNode(Node):
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
-        if self.lineup is not None:  # input=ranges: the state's own readings, matched by the tick's sonar/set
-            self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
-            self.sets = SonarSetSubscription(self, self._on_set)
+        if self.lineup is not None:  # input=ranges, car: the state's own readings, matched by the tick's sonar/set
+            from_set = node.readings_from_set  # the sim's sets carry the readings: one message a tick instead of six
+            self._subs = [] if from_set else sonar_subscriptions(self, STATE_SENSORS, self._on_range)
+            self.sets = SonarSetSubscription(self, self._on_set, STATE_SENSORS if from_set else None)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._watch_peers(node.clock_timeout)
