@@ -40,10 +40,12 @@ def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
     # The sim is the clock source and stamps with its world time; everyone else runs on /clock. Commands are
     # TwistStamped with the tick they answer, so the lockstep sim takes exactly one per tick (command.py).
     stamped = {"use_stamped_cmd_vel": True}
-    # The sim's sonar/set carries the readings: the discretiser and recovery take them from there, one message a
-    # tick instead of seven (readings_from_set), and the sim sends a Range only to whoever subscribes it.
-    sensing = {"use_sim_time": True, **stamped, "stale_timeout": LOCKSTEP_STALE_TIMEOUT, "readings_from_set": True}
-    agent = {"use_sim_time": True, **stamped} if learn else {"use_sim_time": True, **stamped, "learn": False}
+    # The sim's sonar/set carries the readings: the discretiser, recovery and agent take them from there, one message
+    # a tick instead of seven (readings_from_set), and the sim sends a Range only to whoever subscribes it. The
+    # agent reads sonars only with input=ranges or car; with levels the parameter does nothing.
+    on_sim = {"use_sim_time": True, **stamped, "readings_from_set": True}
+    sensing = {**on_sim, "stale_timeout": LOCKSTEP_STALE_TIMEOUT}
+    agent = on_sim if learn else {**on_sim, "learn": False}
     return (
         NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", **stamped}),
         NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
