@@ -116,9 +116,10 @@ class AgentNode(Node):
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
-        if self.lineup is not None:  # input=ranges: the state's own readings, matched by the tick's sonar/set
-            self._subs = sonar_subscriptions(self, STATE_SENSORS, self._on_range)
-            self.sets = SonarSetSubscription(self, lambda stamps: self.tick.sonar_set(stamps.tick_ns, stamps.captures))
+        if self.lineup is not None:  # input=ranges, car: the state's own readings, matched by the tick's sonar/set
+            from_set = node.readings_from_set  # the sim's sets carry the readings: one message a tick instead of six
+            self._subs = [] if from_set else sonar_subscriptions(self, STATE_SENSORS, self._on_range)
+            self.sets = SonarSetSubscription(self, self._on_set, STATE_SENSORS if from_set else None)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._watch_peers(node.clock_timeout)
@@ -156,14 +157,14 @@ class AgentNode(Node):
         try:
             record = decode_state(msg)
         except ValueError as err:
-            self._bad(f"state: {err}")
+            self.bad(f"state: {err}")
             return
         self.tick.state(record, received)
 
     def _on_range(self, name: str, msg: Range) -> None:
         problem = metadata_problem(name, msg)
         if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
-            self._bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
+            self.bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
             return
         # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it; near
         # clock 0 it is the simulator's first tick (and the pings before it, capture_stamps), as there too.
@@ -171,6 +172,11 @@ class AgentNode(Node):
         if stamp == 0 and now_ns > STAMP_TOLERANCE * 1e9:
             stamp = now_ns
         self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp)
+
+    def _on_set(self, stamps, readings) -> None:
+        for reading in readings:  # readings_from_set: each at its capture stamp, then the set (ControlTick.sense)
+            self.tick.range(*reading)
+        self.tick.sonar_set(stamps.tick_ns, stamps.captures)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))
@@ -247,9 +253,6 @@ class AgentNode(Node):
         self.commands.publish(linear_x, angular_z, answers_ns)
         self.latencies.append(time.perf_counter() - received)
 
-    def episode_ended(self) -> None:
-        self._end_of_episode()
-
     def warn(self, text: str, throttle: bool) -> None:
         # Two call sites: rclpy raises (ValueError: the agent died mid-training) if one line logs throttled and not.
         if throttle:
@@ -258,9 +261,6 @@ class AgentNode(Node):
             self.get_logger().warning(text)
 
     def bad(self, reason: str) -> None:
-        self._bad(reason)
-
-    def _bad(self, reason: str) -> None:
         """Bad input never kills the node: count it, log it (throttled) and stop the car."""
         self.bad_messages += 1
         self.get_logger().warning(f"{reason} ({self.bad_messages} bad so far); stopping the car",
@@ -270,7 +270,7 @@ class AgentNode(Node):
 
     # --- episodes, progress, checkpoints -----------------------------------------------------------------------
 
-    def _end_of_episode(self) -> None:
+    def episode_ended(self) -> None:
         s = self.core.stats()
         self.progress_pub.publish(encode_record(Progress(s.episode, s.epsilon, s.duration, s.mean_duration, s.loss)))
         self.get_logger().info(
