@@ -122,7 +122,6 @@ class SimNode(Node):
         stamped, seed = config.cmd_vel.use_stamped_cmd_vel, config.seed
         self.world = World(config.world, seed=seed)
         self.car = self.world.car
-
         self._create_outputs(config.markers_max_rate)
         self.create_service(Trigger, "sim/reset", self._on_reset)
         if stamped:
@@ -149,8 +148,8 @@ class SimNode(Node):
             self.timer = self.create_timer(period, self._on_realtime_tick, clock=wall)
         self.diagnostics = Diagnostics(self)
         self.create_timer(1.0, self._publish_diagnostics, clock=wall)
-        first = self.world.reset()  # tick 0: the first sonar set, at the start pose
-        self.last_result = first  # what /diagnostics reports, also while tick 0 is held
+        # tick 0: the first sonar set, at the start pose; last_result: what /diagnostics reports, held tick 0 too
+        first = self.last_result = self.world.reset()
         self._held = None  # hold_for_recorder, hold_for_commander: tick 0 kept back (TickZeroHold)
         if self.mode == "lockstep" and (config.hold_for_recorder or config.hold_for_commander):
             self._held = TickZeroHold(self, first, config.hold_for_recorder, config.hold_for_commander,

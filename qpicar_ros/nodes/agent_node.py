@@ -76,8 +76,9 @@ class AgentNode(Node):
     PARAMETERS = (AgentConfig, AgentNodeParams)
 
     def __init__(self, **kwargs):
-        # A DQN's torch (1.5-2.5 s to import, one thread: AgentCore) loads in load_or_create, after the node exists:
-        # its DDS participant discovers the graph meanwhile on its own threads (the first command, issue 23).
+        # A DQN's torch (1.5-2.5 s to import) loads in load_or_create, after the node exists: its DDS participant
+        # discovers the graph meanwhile on its own threads (the first command, issue 23). The cmd_vel publisher
+        # comes last: the sim graph's tick 0 waits for it (hold_for_commander), so the subscriptions are up too.
         super().__init__("agent", **kwargs)
         config = declare_params(self, AgentConfig)
         node = declare_params(self, AgentNodeParams)
@@ -108,8 +109,6 @@ class AgentNode(Node):
         self._destroyed = False
         # tensorboard_dir '': off, nothing imported; without the tensorboard extra: one warning, nothing logged.
         self.curves = EpisodeScalars(ScalarLogger(node.tensorboard_dir, warn=self.get_logger().warning), self.core)
-
-        self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         self.progress_pub = self.create_publisher(Float64MultiArray, PROGRESS_TOPIC, 10)
         self.diagnostics = Diagnostics(self)
         self.create_subscription(Int32MultiArray, STATE_TOPIC, self._on_state, 10)
@@ -120,6 +119,7 @@ class AgentNode(Node):
             from_set = node.readings_from_set  # the sim's sets carry the readings: one message a tick instead of six
             self._subs = [] if from_set else sonar_subscriptions(self, STATE_SENSORS, self._on_range)
             self.sets = SonarSetSubscription(self, self._on_set, STATE_SENSORS if from_set else None)
+        self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._watch_peers(node.clock_timeout)
