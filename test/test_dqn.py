@@ -146,6 +146,22 @@ def test_optimisers_update_bit_for_bit_as_torch_optim_and_share_its_state_dicts(
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
 
 
+@pytest.mark.parametrize("max_norm", [0.05, 1e3])  # clipped, and left as it is
+def test_gradient_clipping_is_torchs_bit_for_bit(max_norm):
+    torch.manual_seed(5)
+    nets = [torch.nn.Sequential(torch.nn.Linear(5, 15), torch.nn.ReLU(), torch.nn.Linear(15, 3)) for _ in range(2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    x = torch.randn(8, 5)
+    for net in nets:
+        net(x).pow(2).mean().backward()
+    unclipped = [p.grad.clone() for p in nets[0].parameters()]
+    optim.clip_grad_norm(nets[0].parameters(), max_norm)
+    torch.nn.utils.clip_grad_norm_(nets[1].parameters(), max_norm)
+    assert all(torch.equal(p.grad, q.grad) for p, q in zip(nets[0].parameters(), nets[1].parameters(), strict=True))
+    changed = [not torch.equal(p.grad, g) for p, g in zip(nets[0].parameters(), unclipped, strict=True)]
+    assert all(changed) if max_norm < 1.0 else not any(changed)
+
+
 def test_a_dqn_never_imports_torch_dynamo():
     """torch.optim imports torch._dynamo on its first optimiser: seconds of the agent's start-up (issue 23)."""
     code = ("import sys, numpy as np\n"

@@ -37,7 +37,11 @@ class QNetwork(nn.Module):
         self.network = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.network(x)
+        # Each layer's forward, not its __call__: the same ops without nn.Module's hook handling around every
+        # layer, which took as long as the layers' own arithmetic in a DQN step.
+        for layer in self.network:
+            x = layer.forward(x)
+        return x
 
 
 def q_values(network: QNetwork, obs: np.ndarray) -> np.ndarray:
@@ -167,7 +171,7 @@ class DQNLearner:
         self.optimizer.zero_grad()
         loss.backward()
         if self.buffer is not None:
-            nn.utils.clip_grad_norm_(self.q_network.parameters(), cfg.max_grad_norm)
+            optim.clip_grad_norm(self.q_network.parameters(), cfg.max_grad_norm)
         self.optimizer.step()
 
         self.learn_steps += 1
