@@ -15,7 +15,7 @@ sim:
     seed: 0
     markers_max_rate: 10.0
     hold_for_recorder: false
-    hold_for_commander: false
+    hold_for_commander: ""
     hold_timeout: 10.0
     # World
     arena_diameter: 1.45

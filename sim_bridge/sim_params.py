@@ -31,8 +31,8 @@ class SimParams:
                                            "subscribes to /clock, the sonars and sonar/set (a recording from tick 0)")
     # The sim graphs set it (graphs._sim_graph): without it tick 0 goes out before the agent, which imports torch
     # for seconds, listens, and the graph's first ticks come on lockstep_timeout with a zero command.
-    hold_for_commander: bool = params.field(False, "lockstep mode: publish tick 0 only once cmd_vel has a publisher "
-                                            "and sonar/set a subscriber (the graph's first command without timeout "
-                                            "ticks before it)")
+    hold_for_commander: str = params.field("", "lockstep mode: publish tick 0 only once the node of this name "
+                                           "publishes cmd_vel and sonar/set has a subscriber (the graph's first "
+                                           "command without timeout ticks before it); empty: do not wait")
     hold_timeout: float = params.field(10.0, "hold_for_recorder, hold_for_commander: wall s to wait before starting "
                                        "without them", low=0.0, high=600.0)

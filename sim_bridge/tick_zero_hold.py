@@ -13,25 +13,28 @@ HOLD_POLL = 0.01
 
 class TickZeroHold:
     """Holds tick 0 of `sim` (a SimNode) and calls `release(first)` once nothing is missing for it, or after
-    `timeout` wall s (a warning naming what is missing)."""
+    `timeout` wall s (a warning naming what is missing). `commander`: the name of the node whose cmd_vel
+    publisher tick 0 waits for ("": none). A name, not any publisher: the recovery node publishes cmd_vel too,
+    and it is up a second or two before a DQN agent."""
 
-    def __init__(self, sim, first, recorder: bool, commander: bool, timeout: float, release):
+    def __init__(self, sim, first, recorder: bool, commander: str, timeout: float, release):
         self.sim, self.first, self.timeout, self.release = sim, first, timeout, release
-        self.waits_for = {"recorder": recorder, "commander": commander}
+        self.commander = commander
+        self.waits_for = {"recorder": recorder, f"commander ({commander})": bool(commander)}
         self.start_ns = sim.wall.now().nanoseconds
         self.timer = sim.create_timer(HOLD_POLL, self._check, clock=sim.wall)
 
     def missing(self) -> list[str]:
-        """What tick 0 still waits for: the recorder on every tick topic (hold_for_recorder); a publisher of
-        cmd_vel and a subscriber of sonar/set (hold_for_commander: the graph's agent and sensing nodes)."""
+        """What tick 0 still waits for: the recorder on every tick topic (hold_for_recorder); the commander's
+        cmd_vel publisher and a subscriber of sonar/set (hold_for_commander: the graph's agent and sensing nodes)."""
         sim, missing = self.sim, []
         if self.waits_for["recorder"]:
             tick_topics = [p.topic_name for p in (sim.clock_pub, *sim.range_pubs, sim.set_pub)]
             missing += [f"the recorder on {t}" for t in tick_topics if RECORDER.name not in
                         {i.node_name for i in sim.get_subscriptions_info_by_topic(t)}]
-        if self.waits_for["commander"]:
-            if not sim.count_publishers(CMD_VEL_TOPIC):
-                missing.append(f"a {CMD_VEL_TOPIC} publisher")
+        if self.commander:
+            if self.commander not in {i.node_name for i in sim.get_publishers_info_by_topic(CMD_VEL_TOPIC)}:
+                missing.append(f"{self.commander}'s {CMD_VEL_TOPIC} publisher")
             if not sim.set_pub.get_subscription_count():
                 missing.append(f"a {SONAR_SET_TOPIC} subscriber")
         return missing

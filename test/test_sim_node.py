@@ -336,7 +336,7 @@ def test_a_tick_that_races_the_contexts_shutdown_ends_quietly(ros_context):
 def _held_sim(ros_context, executor, hold_timeout: float) -> tuple[SimNode, Node, list]:
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter("mode", value="lockstep"), Parameter("lockstep_timeout", value=0.02),
-        Parameter("hold_for_commander", value=True), Parameter("hold_timeout", value=hold_timeout)])
+        Parameter("hold_for_commander", value="commander"), Parameter("hold_timeout", value=hold_timeout)])
     reader, sets = Node("reader", context=ros_context), []
     reader.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, lambda m: sets.append(decode_sonar_set(m)),
                                SENSOR_QOS)
@@ -345,16 +345,20 @@ def _held_sim(ros_context, executor, hold_timeout: float) -> tuple[SimNode, Node
     return sim, reader, sets
 
 
-def test_hold_for_commander_keeps_tick_0_until_cmd_vel_has_a_publisher(ros_context, executor, spin_until):
+def test_hold_for_commander_keeps_tick_0_until_the_commander_publishes_cmd_vel(ros_context, executor, spin_until):
     # The sim graph's start-up: the agent (torch) comes up seconds after the sim. Without the hold the sim would
     # tick on its 0.02 s timeout with a zero command meanwhile: 15 ticks in the 0.3 s below.
     sim, reader, sets = _held_sim(ros_context, executor, hold_timeout=30.0)
     assert spin_until(lambda: sim.set_pub.get_subscription_count() > 0)
     assert not spin_until(lambda: sets, timeout=0.3)
     level, message = sim.commander_status()
-    assert level == DiagnosticStatus.OK and message.endswith(f"a {CMD_VEL_TOPIC} publisher"), message
+    assert level == DiagnosticStatus.OK and message.endswith(f"commander's {CMD_VEL_TOPIC} publisher"), message
     sim._publish_diagnostics()  # its 1 s timer fires while a slow agent is still coming up
-    reader.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)  # the commander is there
+    reader.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)  # another cmd_vel publisher (recovery's) ...
+    assert not spin_until(lambda: sets, timeout=0.3)
+    commander = Node("commander", context=ros_context)
+    commander.create_publisher(Twist, CMD_VEL_TOPIC, SENSOR_QOS)  # ... and the commander's
+    executor.add_node(commander)
     assert spin_until(lambda: sets, timeout=10.0)
     assert sets[0].tick_ns == 0 and sim.timeout_ticks <= 1, (sets[0].tick_ns, sim.timeout_ticks)
 
