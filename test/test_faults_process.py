@@ -160,7 +160,10 @@ def test_sigint_while_the_agent_starts_prints_no_traceback(tmp_path, delay):
                             env=node_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     time.sleep(delay)  # inside the imports (torch alone takes seconds)
     proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=30)
+    try:
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        proc.kill()  # one that ran on must not stay in the domain the next tests claim (and fail on)
     assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
     assert proc.returncode in (0, -signal.SIGINT), out  # -2: before Python installed its handler
 

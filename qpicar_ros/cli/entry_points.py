@@ -6,6 +6,7 @@ the process quietly with 0, as a Ctrl-C after start-up does (node_runner).
 """
 import importlib
 import os
+import signal
 import sys
 from functools import partial
 
@@ -26,13 +27,24 @@ def node_module(entry_point: str) -> str:
 
 
 def run_node(node_modules: dict, executable: str):
-    """Import node_modules[executable] and run its main(); a Ctrl-C during the import ends the process with 0."""
+    """Import node_modules[executable] and run its main(); a Ctrl-C during the import ends the process with 0.
+
+    By a SIGINT handler of its own while the module imports, not by catching KeyboardInterrupt alone: raised
+    inside a library's import, the exception can meet a broad except there and be lost (an agent Ctrl-C'd 0.3 s
+    into its start ran on; test_faults_process)."""
+    previous = signal.signal(signal.SIGINT, _exit_quietly)
     try:
         module = importlib.import_module(node_modules[executable])
-    except KeyboardInterrupt:
-        sys.stderr.flush()
-        os._exit(0)
+    except KeyboardInterrupt:  # a SIGINT before the handler above was set
+        _exit_quietly()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return module.main()
+
+
+def _exit_quietly(*_signal) -> None:
+    sys.stderr.flush()
+    os._exit(0)
 
 
 # One callable per console script of setup.py, named as the script.
