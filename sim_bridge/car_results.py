@@ -254,6 +254,8 @@ def training_command(config: dict) -> str:
         words.append(f"--room-share {config['room_share']:g}")
         if not config.get("room_forward_floor", True):
             words.append("--no-room-forward-floor")
+        if config.get("room_polygons", False):
+            words.append("--room-polygons")
     return " ".join(words)
 
 
@@ -265,7 +267,7 @@ def _fitness_words(config: dict) -> str:
     rooms = ("log(seconds per crash) only (policy_search.survival)" if not config.get("room_forward_floor", True)
              else "the same")
     return (f"{words} over a candidate's drives in the circle together; in a random room ({config['room_share']:g} "
-            f"of the drives, sim_bridge.policy_training.random_room) {rooms}; the two weighted by their drives")
+            f"of the drives, sim_bridge.policy_training.TrainingConfig.room) {rooms}; the two weighted by their drives")
 
 
 def render(readme: Path, best_dir: Path) -> tuple[str, str]:

@@ -13,8 +13,10 @@ the ones the profile holds fixed, so the policy does not fit one guess of the re
 stress set, sim_bridge/stress.py, lies beyond these ranges). With `room_share` > 0 (default 0, as the committed
 policy was trained), that share of the drives, and a second set of validation drives, is in a room drawn from the
 drive's seed (`random_room`: the circle cut by up to ROOM_WALLS
-straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the empty circle either; the stress
-set's room, four walls and two pillars, lies beyond it. Every `validate_every` generations the search's mean
+straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the empty circle either. With
+`room_polygons`, half of those rooms (drawn from the seed too) are `polygon_room`s instead: a rounded pentagon or
+hexagon, flat walls all round. The stress set's room, a rounded square with two pillars, lies beyond both: never
+four walls. Every `validate_every` generations the search's mean
 drives the plain `car` profile on the validation seeds, and the best validated mean is the result.
 
 Seeds: training drives draw sim seeds from TRAINING_SEEDS, validation uses VALIDATION_SEEDS; neither meets the
@@ -57,18 +59,45 @@ RANDOMISATION = {
 
 # Training rooms (random_room): up to ROOM_WALLS chords of the arena circle, each ROOM_WALL_DISTANCE from the
 # centre at a uniform angle, and up to ROOM_PILLARS pillars of ROOM_PILLAR_RADIUS, centres within ROOM_PILLAR_SPREAD
-# of the arena's centre. The stress room (four walls 0.65 m out, two pillars) has more walls than any of these.
+# of the arena's centre. Polygon rooms (polygon_room): POLYGON_SIDES chords as the sides of a rounded regular
+# polygon, each side's angle jittered by POLYGON_JITTER, and the pillars as random_room's. The stress room (four
+# walls 0.65 m out, two pillars) is neither: its square is a shape the training never draws (hence no 4 sides).
 ARENA_RADIUS = 0.725  # m, WorldConfig().arena_radius
 ROOM_WALLS = 2
 ROOM_WALL_DISTANCE = (0.55, 0.7)
 ROOM_PILLARS = 2
 ROOM_PILLAR_RADIUS = (0.03, 0.07)
 ROOM_PILLAR_SPREAD = 0.45
+POLYGON_SIDES = (5, 6)
+POLYGON_JITTER = 0.15  # rad, each side's angle off the regular polygon's, uniform in +-this
+
+
+def _chord(angle: float, distance: float) -> list[float]:
+    """A straight wall [x0, y0, x1, y1]: the chord of the arena circle `distance` from the centre, its normal at
+    `angle`."""
+    half = math.sqrt((ARENA_RADIUS + 0.005) ** 2 - distance ** 2)  # 5 mm past the circle: no gap at the ends
+    nx, ny = math.cos(angle), math.sin(angle)
+    return [distance * nx + half * ny, distance * ny - half * nx, distance * nx - half * ny, distance * ny + half * nx]
+
+
+def _pillars(rng: np.random.Generator, count: int) -> list[float]:
+    """`count` pillars [x, y, r, ...] of ROOM_PILLAR_RADIUS, uniform over the disc of ROOM_PILLAR_SPREAD."""
+    circles = []
+    for _ in range(count):
+        r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), ROOM_PILLAR_SPREAD * math.sqrt(rng.random()), \
+            rng.uniform(0.0, 2 * math.pi)
+        circles += [rho * math.cos(phi), rho * math.sin(phi), r]
+    return circles
+
+
+def _room(segments: list[float], circles: list[float]) -> dict[str, list[float]]:
+    """sim overrides of a room (flat lists, as the sim parameters take them)."""
+    return {"segment_obstacles": [float(v) for v in segments], "circle_obstacles": [float(v) for v in circles]}
 
 
 def random_room(seed: int) -> dict[str, list[float]]:
-    """sim overrides of a training room drawn from `seed`: {"segment_obstacles": [...], "circle_obstacles": [...]}
-    (flat lists, as the sim parameters take them); at least one wall or pillar."""
+    """sim overrides of a training room drawn from `seed`: {"segment_obstacles": [...], "circle_obstacles": [...]};
+    at least one wall or pillar."""
     rng = np.random.default_rng([seed, 0x600A])
     walls, pillars = 0, 0
     while walls + pillars == 0:
@@ -76,20 +105,27 @@ def random_room(seed: int) -> dict[str, list[float]]:
     segments = []
     for _ in range(walls):
         angle, distance = rng.uniform(0.0, 2 * math.pi), rng.uniform(*ROOM_WALL_DISTANCE)
-        half = math.sqrt((ARENA_RADIUS + 0.005) ** 2 - distance ** 2)  # 5 mm past the circle: no gap at the ends
-        nx, ny = math.cos(angle), math.sin(angle)
-        segments += [distance * nx + half * ny, distance * ny - half * nx, distance * nx - half * ny,
-                     distance * ny + half * nx]
-    circles = []
-    for _ in range(pillars):
-        r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), ROOM_PILLAR_SPREAD * math.sqrt(rng.random()), \
-            rng.uniform(0.0, 2 * math.pi)
-        circles += [rho * math.cos(phi), rho * math.sin(phi), r]
-    return {"segment_obstacles": [float(v) for v in segments], "circle_obstacles": [float(v) for v in circles]}
+        segments += _chord(angle, distance)
+    return _room(segments, _pillars(rng, pillars))
+
+
+def polygon_room(seed: int) -> dict[str, list[float]]:
+    """sim overrides of a rounded-polygon training room drawn from `seed`: n of POLYGON_SIDES flat walls, wall k's
+    normal at theta0 + 2 pi k / n + a jitter, each ROOM_WALL_DISTANCE out (the arena's arc rounds the corners a
+    wall does not reach), and 0 to ROOM_PILLARS pillars. Flat walls all round, as the stress room has, but never
+    its four."""
+    rng = np.random.default_rng([seed, 0x9019])
+    sides, theta0 = int(rng.choice(POLYGON_SIDES)), rng.uniform(0.0, 2 * math.pi)
+    segments = []
+    for k in range(sides):
+        angle = theta0 + 2 * math.pi * k / sides + rng.uniform(-POLYGON_JITTER, POLYGON_JITTER)
+        segments += _chord(angle, rng.uniform(*ROOM_WALL_DISTANCE))
+    return _room(segments, _pillars(rng, int(rng.integers(ROOM_PILLARS + 1))))
 
 
 def in_room(sim: dict) -> bool:
-    """Whether a drive's sim overrides put it in a random_room (which always sets segment_obstacles)."""
+    """Whether a drive's sim overrides put it in a training room (random_room and polygon_room always set
+    segment_obstacles)."""
     return "segment_obstacles" in sim
 
 
@@ -111,8 +147,9 @@ class TrainingConfig:
     validation_seconds: float = 600.0
     seed: int = 0
     workers: int = 2
-    room_share: float = 0.0  # of the drives in a random_room (the committed policy: none); the others in the circle
+    room_share: float = 0.0  # of the drives in a room (self.room; the committed policy: none); the others in the circle
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
+    room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
     def seconds(self, generation: int) -> float:
@@ -120,16 +157,22 @@ class TrainingConfig:
         them apart; better ones crash rarely and need longer drives for the same number of crashes."""
         return min(self.drive_seconds, self.first_drive_seconds * 2 ** (generation // self.lengthen_every))
 
+    def room(self, seed: int) -> dict[str, list[float]]:
+        """The room of a room drive on `seed`: a random_room, or with room_polygons for half the seeds a
+        polygon_room (drawn from the seed)."""
+        polygon = self.room_polygons and np.random.default_rng([seed, 0x5140]).random() < 0.5
+        return polygon_room(seed) if polygon else random_room(seed)
+
     def training_sim(self, seed: int) -> dict:
-        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a
-        random_room (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
+        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a room
+        (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
         drawn = np.random.default_rng([seed, 0x5EED]).random() < self.room_share
-        return dict(self.randomisation) | (random_room(seed) if drawn else {})
+        return dict(self.randomisation) | (self.room(seed) if drawn else {})
 
     def validation_sims(self) -> list[tuple[int, dict]]:
         """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
-        when training meets rooms, again in its random_room."""
-        rooms = [(s, random_room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
+        when training meets rooms, again in its room."""
+        rooms = [(s, self.room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
         return [(s, {}) for s in VALIDATION_SEEDS] + rooms
 
     def cem(self) -> CEMConfig:

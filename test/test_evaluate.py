@@ -128,6 +128,42 @@ def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validat
     assert evaluation.drive({"policy": "full_left"}, 301, 30.0, sims[6][1])["duration_s"] == pytest.approx(30.0)
 
 
+def test_polygon_rooms_have_five_or_six_walls_in_range_and_the_default_rooms_are_as_before():
+    import hashlib
+
+    from sim_bridge.policy_training import ARENA_RADIUS, ROOM_WALL_DISTANCE, VALIDATION_SEEDS, polygon_room, random_room
+
+    sides = set()
+    for seed in range(100):
+        room = polygon_room(seed)
+        walls = list(zip(*[iter(room["segment_obstacles"])] * 4, strict=True))
+        sides.add(len(walls))
+        for x0, y0, x1, y1 in walls:  # each a chord of the arena circle, ROOM_WALL_DISTANCE from the centre
+            assert math.hypot(x0, y0) == pytest.approx(ARENA_RADIUS + 0.005)
+            assert math.hypot(x1, y1) == pytest.approx(ARENA_RADIUS + 0.005)
+            distance = abs(x0 * y1 - x1 * y0) / math.hypot(x1 - x0, y1 - y0)
+            assert ROOM_WALL_DISTANCE[0] <= distance <= ROOM_WALL_DISTANCE[1]
+        assert len(room["circle_obstacles"]) // 3 <= 2
+    assert sides == {5, 6}  # never the stress room's four walls
+    # half the rooms polygons with room_polygons, drawn from the seed; validation meets both kinds
+    config = TrainingConfig(room_share=0.5, room_polygons=True)
+    polygons = [len(config.room(s)["segment_obstacles"]) // 4 >= 5 for s in range(400)]
+    assert 0.4 < sum(polygons) / len(polygons) < 0.6
+    assert config.room(11) == config.room(11)
+    room_walls = {len(sim["segment_obstacles"]) // 4 for _, sim in config.validation_sims()[len(VALIDATION_SEEDS):]}
+    assert room_walls & {5, 6} and room_walls - {5, 6}
+    # without room_polygons, the rooms main drew before polygon rooms existed (sha256 of their JSON)
+    def digest(value):
+        return hashlib.sha256(json.dumps(value).encode()).hexdigest()[:16]
+
+    assert digest([random_room(s) for s in range(20)]) == "5a374cde47c4832b"
+    chords = TrainingConfig(room_share=0.5)
+    assert digest([chords.training_sim(s) for s in range(20)] + chords.validation_sims()) == "55d89dab2bb59b16"
+    # a drive in a polygon room runs (a collision-free start is found)
+    sim = next(sim for _, sim in config.validation_sims() if len(sim.get("segment_obstacles", [])) >= 20)
+    assert evaluation.drive({"policy": "full_left"}, 302, 30.0, sim)["duration_s"] == pytest.approx(30.0)
+
+
 @pytest.mark.parametrize("row", ["reactive_car", "best_car"])
 def test_a_drive_reproduces_the_committed_evaluation_exactly(row):
     """Speed work on the headless loop (issue 23) must not change a result: seed 100's 10 minutes of the README's

@@ -30,6 +30,8 @@ def register(subparsers) -> None:
                    help="share of the drives in a random room (%(default)s; 0: the empty circle only)")
     p.add_argument("--no-room-forward-floor", dest="room_forward_floor", action="store_false",
                    help="in rooms, only the time between crashes counts (not the forward floor)")
+    p.add_argument("--room-polygons", action="store_true",
+                   help="half the rooms a rounded pentagon or hexagon (flat walls all round; never a square)")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
     p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
@@ -45,7 +47,7 @@ def run(args) -> int:
                             first_drive_seconds=min(TrainingConfig.first_drive_seconds, args.drive_seconds),
                             validate_every=args.validate_every, seed=args.seed,
                             workers=args.workers, room_share=args.room_share,
-                            room_forward_floor=args.room_forward_floor)
+                            room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
