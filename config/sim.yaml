@@ -16,6 +16,7 @@ sim:
     markers_max_rate: 10.0
     hold_for_recorder: false
     hold_for_commander: ""
+    # hold_for_readers: [discretiser, recovery]   # leave out for any one subscriber of sonar/set
     hold_timeout: 10.0
     # World
     arena_diameter: 1.45

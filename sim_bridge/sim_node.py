@@ -153,7 +153,7 @@ class SimNode(Node):
         self._held = None  # hold_for_recorder, hold_for_commander: tick 0 kept back (TickZeroHold)
         if self.mode == "lockstep" and (config.hold_for_recorder or config.hold_for_commander):
             self._held = TickZeroHold(self, first, config.hold_for_recorder, config.hold_for_commander,
-                                      config.hold_timeout, self._release_tick_0)
+                                      config.hold_timeout, self._release_tick_0, config.hold_for_readers)
         else:
             self.publish(first)
         self.get_logger().info(

@@ -34,5 +34,9 @@ class SimParams:
     hold_for_commander: str = params.field("", "lockstep mode: publish tick 0 only once the node of this name "
                                            "publishes cmd_vel and sonar/set has a subscriber (the graph's first "
                                            "command without timeout ticks before it); empty: do not wait")
+    # The sim graphs name their discretiser and recovery: a qlearning agent is up before the sim, and at lockstep
+    # speed a recovery node not yet matched to sonar/set missed the first crash.
+    hold_for_readers: tuple[str, ...] = params.field((), "hold_for_commander: the nodes that must also subscribe "
+                                                     "sonar/set before tick 0 (empty: any one subscriber)", array=str)
     hold_timeout: float = params.field(10.0, "hold_for_recorder, hold_for_commander: wall s to wait before starting "
                                        "without them", low=0.0, high=600.0)

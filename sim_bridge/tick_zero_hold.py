@@ -14,12 +14,12 @@ HOLD_POLL = 0.01
 class TickZeroHold:
     """Holds tick 0 of `sim` (a SimNode) and calls `release(first)` once nothing is missing for it, or after
     `timeout` wall s (a warning naming what is missing). `commander`: the name of the node whose cmd_vel
-    publisher tick 0 waits for ("": none). A name, not any publisher: the recovery node publishes cmd_vel too,
-    and it is up a second or two before a DQN agent."""
+    publisher tick 0 waits for ("": none); `readers`: the nodes that must subscribe sonar/set too. Names, not
+    any publisher or subscriber: the recovery node publishes cmd_vel too, seconds before a DQN agent is up."""
 
-    def __init__(self, sim, first, recorder: bool, commander: str, timeout: float, release):
+    def __init__(self, sim, first, recorder: bool, commander: str, timeout: float, release, readers=()):
         self.sim, self.first, self.timeout, self.release = sim, first, timeout, release
-        self.commander = commander
+        self.commander, self.readers = commander, tuple(readers)
         self.waits_for = {"recorder": recorder, f"commander ({commander})": bool(commander)}
         self.start_ns = sim.wall.now().nanoseconds
         self.timer = sim.create_timer(HOLD_POLL, self._check, clock=sim.wall)
@@ -35,8 +35,10 @@ class TickZeroHold:
         if self.commander:
             if self.commander not in {i.node_name for i in sim.get_publishers_info_by_topic(CMD_VEL_TOPIC)}:
                 missing.append(f"{self.commander}'s {CMD_VEL_TOPIC} publisher")
-            if not sim.set_pub.get_subscription_count():
+            readers = {i.node_name for i in sim.get_subscriptions_info_by_topic(sim.set_pub.topic_name)}
+            if not self.readers and not readers:
                 missing.append(f"a {SONAR_SET_TOPIC} subscriber")
+            missing += [f"{n}'s {SONAR_SET_TOPIC} subscription" for n in self.readers if n not in readers]
         return missing
 
     def _check(self) -> None:

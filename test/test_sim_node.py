@@ -253,7 +253,8 @@ def test_config_yaml_declares_every_parameter_with_the_code_defaults(ros_context
     sim = SimNode(context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in values.items()])
     try:
         declared = set(sim._parameters) - {"use_sim_time", "start_type_description_service"}
-        assert declared - set(values) == {"circle_obstacles", "segment_obstacles"}  # commented out: empty arena
+        # commented out: empty lists (an empty arena; any reader of sonar/set)
+        assert declared - set(values) == {"circle_obstacles", "segment_obstacles", "hold_for_readers"}
         assert sim.world.config == WorldConfig()  # the YAML repeats the code's defaults
         assert sim.mode == "realtime"
     finally:
@@ -367,3 +368,18 @@ def test_hold_for_commander_starts_without_one_after_hold_timeout(ros_context, e
     sim, _reader, sets = _held_sim(ros_context, executor, hold_timeout=0.2)
     assert spin_until(lambda: len(sets) >= 3, timeout=10.0)  # tick 0, then the silent commander's timeout ticks
     assert sets[0].tick_ns == 0 and sim.timeout_ticks >= 2
+
+
+def test_hold_for_readers_keeps_tick_0_until_each_named_node_reads_sonar_set(ros_context, executor, spin_until):
+    # A recovery node not yet matched to sonar/set when tick 0 went out missed the first crash (the ticks are ms).
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter("mode", value="lockstep"), Parameter("hold_for_commander", value="probe"),
+        Parameter("hold_for_readers", value=["recovery"]), Parameter("hold_timeout", value=30.0)])
+    probe = Probe(context=ros_context)  # publishes cmd_vel and reads sonar/set, but is not the recovery node
+    executor.add_node(sim)
+    executor.add_node(probe)
+    assert not spin_until(lambda: probe.sets, timeout=0.5)
+    recovery = Node("recovery", context=ros_context)
+    recovery.create_subscription(Float64MultiArray, SONAR_SET_TOPIC, lambda _m: None, SENSOR_QOS)
+    executor.add_node(recovery)
+    assert spin_until(lambda: probe.sets, timeout=10.0) and probe.sets[0].tick_ns == 0

@@ -46,14 +46,12 @@ def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
     on_sim = {"use_sim_time": True, **stamped, "readings_from_set": True}
     sensing = {**on_sim, "stale_timeout": LOCKSTEP_STALE_TIMEOUT}
     agent = on_sim if learn else {**on_sim, "learn": False}
+    readers = (NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
+               NodeSpec("recovery", "recovery", "recovery.yaml", sensing))
     agent_node = NodeSpec("agent", "agent", "agent.yaml", agent)
-    return (
-        # Tick 0 once the agent publishes cmd_vel: the first command without waiting for a timeout tick.
-        NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", "hold_for_commander": agent_node.name, **stamped}),
-        NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
-        NodeSpec("recovery", "recovery", "recovery.yaml", sensing),
-        agent_node,
-    )
+    # Tick 0 once the agent publishes cmd_vel and the sensing nodes read sonar/set: no timeout tick before it.
+    hold = {"hold_for_commander": agent_node.name, "hold_for_readers": [r.name for r in readers]}
+    return (NodeSpec("sim", "sim", "sim.yaml", {"mode": "lockstep", **hold, **stamped}), *readers, agent_node)
 
 
 GRAPHS: dict[str, tuple[NodeSpec, ...]] = {
