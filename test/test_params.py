@@ -23,7 +23,7 @@ NODE_CLASSES = {"sim": SimNode, "discretiser": DiscretiserNode, "recovery": Reco
                 "hardware": HardwareNode, "recorder": RecorderNode}
 CAR_PARAMETERS = tuple(s.name for s in params.specs(CarModel))
 # Parameters a YAML file cannot show with their default: an empty list (YAML `[]` has no element type).
-UNSHOWN = {"circle_obstacles", "segment_obstacles", "topics"}
+UNSHOWN = {"circle_obstacles", "segment_obstacles", "topics", "hold_for_readers"}
 
 
 def node_specs(executable: str) -> dict[str, params.Spec]:
