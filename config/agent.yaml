@@ -33,6 +33,7 @@ agent:
     reward_scale: 0.01
     buffer_size: 10000
     batch_size: 32
+    train_frequency: 1
     learning_starts: 200
     max_grad_norm: 10.0
     n_step: 1

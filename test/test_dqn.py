@@ -76,6 +76,20 @@ def test_modern_mode_waits_for_learning_starts_then_trains_with_adam():
     assert dqn.buffer.count == 12
 
 
+def test_train_frequency_steps_every_kth_transition_and_keeps_its_phase_across_a_checkpoint():
+    dqn = learner(mode="modern", learning_starts=4, batch_size=4, train_frequency=3)
+    obs = np.ones(5, np.float32)
+    stepped = [dqn.learn(obs, i % 3, 1.0, obs, terminal=False) is not None for i in range(1, 13)]
+    assert stepped == [i >= 4 and i % 3 == 0 for i in range(1, 13)] and dqn.learn_steps == 3
+    payload, meta = dqn.state()
+    resumed = learner(mode="modern", learning_starts=4, batch_size=4, train_frequency=3)
+    resumed.restore(payload, {**meta, "steps": 12})  # AgentCore's metadata counts the learned transitions
+    resumed.buffer = dqn.buffer
+    assert [resumed.learn(obs, 0, 1.0, obs, terminal=False) is not None for _ in range(3)] == [False, False, True]
+    with pytest.raises(ValueError, match="train_frequency"):
+        learner(mode="thesis", train_frequency=2)
+
+
 def test_range_input_is_normalised_with_rep117_infinities():
     v = range_vector({"left_diag": 1.275, "front": math.inf, "right_diag": -math.inf, "left": 9.0, "right": 0.0})
     assert v.tolist() == pytest.approx([0.5, 1.0, 0.0, 1.0, 0.0])

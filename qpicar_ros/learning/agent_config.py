@@ -69,6 +69,8 @@ class AgentConfig:
     buffer_size: int = params.field(DQNConfig.buffer_size, "modern: replay buffer capacity (transitions)", low=1,
                                     high=10_000_000)
     batch_size: int = params.field(DQNConfig.batch_size, "modern: mini-batch size", low=1, high=65_536)
+    train_frequency: int = params.field(DQNConfig.train_frequency, "modern: one mini-batch step every this many "
+                                        "transitions (1: every transition)", low=1, high=10_000)
     learning_starts: int = params.field(DQNConfig.learning_starts, "modern: transitions collected before the first "
                                         "mini-batch", low=0, high=10_000_000)
     max_grad_norm: float = params.field(DQNConfig.max_grad_norm, "modern: gradient-norm clipping", low=1e-6,
@@ -111,6 +113,7 @@ class AgentConfig:
             mode=self.dqn_mode, activation=self.activation, hidden=self.hidden,
             learning_rate=self.dqn_learning_rate, gamma=self.dqn_gamma, target_sync_steps=self.target_sync_steps,
             reward_scale=self.reward_scale, buffer_size=self.buffer_size, batch_size=self.batch_size,
+            train_frequency=self.train_frequency,
             learning_starts=self.learning_starts, max_grad_norm=self.max_grad_norm, n_step=self.n_step,
             n_inputs=CAR_OBSERVATION.size if self.input == "car" else N_INPUTS,
         )

@@ -7,8 +7,9 @@ report says "backpropagation and gradient descent"), and the target network is a
 the policy network re-synced every `target_sync_steps` transitions. No replay memory.
 
 `modern` adds the stabilisers the report names as future work: a replay buffer sampled in
-mini-batches, the Double DQN target (the policy network picks a', the target network rates
-it), Huber loss, Adam and gradient-norm clipping. Read top to bottom like CleanRL's dqn.py.
+mini-batches (one every `train_frequency` transitions), the Double DQN target (the policy network
+picks a', the target network rates it), Huber loss, Adam and gradient-norm clipping. Read top to
+bottom like CleanRL's dqn.py.
 With n_step > 1 (modern only) the buffer holds n-step transitions: the discounted sum of the next n
 rewards and the state n steps on, bootstrapped with gamma^n (fewer steps where an episode ended first).
 """
@@ -128,6 +129,7 @@ class DQNLearner:
             self.buffer = ReplayBuffer(config.buffer_size, config.n_inputs)
         self.n_step = NStep(config.n_step, config.gamma) if config.n_step > 1 else None
         self.learn_steps = 0
+        self.transitions = 0  # learn() calls: every train_frequency-th takes a mini-batch step
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         return q_values(self.q_network, obs)
@@ -148,7 +150,8 @@ class DQNLearner:
             else:
                 for transition in self.n_step.push(obs, action, reward, next_obs, terminal):
                     self.buffer.add(*transition)
-            if self.buffer.count < max(cfg.learning_starts, cfg.batch_size):
+            self.transitions += 1
+            if self.buffer.count < max(cfg.learning_starts, cfg.batch_size) or self.transitions % cfg.train_frequency:
                 return None
             batch = self.buffer.sample(cfg.batch_size, self.rng)
         obs_b, actions_b, rewards_b, next_obs_b, terminals_b, discounts_b = (torch.from_numpy(np.asarray(x))
@@ -194,3 +197,4 @@ class DQNLearner:
         for group in self.optimizer.param_groups:
             group["lr"] = self.config.learning_rate
         self.learn_steps = int(meta.get("learn_steps", 0))
+        self.transitions = int(meta.get("steps", 0))  # AgentCore's count of learned transitions: the same count

@@ -20,6 +20,7 @@ class DQNConfig:
     # modern mode only
     buffer_size: int = 10_000
     batch_size: int = 32
+    train_frequency: int = 1  # one mini-batch step every this many transitions (1: every one)
     learning_starts: int = 200  # transitions collected before the first mini-batch
     max_grad_norm: float = 10.0
     n_step: int = 1
@@ -34,3 +35,5 @@ class DQNConfig:
             raise ValueError(f"hidden must list at least one positive layer width, got {self.hidden}")
         if self.n_step < 1 or (self.n_step > 1 and self.mode != "modern"):
             raise ValueError(f"n_step must be 1, or more in modern mode (replay), got {self.n_step}")
+        if self.train_frequency < 1 or (self.train_frequency > 1 and self.mode != "modern"):
+            raise ValueError(f"train_frequency must be 1, or more in modern mode (replay), got {self.train_frequency}")
