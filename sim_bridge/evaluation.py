@@ -26,7 +26,7 @@ from qpicar_ros.learning.baselines import BASELINES
 
 # Which agent parameters rebuild a checkpoint's learner (AgentCore.load refuses another network shape).
 _ALGORITHM_OF = {"qtable": "qlearning", "dqn": "dqn", "policy": "cem"}
-_KEPT_HYPERPARAMETERS = ("dqn_mode", "activation", "hidden", "input", "reward")
+_KEPT_HYPERPARAMETERS = ("dqn_mode", "activation", "hidden", "input", "reward", "cem_hidden")
 
 
 def policy_overrides(policy: str) -> dict:

@@ -27,6 +27,8 @@ import numpy as np
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent_config import (  # noqa: F401 - the agent's public names, importable from here
     ALGORITHMS,
+    ARCHITECTURE,
+    ARCHITECTURE_BEFORE,
     DQN_ARCHITECTURE,
     KIND_OF,
     LEARNER,
@@ -283,14 +285,12 @@ class AgentCore:
                 f"{STATE_ENCODING_VERSION}; the learned values do not fit"
             )
         saved = meta.get("hyperparameters", {})
-        if config.algorithm == "dqn":
-            ours = asdict(config)
-            ours["hidden"] = list(ours["hidden"])
-            diff = [
-                f"{k}: file {saved.get(k)!r}, asked {ours[k]!r}" for k in DQN_ARCHITECTURE if saved.get(k) != ours[k]
-            ]
-            if diff:
-                raise checkpoint.CheckpointError(f"{path}: the saved network does not match ({'; '.join(diff)})")
+        ours = asdict(config)
+        ours["hidden"] = list(ours["hidden"])
+        diff = [f"{k}: file {saved.get(k, ARCHITECTURE_BEFORE.get(k))!r}, asked {ours[k]!r}"
+                for k in ARCHITECTURE.get(config.algorithm, ()) if saved.get(k, ARCHITECTURE_BEFORE.get(k)) != ours[k]]
+        if diff:
+            raise checkpoint.CheckpointError(f"{path}: the saved network or policy does not match ({'; '.join(diff)})")
         core = cls(config, run_id=meta.get("run_id"), greedy=greedy)
         try:
             core.learner.restore(payload, meta)

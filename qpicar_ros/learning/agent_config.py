@@ -16,8 +16,11 @@ EXPLORATIONS = ("uniform", "reactive")
 LEARNER = "learner"
 POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
 KIND_OF = {"qlearning": "qtable", "dqn": "dqn", "cem": "policy"}
-# A DQN checkpoint only fits a network of the same shape and optimiser.
+# A DQN checkpoint only fits a network of the same shape and optimiser, a cem checkpoint a policy of its shape.
 DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
+ARCHITECTURE = {"dqn": DQN_ARCHITECTURE, "cem": ("cem_hidden",)}
+# What a checkpoint written before a field of ARCHITECTURE existed was: the linear cem policy.
+ARCHITECTURE_BEFORE = {"cem_hidden": 0}
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,9 @@ class AgentConfig:
                                     low=0.0, high=1e3)
     cem_candidate_steps: int = params.field(CEMConfig.candidate_steps, "cem, learning: a candidate drives until "
                                             "its first crash or this many control steps", low=1, high=10_000_000)
+    cem_hidden: int = params.field(CEMConfig.hidden, "cem: hidden tanh units of the policy (0: linear, the "
+                                   "committed policy); a checkpoint only fits the count it was trained with",
+                                   low=0, high=1000)
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -117,7 +123,7 @@ class AgentConfig:
 
     def cem_config(self) -> CEMConfig:
         return CEMConfig(population=self.cem_population, elite=self.cem_elite, initial_std=self.cem_initial_std,
-                         noise=self.cem_noise, candidate_steps=self.cem_candidate_steps)
+                         noise=self.cem_noise, candidate_steps=self.cem_candidate_steps, hidden=self.cem_hidden)
 
     @classmethod
     def from_mapping(cls, values: Mapping) -> "AgentConfig":

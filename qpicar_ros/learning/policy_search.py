@@ -1,7 +1,7 @@
 """Policy search: a linear policy over the car observation, its weights searched by the cross-entropy method.
 
-    policy = LinearPolicy(n_inputs)
-    action = policy.act(weights, observation)         # argmax of W @ [observation, 1]
+    policy = make_policy(n_inputs, hidden=0)          # 0: LinearPolicy; H > 0: MLPPolicy, H tanh units
+    action = policy.act(weights, observation)         # argmax of W @ [observation, 1] (+ the hidden layer's)
     search = CrossEntropySearch(CEMConfig(), policy.n_params, rng)
     candidates = search.ask()                          # population x n_params
     search.tell(fitness)                               # one number per candidate, higher is better
@@ -33,23 +33,63 @@ class CEMConfig:
     initial_std: float = 1.0
     noise: float = 0.01  # added to the elite's variance each generation
     candidate_steps: int = 240  # online: a candidate drives until a crash or this many control steps (60 s)
+    hidden: int = 0  # the policy's hidden tanh units (make_policy; 0: linear)
 
     def __post_init__(self):
         if not 1 <= self.elite <= self.population:
             raise ValueError(f"elite must be in 1..population ({self.population}), got {self.elite}")
+        if self.hidden < 0:
+            raise ValueError(f"hidden units must be >= 0, got {self.hidden}")
+
+
+def _affine(weights: np.ndarray, rows: int, x: np.ndarray) -> np.ndarray:
+    """W @ [x, 1], W the `rows` x (len(x) + 1) matrix whose rows are `weights` in order."""
+    w = weights.reshape(rows, x.size + 1)
+    return w[:, :-1] @ x + w[:, -1]
 
 
 class LinearPolicy:
     """Scores = W @ [observation, 1] (W: N_ACTIONS x (n_inputs + 1), flattened row by row); the action is the
     best score, the lowest index on a tie."""
 
+    hidden = 0
+
     def __init__(self, n_inputs: int):
         self.n_inputs = n_inputs
         self.n_params = N_ACTIONS * (n_inputs + 1)
 
+    def scores(self, weights: np.ndarray, observation: np.ndarray) -> np.ndarray:
+        return _affine(weights, N_ACTIONS, observation)
+
     def act(self, weights: np.ndarray, observation: np.ndarray) -> int:
-        w = weights.reshape(N_ACTIONS, self.n_inputs + 1)
-        return int(np.argmax(w[:, :-1] @ observation + w[:, -1]))
+        return int(np.argmax(self.scores(weights, observation)))
+
+
+class MLPPolicy(LinearPolicy):
+    """LinearPolicy's scores plus one hidden layer's: W @ [x, 1] + V @ tanh(U @ [x, 1]), x the observation,
+    U: hidden x (n_inputs + 1), V: N_ACTIONS x hidden. The weights are W's (LinearPolicy's layout), then U's, then
+    V's, each row by row; with V = 0 it drives as the linear policy of W, so the search's zero mean starts where
+    the linear one does, and the hidden units add what one affine score cannot: a score that turns on only where
+    two readings meet (a near front and open diagonals), as walls and pillars do in a room."""
+
+    def __init__(self, n_inputs: int, hidden: int):
+        if hidden < 1:
+            raise ValueError(f"an MLPPolicy needs at least one hidden unit, got {hidden} (0: LinearPolicy)")
+        super().__init__(n_inputs)
+        self.hidden = hidden
+        self._linear = self.n_params
+        self._in = hidden * (n_inputs + 1)
+        self.n_params = self._linear + self._in + N_ACTIONS * hidden
+
+    def scores(self, weights: np.ndarray, observation: np.ndarray) -> np.ndarray:
+        units = np.tanh(_affine(weights[self._linear:self._linear + self._in], self.hidden, observation))
+        v = weights[self._linear + self._in:].reshape(N_ACTIONS, self.hidden)
+        return super().scores(weights[:self._linear], observation) + v @ units
+
+
+def make_policy(n_inputs: int, hidden: int = 0) -> LinearPolicy:
+    """The cem policy with `hidden` tanh units (0: the linear policy, as the committed one)."""
+    return MLPPolicy(n_inputs, hidden) if hidden else LinearPolicy(n_inputs)
 
 
 MIN_FORWARD = 0.25  # the forward share a policy must reach (the reactive controller drives about 0.15)
@@ -117,7 +157,7 @@ class PolicySearchLearner:
 
     def __init__(self, config: CEMConfig, n_inputs: int, rng: np.random.Generator, learning: bool):
         self.config = config
-        self.policy = LinearPolicy(n_inputs)
+        self.policy = make_policy(n_inputs, config.hidden)
         self.search = CrossEntropySearch(config, self.policy.n_params, rng)
         self.learning = learning
         self._population = None
