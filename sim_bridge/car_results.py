@@ -256,6 +256,8 @@ def training_command(config: dict) -> str:
             words.append("--no-room-forward-floor")
         if config.get("room_polygons", False):
             words.append("--room-polygons")
+    if config.get("hidden", 0):
+        words.append(f"--hidden {config['hidden']}")
     return " ".join(words)
 
 

@@ -36,7 +36,7 @@ import numpy as np
 from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.observation import CAR_OBSERVATION
-from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, LinearPolicy, fitness, survival
+from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, fitness, make_policy, survival
 from sim_bridge import evaluation
 
 AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
@@ -150,6 +150,7 @@ class TrainingConfig:
     room_share: float = 0.0  # of the drives in a room (self.room; the committed policy: none); the others in the circle
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
+    hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
     def seconds(self, generation: int) -> float:
@@ -177,7 +178,11 @@ class TrainingConfig:
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
-                         noise=self.noise)
+                         noise=self.noise, hidden=self.hidden)
+
+    def agent(self) -> dict:
+        """The agent parameters every drive and the checkpoint are built with: AGENT and the policy's shape."""
+        return {**AGENT, "cem_hidden": self.hidden}
 
 
 def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
@@ -207,7 +212,8 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     if checkpoint.exists() and not overwrite:
         raise FileExistsError(f"{checkpoint} exists: pass overwrite (--overwrite) to replace it")
     rng = np.random.default_rng(config.seed)
-    search = CrossEntropySearch(config.cem(), LinearPolicy(CAR_OBSERVATION.size).n_params, rng)
+    search = CrossEntropySearch(config.cem(), make_policy(CAR_OBSERVATION.size, config.hidden).n_params, rng)
+    agent = config.agent()
     history, best = [], {"validation": -np.inf, "generation": None, "weights": search.mean.copy()}
     started, cpu = time.monotonic(), 0.0
     with ProcessPoolExecutor(config.workers, mp_context=get_context("spawn")) as pool:
@@ -220,7 +226,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             seconds = config.seconds(search.generation)
             sims = [config.training_sim(s) for s in seeds]
             rooms = [in_room(sim) for sim in sims]
-            runs = run([(AGENT, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
+            runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
             fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], rooms, config.room_forward_floor)
                        for i in range(len(candidates))]
@@ -230,7 +236,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                       "sim_s": len(runs) * seconds, "cpu_s": cpu}
             if search.generation % config.validate_every == 0:
                 valid_sims = config.validation_sims()
-                valid = run([(AGENT, s, config.validation_seconds, sim, search.mean) for s, sim in valid_sims])
+                valid = run([(agent, s, config.validation_seconds, sim, search.mean) for s, sim in valid_sims])
                 cpu += sum(r["cpu_s"] for r in valid)
                 record |= _validation_record(valid, [in_room(sim) for _, sim in valid_sims], config.room_forward_floor)
                 if record["validation"] > best["validation"]:
@@ -239,10 +245,10 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             history.append(record)
             if progress is not None:
                 progress(record)
-    result = {"config": asdict(config), "agent": AGENT, "observation": list(CAR_OBSERVATION.names()),
+    result = {"config": asdict(config), "agent": agent, "observation": list(CAR_OBSERVATION.names()),
               "best_generation": best["generation"], "best_validation": best["validation"],
               "wall_s": time.monotonic() - started, "cpu_s": cpu, "generations": history}
-    _save(checkpoint, best["weights"], search, overwrite)
+    _save(checkpoint, agent, best["weights"], search, overwrite)
     atomic_write_bytes(out / "training.json", (json.dumps(result, indent=1) + "\n").encode())
     return result
 
@@ -258,9 +264,9 @@ def _validation_record(valid: list[dict], rooms: list[bool], room_forward_floor:
     return record
 
 
-def _save(path: Path, weights: np.ndarray, search: CrossEntropySearch, overwrite: bool) -> None:
+def _save(path: Path, agent: dict, weights: np.ndarray, search: CrossEntropySearch, overwrite: bool) -> None:
     """The best validated weights as a cem checkpoint the agent node loads (learn=false drives its mean)."""
-    core = AgentCore(AgentConfig(**AGENT, learn=False))
+    core = AgentCore(AgentConfig(**agent, learn=False))
     core.learner.search.mean = weights
     core.learner.search.std = search.std
     core.learner.search.generation = search.generation

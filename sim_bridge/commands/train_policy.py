@@ -9,7 +9,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "train-policy",
         help="train the car's cem policy in the simulator (cross-entropy method, domain randomisation)",
-        description="Search the weights of the cem policy (a linear policy over the car observation) by the "
+        description="Search the weights of the cem policy (a linear policy over the car observation, or with --hidden "
+        "one hidden tanh layer beside it) by the "
         "cross-entropy method over whole greedy drives of the headless sim graph, with the car profile's "
         "uncertain parameters randomised; validate every few generations and keep the best. Writes "
         "OUT/policy.npz (a checkpoint the agent node runs with algorithm:=cem input:=car learn:=false) and "
@@ -32,6 +33,9 @@ def register(subparsers) -> None:
                    help="in rooms, only the time between crashes counts (not the forward floor)")
     p.add_argument("--room-polygons", action="store_true",
                    help="half the rooms a rounded pentagon or hexagon (flat walls all round; never a square)")
+    p.add_argument("--hidden", type=int, default=d.hidden,
+                   help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
+                   "cem_hidden:=H")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
     p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
@@ -47,7 +51,8 @@ def run(args) -> int:
                             first_drive_seconds=min(TrainingConfig.first_drive_seconds, args.drive_seconds),
                             validate_every=args.validate_every, seed=args.seed,
                             workers=args.workers, room_share=args.room_share,
-                            room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons)
+                            room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
+                            hidden=args.hidden)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
