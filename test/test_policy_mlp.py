@@ -1,5 +1,7 @@
 """The cem policy with a hidden layer (cem_hidden > 0): its shape, its actions, its checkpoint and its training."""
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -128,3 +130,20 @@ def test_the_trainer_builds_its_drives_and_its_checkpoint_with_the_hidden_count(
     _save(tmp_path / "policy.npz", config.agent(), weights, core.learner.search, overwrite=False)
     loaded = AgentCore.load(tmp_path / "policy.npz", cem_config(cem_hidden=5))
     np.testing.assert_array_equal(loaded.learner.search.mean, weights)
+
+
+def test_the_agent_loads_and_drives_a_hidden_layer_checkpoint_without_torch(tmp_path):
+    path = tmp_path / "policy.npz"
+    core = AgentCore(cem_config(cem_hidden=3))
+    core.learner.search.mean = np.linspace(-1.0, 1.0, core.learner.policy.n_params)
+    core.save(path)
+    code = (
+        "import sys\n"
+        "inf = float('inf')  # the repr of RANGES' open reading\n"
+        "from qpicar_ros.learning.agent import AgentConfig, AgentCore\n"
+        f"core = AgentCore.load({str(path)!r}, AgentConfig(algorithm='cem', input='car', reward='task', "
+        "learn=False, cem_hidden=3))\n"
+        f"print(core.act({OPEN!r}, False, {RANGES!r}, 0.0, {AGES!r}), 'torch' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == [str(core.act(OPEN, False, RANGES, 0.0, AGES)), "False"]
