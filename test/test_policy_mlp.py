@@ -147,3 +147,11 @@ def test_the_agent_loads_and_drives_a_hidden_layer_checkpoint_without_torch(tmp_
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == [str(core.act(OPEN, False, RANGES, 0.0, AGES)), "False"]
+
+
+def test_the_card_s_command_line_names_the_hidden_count_only_when_there_is_one():
+    from sim_bridge.car_results import training_command
+
+    config = {"budget_minutes": 30.0, "workers": 2, "seed": 0}
+    assert "--hidden" not in training_command(config) and "--hidden" not in training_command({**config, "hidden": 0})
+    assert training_command({**config, "hidden": 6}).endswith(" --hidden 6")
