@@ -71,7 +71,8 @@ ros_env.localhost_only()
 os.environ["ROS_DOMAIN_ID"] = str(ros_env.claim_domain_id())
 extra = json.loads(sys.argv[2])
 r = one_run("dqn", 1.0, extra) if extra else one_run("dqn", 1.0)
-print(json.dumps({"first_command_s": r["first_command"], "checkpoint_saved": r["saved"]}))
+print(json.dumps({"first_command_s": r["first_command"], "first_stamp_s": r["first_stamp"],
+                  "checkpoint_saved": r["saved"]}))
 """
 
 
@@ -201,7 +202,7 @@ def main() -> int:
             return r
 
         def start_one(k: int, arm: str) -> dict:
-            r = measure(START, trees[arm], extras[arm], str(trees[arm]))
+            r = measure(START, trees[arm], extras[arm], str(ROOT))  # every arm measured by this tree's one_run
             print(f"start {k + 1} {arm}: first command {r['first_command_s']:.2f} s after launch", flush=True)
             return r
 

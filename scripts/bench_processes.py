@@ -9,6 +9,7 @@ after a few more seconds every node gets SIGINT at once and each one's exit time
 recorded. Prints one line per run.
 """
 import argparse
+import importlib.util
 import os
 import sys
 import tempfile
@@ -16,11 +17,31 @@ import threading
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+if importlib.util.find_spec("qpicar_ros") is None:  # not when a reference arm's tree is on PYTHONPATH
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench_record import write_record  # noqa: E402
 
-from qpicar_ros.ros import launcher, ros_env  # noqa: E402
+try:  # a tree from before the layout move (issue 21), as the start-up benches' reference arms run one_run on
+    from qpicar_ros import launcher, ros_env  # noqa: E402
+except ImportError:  # this tree
+    from qpicar_ros.ros import launcher, ros_env  # noqa: E402
+
+
+class _Signal:
+    """A launcher output that only notes that some node has written a line of its own (not the launcher's "process
+    started" line about it), i.e. its node exists; the lines themselves are dropped, as with output=None."""
+
+    def __init__(self, event: threading.Event):
+        self.event = event
+
+    def write(self, text: str) -> int:
+        if "process started with pid" not in text:
+            self.event.set()
+        return len(text)
+
+    def flush(self) -> None:
+        pass
 
 
 def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None) -> dict:
@@ -34,17 +55,30 @@ def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None)
            "recovery": {"crash_log": f"{data}/crash_log.csv"}}
     extra = extra or {}
     overrides = {node: {**extra.get(node, {}), **own.get(node, {})} for node in {**extra, **own}}
+    # The measuring node is made once a node of the graph has logged its first line: made before the graph's
+    # processes had DDS participants, its own discovered theirs only about 3.6 s after its start here (Fast DDS on
+    # loopback), so every first command before then was missed and the start-up read 3.6 s however quick the graph
+    # was. The first command's stamp is kept: 0 is the answer to tick 0 itself.
+    node_up = threading.Event()
+    t0 = time.monotonic()
+    handle = launcher.launch_graph("sim", overrides, env=env, output=_Signal(node_up))
+    node_up.wait(10.0)
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("bench_processes", context=context)
     first = threading.Event()
-    node.create_subscription(TwistStamped, "cmd_vel", lambda _msg: first.set(), 10)
+    stamps = []
+
+    def on_command(msg) -> None:
+        if not first.is_set():
+            stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            first.set()
+
+    node.create_subscription(TwistStamped, "cmd_vel", on_command, 10)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    t0 = time.monotonic()
-    handle = launcher.launch_graph("sim", overrides, env=env, output=None)
     while not first.is_set() and time.monotonic() - t0 < 60 and handle.alive():
-        executor.spin_once(timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.01)
     first_command = time.monotonic() - t0 if first.is_set() else float("nan")
     executor.shutdown()
     node.destroy_node()
@@ -60,7 +94,8 @@ def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None)
                 stopped[p.name] = (time.monotonic() - t_sig, p.returncode)
         time.sleep(0.005)
     stopper.join()
-    return {"first_command": first_command, "stopped": stopped, "saved": Path(f"{data}/agent.ckpt").is_file()}
+    return {"first_command": first_command, "first_stamp": stamps[0] if stamps else float("nan"), "stopped": stopped,
+            "saved": Path(f"{data}/agent.ckpt").is_file()}
 
 
 def main() -> int:

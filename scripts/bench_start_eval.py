@@ -119,7 +119,7 @@ def main() -> int:
                     "dqn": str(dqn_checkpoint(tmp / "dqn.ckpt")), "dqn_trained": str(TRAINED_DQN)}
 
         def start_one(k: int, arm: str) -> dict:
-            r = measure(START, trees[arm], {}, str(trees[arm]))
+            r = measure(START, trees[arm], {}, str(ROOT))  # every arm measured by this tree's one_run
             print(f"start {k + 1} {arm}: first command {r['first_command_s']:.2f} s after launch", flush=True)
             return r
 
