@@ -22,10 +22,18 @@ if importlib.util.find_spec("qpicar_ros") is None:  # not when a reference arm's
 
 from bench_record import write_record  # noqa: E402
 
-try:  # a tree from before the layout move (issue 21), as the start-up benches' reference arms run one_run on
-    from qpicar_ros import launcher, ros_env  # noqa: E402
-except ImportError:  # this tree
-    from qpicar_ros.ros import launcher, ros_env  # noqa: E402
+from qpicar_ros.ros import ros_env  # noqa: E402
+
+# Where a tree keeps its launcher: this one, and the start-up benches' reference trees from before the layout move
+# (issue 21), whose arms run one_run on their own tree (on PYTHONPATH).
+LAUNCHER_FILES = (Path("qpicar_ros/ros/launcher.py"), Path("qpicar_ros/launcher.py"))
+
+
+def tree_launcher():
+    """The launcher module of the tree whose qpicar_ros is imported (found by its file, so a moved one is too)."""
+    tree = Path(importlib.util.find_spec("qpicar_ros").origin).parent.parent
+    path = next(p for p in LAUNCHER_FILES if (tree / p).is_file())
+    return importlib.import_module(".".join(path.with_suffix("").parts))
 
 
 class _Signal:
@@ -42,6 +50,21 @@ class _Signal:
 
     def flush(self) -> None:
         pass
+
+
+def _stop_all(handle) -> dict:
+    """SIGINT to every node at once; {node: (seconds to its exit, exit code)}."""
+    stopped = {}
+    t_sig = time.monotonic()
+    stopper = threading.Thread(target=handle.stop, kwargs={"timeout": 10.0})
+    stopper.start()
+    while len(stopped) < len(handle.processes):
+        for p in handle.processes:
+            if p.name not in stopped and p.returncode is not None:
+                stopped[p.name] = (time.monotonic() - t_sig, p.returncode)
+        time.sleep(0.005)
+    stopper.join()
+    return stopped
 
 
 def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None) -> dict:
@@ -61,7 +84,7 @@ def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None)
     # was. The first command's stamp is kept: 0 is the answer to tick 0 itself.
     node_up = threading.Event()
     t0 = time.monotonic()
-    handle = launcher.launch_graph("sim", overrides, env=env, output=_Signal(node_up))
+    handle = tree_launcher().launch_graph("sim", overrides, env=env, output=_Signal(node_up))
     node_up.wait(10.0)
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -84,16 +107,7 @@ def one_run(algorithm: str, settle: float, extra: dict[str, dict] | None = None)
     node.destroy_node()
     context.try_shutdown()
     time.sleep(settle)
-    stopped = {}
-    t_sig = time.monotonic()
-    stopper = threading.Thread(target=handle.stop, kwargs={"timeout": 10.0})
-    stopper.start()
-    while len(stopped) < len(handle.processes):
-        for p in handle.processes:
-            if p.name not in stopped and p.returncode is not None:
-                stopped[p.name] = (time.monotonic() - t_sig, p.returncode)
-        time.sleep(0.005)
-    stopper.join()
+    stopped = _stop_all(handle)
     return {"first_command": first_command, "first_stamp": stamps[0] if stamps else float("nan"), "stopped": stopped,
             "saved": Path(f"{data}/agent.ckpt").is_file()}
 
