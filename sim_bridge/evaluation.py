@@ -22,11 +22,12 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
+from qpicar_ros.learning.agent_config import ARCHITECTURE
 from qpicar_ros.learning.baselines import BASELINES
 
 # Which agent parameters rebuild a checkpoint's learner (AgentCore.load refuses another network shape).
 _ALGORITHM_OF = {"qtable": "qlearning", "dqn": "dqn", "policy": "cem"}
-_KEPT_HYPERPARAMETERS = ("dqn_mode", "activation", "hidden", "input", "reward", "cem_hidden")
+_KEPT_HYPERPARAMETERS = {*(k for fields in ARCHITECTURE.values() for k in fields), "reward"}
 
 
 def policy_overrides(policy: str) -> dict:
