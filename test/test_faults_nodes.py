@@ -89,7 +89,9 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
+    from qpicar_ros.ros.liveliness import LIVE_CLOCK_PAUSE
     from qpicar_ros.ros.ros_wiring import CLOCK_QOS, LIVELINESS_LEASE, with_lease
+    from sim_bridge.sim_params import SimParams
 
     disc = DiscretiserNode(context=ros_context, parameter_overrides=SIM_TIME)
     executor.add_node(disc)
@@ -123,14 +125,25 @@ def test_a_liveliness_loss_while_clock_still_ticks_is_no_stop_and_silence_after_
     # the event says lost while /clock ticks on. It used to stop the car and log ERROR for a live sim.
     watch.liveliness._changed(SimpleNamespace(alive_count=0, not_alive_count_change=1))
     assert watch.liveliness.lost
-    end = time.monotonic() + 3 * LIVELINESS_LEASE
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-        assert not watch.stopped, watch.stopped
-    timer.cancel()  # now the sim is silent too, as a killed one: a lease later it is stopped
+    def spin_for(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+            assert not watch.stopped, watch.stopped
+
+    spin_for(3 * LIVELINESS_LEASE)
+    # And the whole sim process stalled past the lease while a lockstep sim waited for a command (the fault suite
+    # at load 3-10): lost, and /clock silent for its longest live pause (lockstep_timeout). Still no stop.
+    timer.cancel()
+    watch.liveliness._changed(SimpleNamespace(alive_count=0, not_alive_count_change=1))
+    spin_for(SimParams().lockstep_timeout)
+    timer = probe.create_timer(0.02, tick)
+    spin_for(3 * LIVELINESS_LEASE)
+    timer.cancel()  # now the sim is silent for good, as a killed one: a lease past a live pause it is stopped
     assert spin_until(lambda: bool(watch.stopped), 2.0)
     assert "its publisher (the sim) is gone" in watch.stopped
-    assert LIVELINESS_LEASE <= time.monotonic() - last[0] < 1.0  # the lease, not clock_timeout (2 s)
+    # The liveliness with the silence, not clock_timeout (2 s)
+    assert LIVE_CLOCK_PAUSE + LIVELINESS_LEASE <= time.monotonic() - last[0] < 1.0
     rclpy.try_shutdown(context=sim_context)
     spinning.join(timeout=5.0)
 

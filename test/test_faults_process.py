@@ -24,6 +24,7 @@ from qpicar_ros.core import graphs
 from qpicar_ros.learning import checkpoint
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.ros import launcher
+from qpicar_ros.ros.liveliness import LIVE_CLOCK_PAUSE
 from qpicar_ros.ros.node_runner import SHUTDOWN_DEADLINE
 
 FAULT_NODE = str(Path(__file__).resolve().parent / "fault_nodes.py")
@@ -417,7 +418,8 @@ def is_stop(twist) -> bool:
 
 # The detection takes the liveliness lease (0.2 s; measured 0.18-0.19 s after the kill, within one control period);
 # the bound allows what scheduling adds on a busy machine (two cores shared by four test runs: 0.99 s seen once),
-# and stays below what any older sign could do (recovery_timeout 8 s of sensor time: 2 wall s at 4x).
+# and stays below what any older sign could do (recovery_timeout 8 s of sensor time: 2 wall s at 4x). A killed
+# sim takes LIVE_CLOCK_PAUSE more: /clock silent beyond a live lockstep sim's longest pause (0.68-0.84 s at load 7).
 DETECTION_S = 1.0
 
 
@@ -487,7 +489,7 @@ def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_
         g.spin_until(lambda: False, 3.0)  # 3 s more of training at full speed
         assert g.first("stopped") is None, g.first("stopped")  # no false alarm while it trains
         killed = g.kill("sim")
-        bound, noticed = detection_bound(), killed
+        bound, noticed = detection_bound() + LIVE_CLOCK_PAUSE, killed
         for node in ("discretiser", "agent"):
             assert g.spin_until(lambda n=node: any(t > killed and st.name.startswith(n) and "/clock stopped" in
                                                    st.message for t, st in g.statuses), 10), \

@@ -52,10 +52,11 @@ def readings_from_set_field(readings: str = "the sonar readings",
 
 
 # Under use_sim_time (discretiser, agent): above the sim's lockstep_timeout (0.5 s), by which a lockstep sim
-# waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness (liveliness.ClockWatch).
+# waiting for a slow agent still ticks; a killed sim is heard sooner, by /clock's liveliness and silence
+# (liveliness.ClockWatch).
 def clock_timeout_field():
     return params.field(2.0, "use_sim_time: /clock not advancing for longer than this (wall s) is a stopped clock: "
-                        "diagnostics ERROR and the car stopped (a killed sim is noticed within 0.2 s)",
+                        "diagnostics ERROR and the car stopped (a killed sim is noticed within about 0.7 s)",
                         low=0.6, high=60.0)
 
 

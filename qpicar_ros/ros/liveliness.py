@@ -19,6 +19,9 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 LIVELINESS_LEASE = 0.2  # s: within one control period (0.25 s)
 GUID_PREFIX = 12  # bytes of an endpoint's GID naming its DDS participant (the rest: the endpoint in it)
 LIVELINESS_CHECK_PERIOD = 0.1  # wall s between the checks of the nodes that watch a peer or /clock
+# Wall s a live sim may leave /clock silent: a lockstep sim waits for a command up to its lockstep_timeout (0.5 s
+# by default), then ticks with a zero one. A lost liveliness counts once /clock has been silent a lease beyond it.
+LIVE_CLOCK_PAUSE = 0.5
 CLOCK_TOPIC = "/clock"
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # the sim's; every TimeSource matches it
 
@@ -97,10 +100,11 @@ class LivelinessWatch:
 class ClockWatch:
     """Under use_sim_time: whether /clock still comes, seen on the wall clock (the ROS clock stops with it).
 
-    Two signs: the sim's /clock publisher lost its liveliness (a killed or stopped sim: within LIVELINESS_LEASE),
-    or the node's ROS time has not moved for `timeout` wall s (a sim that runs but ticks no more). `timeout` is
-    above the sim's lockstep_timeout (0.5 s): a lockstep sim waiting for a slow agent still ticks by then. A
-    check that comes late (this node itself was busy, so /clock may sit unread in its queue) restarts the wait.
+    Two signs: the sim's /clock publisher lost its liveliness and /clock has been silent for LIVE_CLOCK_PAUSE and
+    a lease (a killed or stopped sim: about 0.7 s), or the node's ROS time has not moved for `timeout` wall s (a
+    sim that runs but ticks no more). Both are above the sim's lockstep_timeout (0.5 s): a lockstep sim waiting
+    for a slow agent still ticks by then. A check that comes late (this node itself was busy, so /clock may sit
+    unread in its queue) decides nothing and restarts the wait.
     `check()` on a wall timer every LIVELINESS_CHECK_PERIOD; `stopped` says why, or is "".
     """
 
@@ -120,15 +124,17 @@ class ClockWatch:
             return ""
         self.liveliness.poll()
         now, ros_ns = time.monotonic(), self.node.get_clock().now().nanoseconds
-        if now - self._checked > 3 * LIVELINESS_CHECK_PERIOD or ros_ns != self._ros_ns:
+        late = now - self._checked > 3 * LIVELINESS_CHECK_PERIOD
+        if late or ros_ns != self._ros_ns:
             self._moved = now
         self._checked, self._ros_ns = now, ros_ns
-        stopped = ""
-        if ros_ns > 0:  # before the first /clock, nothing has stopped (a node started before the sim)
-            # A lost liveliness while /clock still comes is a late assertion, not a dead sim: with a 0.2 s lease
-            # it is asserted every 0.13 s, and a loaded 2-core machine stalls DDS's thread that long (seen
-            # under ros2 launch while the agent imported torch). A dead sim sends nothing: a lease more decides.
-            if self.liveliness.lost and now - self.liveliness.heard >= LIVELINESS_LEASE:
+        stopped = self.stopped if late else ""
+        if ros_ns > 0 and not late:  # before the first /clock, nothing has stopped (a node started before the sim)
+            # A lost liveliness is a dead sim only once /clock is silent for longer than a live sim leaves it. With
+            # a 0.2 s lease it is asserted every 0.13 s, and a loaded 2-core machine stalls the sim's DDS thread
+            # that long: seen while /clock still came (the agent importing torch), and with the whole sim process
+            # stalled 0.2 s while a lockstep sim waited for the agent (the fault suite at load 3-10).
+            if self.liveliness.lost and now - self.liveliness.heard >= LIVE_CLOCK_PAUSE + LIVELINESS_LEASE:
                 stopped = f"{CLOCK_TOPIC} stopped: its publisher (the sim) is gone, at {ros_ns * 1e-9:.2f} s"
             elif now - self._moved > self.timeout:
                 stopped = (f"{CLOCK_TOPIC} stopped: no tick for {now - self._moved:.1f} wall s (clock_timeout "
