@@ -16,8 +16,11 @@ drive's seed (`random_room`: the circle cut by up to ROOM_WALLS
 straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the empty circle either. With
 `room_polygons`, half of those rooms (drawn from the seed too) are `polygon_room`s instead: a rounded pentagon or
 hexagon, flat walls all round. The stress set's room, a rounded square with two pillars, lies beyond both: never
-four walls. Every `validate_every` generations the search's mean
-drives the plain `car` profile on the validation seeds, and the best validated mean is the result.
+four walls. With `pillar_share` > 0 (default 0), that share of the other drives, and a third set of validation
+drives, is in the circle with pillars (`pillared`: 1 to ROOM_PILLARS pillars as a room's): the open arena, so the
+forward floor holds there as in the circle, each kind pooled apart in the fitness. Every `validate_every`
+generations the search's mean drives the plain `car` profile on the validation seeds, and the best validated mean
+is the result.
 
 Seeds: training drives draw sim seeds from TRAINING_SEEDS, validation uses VALIDATION_SEEDS; neither meets the
 evaluation seeds of `qpicar evaluate` (100-109) or the sweeps' greedy curves (1000 on).
@@ -123,10 +126,25 @@ def polygon_room(seed: int) -> dict[str, list[float]]:
     return _room(segments, _pillars(rng, int(rng.integers(ROOM_PILLARS + 1))))
 
 
+def pillared(seed: int) -> dict[str, list[float]]:
+    """sim overrides of the empty circle with 1 to ROOM_PILLARS pillars drawn from `seed` (no walls)."""
+    rng = np.random.default_rng([seed, 0x9111])
+    return {"circle_obstacles": [float(v) for v in _pillars(rng, int(rng.integers(1, ROOM_PILLARS + 1)))]}
+
+
 def in_room(sim: dict) -> bool:
     """Whether a drive's sim overrides put it in a training room (random_room and polygon_room always set
     segment_obstacles)."""
     return "segment_obstacles" in sim
+
+
+CIRCLE, PILLARS, ROOM = "circle", "pillars", "room"  # the kinds of drive, each pooled apart in the fitness
+
+
+def drive_kind(sim: dict) -> str:
+    if in_room(sim):
+        return ROOM
+    return PILLARS if sim.get("circle_obstacles") else CIRCLE
 
 
 @dataclass(frozen=True)
@@ -150,6 +168,7 @@ class TrainingConfig:
     room_share: float = 0.0  # of the drives in a room (self.room; the committed policy: none); the others in the circle
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
+    pillar_share: float = 0.0  # of the drives not in a room: in the circle with pillars (pillared; committed: none)
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
@@ -167,14 +186,17 @@ class TrainingConfig:
     def training_sim(self, seed: int) -> dict:
         """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a room
         (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
-        drawn = np.random.default_rng([seed, 0x5EED]).random() < self.room_share
-        return dict(self.randomisation) | (self.room(seed) if drawn else {})
+        draw = np.random.default_rng([seed, 0x5EED])
+        if draw.random() < self.room_share:
+            return dict(self.randomisation) | self.room(seed)
+        return dict(self.randomisation) | (pillared(seed) if draw.random() < self.pillar_share else {})
 
     def validation_sims(self) -> list[tuple[int, dict]]:
         """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
-        when training meets rooms, again in its room."""
+        when training meets rooms or pillars, again in its room and with its pillars."""
         rooms = [(s, self.room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
-        return [(s, {}) for s in VALIDATION_SEEDS] + rooms
+        pillars = [(s, pillared(s)) for s in VALIDATION_SEEDS] if self.pillar_share > 0 else []
+        return [(s, {}) for s in VALIDATION_SEEDS] + rooms + pillars
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -193,15 +215,18 @@ def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
     return fitness(seconds, crashes, sum(r["forward_share"] * r["duration_s"] for r in runs) / seconds)
 
 
-def _fitness(runs: list[dict], rooms: list[bool], room_forward_floor: bool = True) -> float:
-    """A candidate's fitness: over its drives in the circle pooled and over its drives in rooms pooled, the mean
-    of the two weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
+def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True) -> float:
+    """A candidate's fitness: over its drives of each kind (drive_kind: circle, pillars, room) pooled, the mean
+    of the kinds' weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
     one room drive of three made the fitness that room's. In rooms the forward floor applies only with
     room_forward_floor: the forward share asked of the car is the circle's (issue 20's bar), and in a room a
-    policy held to it drives forward into walls."""
-    groups = [[r for r, room in zip(runs, rooms, strict=True) if room == kind] for kind in (False, True)]
-    floors = (True, room_forward_floor)
-    return sum(len(g) * _pooled_fitness(g, floor) for g, floor in zip(groups, floors, strict=True) if g) / len(runs)
+    policy held to it drives forward into walls; the circle with pillars is the open arena, floor and all."""
+    total = 0.0
+    for kind in (CIRCLE, PILLARS, ROOM):
+        group = [r for r, k in zip(runs, kinds, strict=True) if k == kind]
+        if group:
+            total += len(group) * _pooled_fitness(group, kind != ROOM or room_forward_floor)
+    return total / len(runs)
 
 
 def train(config: TrainingConfig, out: Path, overwrite: bool = False,
@@ -225,10 +250,10 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
             sims = [config.training_sim(s) for s in seeds]
-            rooms = [in_room(sim) for sim in sims]
+            kinds = [drive_kind(sim) for sim in sims]
             runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
-            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], rooms, config.room_forward_floor)
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], kinds, config.room_forward_floor)
                        for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
@@ -238,7 +263,8 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                 valid_sims = config.validation_sims()
                 valid = run([(agent, s, config.validation_seconds, sim, search.mean) for s, sim in valid_sims])
                 cpu += sum(r["cpu_s"] for r in valid)
-                record |= _validation_record(valid, [in_room(sim) for _, sim in valid_sims], config.room_forward_floor)
+                kinds = [drive_kind(sim) for _, sim in valid_sims]
+                record |= _validation_record(valid, kinds, config.room_forward_floor)
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}
@@ -253,12 +279,13 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     return result
 
 
-def _validation_record(valid: list[dict], rooms: list[bool], room_forward_floor: bool) -> dict:
+def _validation_record(valid: list[dict], kinds: list[str], room_forward_floor: bool) -> dict:
     """A validation's fitness, and its seconds per crash in the plain car profile (the learning curve against
-    reactive) apart from its rooms'."""
-    record = {"validation": _fitness(valid, rooms, room_forward_floor)}
-    for key, kind in (("validation_seconds_per_crash", False), ("validation_room_seconds_per_crash", True)):
-        drives = [r for r, room in zip(valid, rooms, strict=True) if room == kind]
+    reactive) apart from its rooms' and its pillars'."""
+    record = {"validation": _fitness(valid, kinds, room_forward_floor)}
+    for key, kind in (("validation_seconds_per_crash", CIRCLE), ("validation_room_seconds_per_crash", ROOM),
+                      ("validation_pillar_seconds_per_crash", PILLARS)):
+        drives = [r for r, k in zip(valid, kinds, strict=True) if k == kind]
         if drives:
             record[key] = float(np.mean([r["seconds_per_crash"] for r in drives]))
     return record

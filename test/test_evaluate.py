@@ -87,23 +87,23 @@ def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_ov
 def test_a_room_drive_weighs_as_one_drive_in_the_fitness_not_by_its_crashes():
     import math
 
-    from sim_bridge.policy_training import _fitness
+    from sim_bridge.policy_training import CIRCLE, ROOM, _fitness
 
     def drive(crashes):
         return {"duration_s": 600.0, "crashes": crashes, "forward_share": 0.3}
 
     circle = [drive(1), drive(1)]
     # without rooms: the circle's drives pooled, as the committed policy was trained
-    assert _fitness(circle, [False, False]) == pytest.approx(math.log(1200 / 3))
+    assert _fitness(circle, [CIRCLE, CIRCLE]) == pytest.approx(math.log(1200 / 3))
     # one room drive of three counts a third, whatever its crashes (pooled, its 59 crashes made it all)
-    with_room = _fitness([*circle, drive(59)], [False, False, True])
+    with_room = _fitness([*circle, drive(59)], [CIRCLE, CIRCLE, ROOM])
     assert with_room == pytest.approx((2 * math.log(1200 / 3) + math.log(600 / 60)) / 3)
-    better_circle = _fitness([drive(0), drive(0), drive(59)], [False, False, True])
+    better_circle = _fitness([drive(0), drive(0), drive(59)], [CIRCLE, CIRCLE, ROOM])
     assert better_circle - with_room == pytest.approx(2 / 3 * math.log(3))  # the circle's gain still shows
     # the forward floor: in the circle always; in rooms only with room_forward_floor
     timid = [*circle, {**drive(59), "forward_share": 0.0}]
-    assert _fitness(timid, [False, False, True]) == pytest.approx(with_room - 5.0 * 0.25 / 3)
-    assert _fitness(timid, [False, False, True], room_forward_floor=False) == pytest.approx(with_room)
+    assert _fitness(timid, [CIRCLE, CIRCLE, ROOM]) == pytest.approx(with_room - 5.0 * 0.25 / 3)
+    assert _fitness(timid, [CIRCLE, CIRCLE, ROOM], room_forward_floor=False) == pytest.approx(with_room)
 
 
 def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validation_meets_both():
@@ -176,3 +176,45 @@ def test_a_drive_reproduces_the_committed_evaluation_exactly(row):
     assert expected["seed"] == 100
     for key in ("crashes", "duration_s", "forward_share", "crash_free_s", "seconds_per_crash", "reward_per_step"):
         assert run[key] == expected[key], key
+
+
+def test_pillar_drives_are_the_open_circle_with_pillars_pooled_apart_and_held_to_the_forward_floor():
+    from sim_bridge.policy_training import (
+        ARENA_RADIUS,
+        CIRCLE,
+        PILLARS,
+        ROOM,
+        ROOM_PILLARS,
+        VALIDATION_SEEDS,
+        _fitness,
+        drive_kind,
+        pillared,
+    )
+
+    assert pillared(3) == pillared(3) != pillared(4)
+    for seed in range(50):
+        sim = pillared(seed)
+        assert "segment_obstacles" not in sim and drive_kind(sim) == PILLARS  # no walls: the open arena
+        circles = list(zip(*[iter(sim["circle_obstacles"])] * 3, strict=True))
+        assert 1 <= len(circles) <= ROOM_PILLARS
+        assert all(x * x + y * y < (ARENA_RADIUS - r) ** 2 for x, y, r in circles)
+    config = TrainingConfig(room_share=0.3, pillar_share=0.5)
+    kinds = [drive_kind(config.training_sim(s)) for s in range(400)]
+    assert 0.22 < kinds.count(ROOM) / 400 < 0.38 and 0.27 < kinds.count(PILLARS) / 400 < 0.43  # 0.3, 0.7 x 0.5
+    assert [drive_kind(sim) for _, sim in config.validation_sims()] == \
+        [CIRCLE] * len(VALIDATION_SEEDS) + [ROOM] * len(VALIDATION_SEEDS) + [PILLARS] * len(VALIDATION_SEEDS)
+    # without pillar_share, the drives are those drawn before pillar drives existed
+    assert [TrainingConfig(room_share=0.3).training_sim(s) for s in range(30)] == \
+        [config.training_sim(s) if drive_kind(config.training_sim(s)) != PILLARS else
+         {k: v for k, v in config.training_sim(s).items() if k != "circle_obstacles"} for s in range(30)]
+
+    def drive(crashes, forward_share=0.3):
+        return {"duration_s": 600.0, "crashes": crashes, "forward_share": forward_share}
+
+    # pooled apart from the circle (a third of the fitness whatever its crashes), the floor held there too
+    mixed = _fitness([drive(1), drive(1), drive(59)], [CIRCLE, CIRCLE, PILLARS], room_forward_floor=False)
+    assert mixed == pytest.approx((2 * math.log(1200 / 3) + math.log(600 / 60)) / 3)
+    timid = _fitness([drive(1), drive(1), drive(59, 0.0)], [CIRCLE, CIRCLE, PILLARS], room_forward_floor=False)
+    assert timid == pytest.approx(mixed - 5.0 * 0.25 / 3)
+    # a pillar drive runs (a collision-free start is found)
+    assert evaluation.drive({"policy": "full_left"}, 303, 30.0, pillared(303))["duration_s"] == pytest.approx(30.0)

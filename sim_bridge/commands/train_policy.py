@@ -33,6 +33,8 @@ def register(subparsers) -> None:
                    help="in rooms, only the time between crashes counts (not the forward floor)")
     p.add_argument("--room-polygons", action="store_true",
                    help="half the rooms a rounded pentagon or hexagon (flat walls all round; never a square)")
+    p.add_argument("--pillar-share", type=float, default=d.pillar_share,
+                   help="share of the drives outside rooms in the circle with 1-2 random pillars (%(default)s)")
     p.add_argument("--hidden", type=int, default=d.hidden,
                    help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
                    "cem_hidden:=H")
@@ -52,7 +54,7 @@ def run(args) -> int:
                             validate_every=args.validate_every, seed=args.seed,
                             workers=args.workers, room_share=args.room_share,
                             room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
-                            hidden=args.hidden)
+                            pillar_share=args.pillar_share, hidden=args.hidden)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
@@ -62,6 +64,8 @@ def run(args) -> int:
             line += f"; validation {valid:.3f} ({record['validation_seconds_per_crash']:.1f} s per crash"
             if "validation_room_seconds_per_crash" in record:
                 line += f", {record['validation_room_seconds_per_crash']:.1f} in rooms"
+            if "validation_pillar_seconds_per_crash" in record:
+                line += f", {record['validation_pillar_seconds_per_crash']:.1f} with pillars"
             line += ")"
         print(line, flush=True)
 
