@@ -18,7 +18,8 @@ straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the
 hexagon, flat walls all round. The stress set's room, a rounded square with two pillars, lies beyond both: never
 four walls. With `pillar_share` > 0 (default 0), that share of the other drives, and a third set of validation
 drives, is in the circle with pillars (`pillared`: 1 to ROOM_PILLARS pillars as a room's): the open arena, so the
-forward floor holds there as in the circle, each kind pooled apart in the fitness. Every `validate_every`
+forward floor holds there as in the circle, each kind pooled apart in the fitness; with `pillars_from`, only from
+that generation on (the validation meets them throughout). Every `validate_every`
 generations the search's mean drives the plain `car` profile on the validation seeds, and the best validated mean
 is the result.
 
@@ -169,6 +170,7 @@ class TrainingConfig:
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
     pillar_share: float = 0.0  # of the drives not in a room: in the circle with pillars (pillared; committed: none)
+    pillars_from: int = 0  # the generation the pillar drives begin (a curriculum: the empty circle first)
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
@@ -183,13 +185,15 @@ class TrainingConfig:
         polygon = self.room_polygons and np.random.default_rng([seed, 0x5140]).random() < 0.5
         return polygon_room(seed) if polygon else random_room(seed)
 
-    def training_sim(self, seed: int) -> dict:
-        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a room
-        (both drawn from the seed, so every candidate of a generation meets the same rooms)."""
+    def training_sim(self, seed: int, generation: int = 0) -> dict:
+        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a room,
+        of the others (from generation pillars_from on) pillar_share with pillars (all drawn from the seed, so
+        every candidate of a generation meets the same rooms)."""
         draw = np.random.default_rng([seed, 0x5EED])
         if draw.random() < self.room_share:
             return dict(self.randomisation) | self.room(seed)
-        return dict(self.randomisation) | (pillared(seed) if draw.random() < self.pillar_share else {})
+        pillars = draw.random() < self.pillar_share and generation >= self.pillars_from
+        return dict(self.randomisation) | (pillared(seed) if pillars else {})
 
     def validation_sims(self) -> list[tuple[int, dict]]:
         """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
@@ -249,7 +253,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             candidates = search.ask()
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
-            sims = [config.training_sim(s) for s in seeds]
+            sims = [config.training_sim(s, search.generation) for s in seeds]
             kinds = [drive_kind(sim) for sim in sims]
             runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)

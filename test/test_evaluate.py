@@ -203,6 +203,10 @@ def test_pillar_drives_are_the_open_circle_with_pillars_pooled_apart_and_held_to
     assert 0.22 < kinds.count(ROOM) / 400 < 0.38 and 0.27 < kinds.count(PILLARS) / 400 < 0.43  # 0.3, 0.7 x 0.5
     assert [drive_kind(sim) for _, sim in config.validation_sims()] == \
         [CIRCLE] * len(VALIDATION_SEEDS) + [ROOM] * len(VALIDATION_SEEDS) + [PILLARS] * len(VALIDATION_SEEDS)
+    # a curriculum: before pillars_from, the same drives without their pillars
+    late = TrainingConfig(room_share=0.3, pillar_share=0.5, pillars_from=20)
+    assert [drive_kind(late.training_sim(s, 19)) for s in range(400)].count(PILLARS) == 0
+    assert [late.training_sim(s, 20) for s in range(50)] == [config.training_sim(s) for s in range(50)]
     # without pillar_share, the drives are those drawn before pillar drives existed
     assert [TrainingConfig(room_share=0.3).training_sim(s) for s in range(30)] == \
         [config.training_sim(s) if drive_kind(config.training_sim(s)) != PILLARS else

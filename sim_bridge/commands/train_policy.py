@@ -35,6 +35,8 @@ def register(subparsers) -> None:
                    help="half the rooms a rounded pentagon or hexagon (flat walls all round; never a square)")
     p.add_argument("--pillar-share", type=float, default=d.pillar_share,
                    help="share of the drives outside rooms in the circle with 1-2 random pillars (%(default)s)")
+    p.add_argument("--pillars-from", type=int, default=d.pillars_from,
+                   help="the generation the pillar drives begin (%(default)s; the empty circle before)")
     p.add_argument("--hidden", type=int, default=d.hidden,
                    help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
                    "cem_hidden:=H")
@@ -54,7 +56,8 @@ def run(args) -> int:
                             validate_every=args.validate_every, seed=args.seed,
                             workers=args.workers, room_share=args.room_share,
                             room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
-                            pillar_share=args.pillar_share, hidden=args.hidden)
+                            pillar_share=args.pillar_share, pillars_from=args.pillars_from,
+                            hidden=args.hidden)
 
     def progress(record: dict) -> None:
         valid = record.get("validation")
