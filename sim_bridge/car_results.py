@@ -256,6 +256,10 @@ def training_command(config: dict) -> str:
             words.append("--no-room-forward-floor")
         if config.get("room_polygons", False):
             words.append("--room-polygons")
+    if config.get("pillar_share", 0.0) > 0:
+        words.append(f"--pillar-share {config['pillar_share']:g}")
+        if config.get("pillars_from", 0):
+            words.append(f"--pillars-from {config['pillars_from']}")
     if config.get("hidden", 0):
         words.append(f"--hidden {config['hidden']}")
     return " ".join(words)
@@ -264,6 +268,11 @@ def training_command(config: dict) -> str:
 def _fitness_words(config: dict) -> str:
     words = ("log(seconds per crash), less 5 per unit of forward share below 0.25 "
              "(qpicar_ros.learning.policy_search.fitness)")
+    if config.get("pillar_share", 0.0) > 0 and config.get("room_share", 0.0) <= 0:
+        since = f" from generation {config['pillars_from']} on" if config.get("pillars_from", 0) else ""
+        return (f"{words}, over a candidate's drives in the empty circle together and over its drives in the circle "
+                f"with 1-2 random pillars ({config['pillar_share']:g} of the drives{since}, "
+                "sim_bridge.policy_training.pillared) together, the two weighted by their drives")
     if config.get("room_share", 0.0) <= 0:
         return words + ", over each candidate's drives together"
     rooms = ("log(seconds per crash) only (policy_search.survival)" if not config.get("room_forward_floor", True)
