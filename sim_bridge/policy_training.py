@@ -17,7 +17,7 @@ straight walls, with up to ROOM_PILLARS pillars), so the policy does not fit the
 `room_polygons`, half of those rooms (drawn from the seed too) are `polygon_room`s instead: a rounded pentagon or
 hexagon, flat walls all round. The stress set's room, a rounded square with two pillars, lies beyond both: never
 four walls. With `pillar_share` > 0 (default 0), that share of the other drives, and a third set of validation
-drives, is in the circle with pillars (`pillared`: 1 to ROOM_PILLARS pillars as a room's): the open arena, so the
+drives, is a pillar drive (`pillared`: one pillar near the centre, in the circle or a polygon room): roomy, so the
 forward floor holds there as in the circle, each kind pooled apart in the fitness; with `pillars_from`, only from
 that generation on (the validation meets them throughout). Every `validate_every`
 generations the search's mean drives the plain `car` profile on the validation seeds, and the best validated mean
@@ -74,6 +74,10 @@ ROOM_PILLAR_RADIUS = (0.03, 0.07)
 ROOM_PILLAR_SPREAD = 0.45
 POLYGON_SIDES = (5, 6)
 POLYGON_JITTER = 0.15  # rad, each side's angle off the regular polygon's, uniform in +-this
+# Pillar drives (pillared): one pillar within CENTRE_PILLAR_SPREAD of the centre, where a car crossing the arena
+# drives. Pillars anywhere within ROOM_PILLAR_SPREAD stand in the lane along the wall too: there every policy,
+# reactive and full-lock included, crashed every 5-10 s (validation seeds 300-304), so they taught nothing.
+CENTRE_PILLAR_SPREAD = 0.15
 
 
 def _chord(angle: float, distance: float) -> list[float]:
@@ -128,24 +132,16 @@ def polygon_room(seed: int) -> dict[str, list[float]]:
 
 
 def pillared(seed: int) -> dict[str, list[float]]:
-    """sim overrides of the empty circle with 1 to ROOM_PILLARS pillars drawn from `seed` (no walls)."""
+    """sim overrides of a pillar drive on `seed`: one pillar of ROOM_PILLAR_RADIUS within CENTRE_PILLAR_SPREAD of
+    the centre, in the empty circle or (for half the seeds) inside polygon_room(seed)'s walls."""
     rng = np.random.default_rng([seed, 0x9111])
-    return {"circle_obstacles": [float(v) for v in _pillars(rng, int(rng.integers(1, ROOM_PILLARS + 1)))]}
-
-
-def in_room(sim: dict) -> bool:
-    """Whether a drive's sim overrides put it in a training room (random_room and polygon_room always set
-    segment_obstacles)."""
-    return "segment_obstacles" in sim
+    r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), CENTRE_PILLAR_SPREAD * math.sqrt(rng.random()), \
+        rng.uniform(0.0, 2 * math.pi)
+    walls = polygon_room(seed)["segment_obstacles"] if rng.random() < 0.5 else []
+    return _room(walls, [rho * math.cos(phi), rho * math.sin(phi), r])
 
 
 CIRCLE, PILLARS, ROOM = "circle", "pillars", "room"  # the kinds of drive, each pooled apart in the fitness
-
-
-def drive_kind(sim: dict) -> str:
-    if in_room(sim):
-        return ROOM
-    return PILLARS if sim.get("circle_obstacles") else CIRCLE
 
 
 @dataclass(frozen=True)
@@ -185,22 +181,29 @@ class TrainingConfig:
         polygon = self.room_polygons and np.random.default_rng([seed, 0x5140]).random() < 0.5
         return polygon_room(seed) if polygon else random_room(seed)
 
-    def training_sim(self, seed: int, generation: int = 0) -> dict:
-        """A training drive's sim overrides: the randomisation, and for a share room_share of the seeds a room,
-        of the others (from generation pillars_from on) pillar_share with pillars (all drawn from the seed, so
-        every candidate of a generation meets the same rooms)."""
+    def training_drive(self, seed: int, generation: int = 0) -> tuple[str, dict]:
+        """A training drive's kind and sim overrides: the randomisation, and for a share room_share of the seeds
+        a room, of the others (from generation pillars_from on) pillar_share a pillar drive (all drawn from the
+        seed, so every candidate of a generation meets the same rooms)."""
         draw = np.random.default_rng([seed, 0x5EED])
         if draw.random() < self.room_share:
-            return dict(self.randomisation) | self.room(seed)
-        pillars = draw.random() < self.pillar_share and generation >= self.pillars_from
-        return dict(self.randomisation) | (pillared(seed) if pillars else {})
+            return ROOM, dict(self.randomisation) | self.room(seed)
+        if draw.random() < self.pillar_share and generation >= self.pillars_from:
+            return PILLARS, dict(self.randomisation) | pillared(seed)
+        return CIRCLE, dict(self.randomisation)
+
+    def training_sim(self, seed: int, generation: int = 0) -> dict:
+        return self.training_drive(seed, generation)[1]
+
+    def validation_drives(self) -> list[tuple[int, str, dict]]:
+        """(seed, kind, sim overrides) of the validation drives: each validation seed in the plain car profile,
+        and, when training meets rooms or pillar drives, again in its room and in its pillar drive."""
+        rooms = [(s, ROOM, self.room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
+        pillars = [(s, PILLARS, pillared(s)) for s in VALIDATION_SEEDS] if self.pillar_share > 0 else []
+        return [(s, CIRCLE, {}) for s in VALIDATION_SEEDS] + rooms + pillars
 
     def validation_sims(self) -> list[tuple[int, dict]]:
-        """(seed, sim overrides) of the validation drives: each validation seed in the plain car profile, and,
-        when training meets rooms or pillars, again in its room and with its pillars."""
-        rooms = [(s, self.room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
-        pillars = [(s, pillared(s)) for s in VALIDATION_SEEDS] if self.pillar_share > 0 else []
-        return [(s, {}) for s in VALIDATION_SEEDS] + rooms + pillars
+        return [(s, sim) for s, _, sim in self.validation_drives()]
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -220,11 +223,11 @@ def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
 
 
 def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True) -> float:
-    """A candidate's fitness: over its drives of each kind (drive_kind: circle, pillars, room) pooled, the mean
-    of the kinds' weighted by their drives. Pooling all of them, a room's ten-fold crashes drowned the circle's:
-    one room drive of three made the fitness that room's. In rooms the forward floor applies only with
-    room_forward_floor: the forward share asked of the car is the circle's (issue 20's bar), and in a room a
-    policy held to it drives forward into walls; the circle with pillars is the open arena, floor and all."""
+    """A candidate's fitness: over its drives of each kind (TrainingConfig.training_drive: circle, pillars, room)
+    pooled, the mean of the kinds' weighted by their drives. Pooling all of them, a room's ten-fold crashes
+    drowned the circle's: one room drive of three made the fitness that room's. In rooms the forward floor applies
+    only with room_forward_floor: the forward share asked of the car is the circle's (issue 20's bar), and in a
+    room a policy held to it drives forward into walls; a pillar drive is roomy, floor and all."""
     total = 0.0
     for kind in (CIRCLE, PILLARS, ROOM):
         group = [r for r, k in zip(runs, kinds, strict=True) if k == kind]
@@ -253,8 +256,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             candidates = search.ask()
             seeds = [int(s) for s in rng.integers(*TRAINING_SEEDS, size=config.drives)]
             seconds = config.seconds(search.generation)
-            sims = [config.training_sim(s, search.generation) for s in seeds]
-            kinds = [drive_kind(sim) for sim in sims]
+            kinds, sims = zip(*(config.training_drive(s, search.generation) for s in seeds), strict=True)
             runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
             fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], kinds, config.room_forward_floor)
@@ -264,11 +266,10 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
                       "sim_s": len(runs) * seconds, "cpu_s": cpu}
             if search.generation % config.validate_every == 0:
-                valid_sims = config.validation_sims()
-                valid = run([(agent, s, config.validation_seconds, sim, search.mean) for s, sim in valid_sims])
+                drives = config.validation_drives()
+                valid = run([(agent, s, config.validation_seconds, sim, search.mean) for s, _, sim in drives])
                 cpu += sum(r["cpu_s"] for r in valid)
-                kinds = [drive_kind(sim) for _, sim in valid_sims]
-                record |= _validation_record(valid, kinds, config.room_forward_floor)
+                record |= _validation_record(valid, [kind for _, kind, _ in drives], config.room_forward_floor)
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}

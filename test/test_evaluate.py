@@ -178,39 +178,40 @@ def test_a_drive_reproduces_the_committed_evaluation_exactly(row):
         assert run[key] == expected[key], key
 
 
-def test_pillar_drives_are_the_open_circle_with_pillars_pooled_apart_and_held_to_the_forward_floor():
+def test_pillar_drives_put_one_pillar_near_the_centre_pooled_apart_and_held_to_the_forward_floor():
     from sim_bridge.policy_training import (
-        ARENA_RADIUS,
+        CENTRE_PILLAR_SPREAD,
         CIRCLE,
         PILLARS,
         ROOM,
-        ROOM_PILLARS,
         VALIDATION_SEEDS,
         _fitness,
-        drive_kind,
         pillared,
+        polygon_room,
     )
 
     assert pillared(3) == pillared(3) != pillared(4)
-    for seed in range(50):
+    walled = 0
+    for seed in range(60):
         sim = pillared(seed)
-        assert "segment_obstacles" not in sim and drive_kind(sim) == PILLARS  # no walls: the open arena
-        circles = list(zip(*[iter(sim["circle_obstacles"])] * 3, strict=True))
-        assert 1 <= len(circles) <= ROOM_PILLARS
-        assert all(x * x + y * y < (ARENA_RADIUS - r) ** 2 for x, y, r in circles)
+        (x, y, r), walls = sim["circle_obstacles"], sim["segment_obstacles"]
+        assert math.hypot(x, y) <= CENTRE_PILLAR_SPREAD and 0.03 <= r <= 0.07  # where a crossing car drives
+        assert walls in ([], polygon_room(seed)["segment_obstacles"])  # the circle, or a polygon room's walls
+        walled += bool(walls)
+    assert 15 < walled < 45
     config = TrainingConfig(room_share=0.3, pillar_share=0.5)
-    kinds = [drive_kind(config.training_sim(s)) for s in range(400)]
+    kinds = [config.training_drive(s)[0] for s in range(400)]
     assert 0.22 < kinds.count(ROOM) / 400 < 0.38 and 0.27 < kinds.count(PILLARS) / 400 < 0.43  # 0.3, 0.7 x 0.5
-    assert [drive_kind(sim) for _, sim in config.validation_sims()] == \
+    assert [kind for _, kind, _ in config.validation_drives()] == \
         [CIRCLE] * len(VALIDATION_SEEDS) + [ROOM] * len(VALIDATION_SEEDS) + [PILLARS] * len(VALIDATION_SEEDS)
-    # a curriculum: before pillars_from, the same drives without their pillars
+    # a curriculum: before pillars_from, those drives are in the empty circle
     late = TrainingConfig(room_share=0.3, pillar_share=0.5, pillars_from=20)
-    assert [drive_kind(late.training_sim(s, 19)) for s in range(400)].count(PILLARS) == 0
-    assert [late.training_sim(s, 20) for s in range(50)] == [config.training_sim(s) for s in range(50)]
-    # without pillar_share, the drives are those drawn before pillar drives existed
-    assert [TrainingConfig(room_share=0.3).training_sim(s) for s in range(30)] == \
-        [config.training_sim(s) if drive_kind(config.training_sim(s)) != PILLARS else
-         {k: v for k, v in config.training_sim(s).items() if k != "circle_obstacles"} for s in range(30)]
+    assert [late.training_drive(s, 19)[0] for s in range(400)].count(PILLARS) == 0
+    assert [late.training_drive(s, 20) for s in range(50)] == [config.training_drive(s) for s in range(50)]
+    # without pillar_share, every drive is as drawn before pillar drives existed
+    plain = TrainingConfig(room_share=0.3)
+    assert [plain.training_sim(s) for s in range(60)] == [
+        config.randomisation if kind == PILLARS else sim for kind, sim in map(config.training_drive, range(60))]
 
     def drive(crashes, forward_share=0.3):
         return {"duration_s": 600.0, "crashes": crashes, "forward_share": forward_share}
@@ -220,5 +221,8 @@ def test_pillar_drives_are_the_open_circle_with_pillars_pooled_apart_and_held_to
     assert mixed == pytest.approx((2 * math.log(1200 / 3) + math.log(600 / 60)) / 3)
     timid = _fitness([drive(1), drive(1), drive(59, 0.0)], [CIRCLE, CIRCLE, PILLARS], room_forward_floor=False)
     assert timid == pytest.approx(mixed - 5.0 * 0.25 / 3)
-    # a pillar drive runs (a collision-free start is found)
-    assert evaluation.drive({"policy": "full_left"}, 303, 30.0, pillared(303))["duration_s"] == pytest.approx(30.0)
+    # pillar drives run, in the circle and in a room (a collision-free start is found)
+    for seed in (next(s for s in range(300, 400) if pillared(s)["segment_obstacles"]),
+                 next(s for s in range(300, 400) if not pillared(s)["segment_obstacles"])):
+        assert evaluation.drive({"policy": "full_left"}, seed, 30.0, pillared(seed))["duration_s"] == \
+            pytest.approx(30.0)
