@@ -1,5 +1,5 @@
 """Which part of the stress room a policy loses in: the room, its four walls alone, its two pillars alone in the
-circle (no ROS; msg_notes/car_learner.md, "Pillars").
+circle, its walls with each pillar (no ROS; msg_notes/car_learner.md, "Rooms in training").
 
     python -m sim_bridge.room_parts --out docs/results/room_parts reactive full_left docs/results/best/policy.npz
 
@@ -19,11 +19,14 @@ MINUTES = 10.0
 
 
 def parts() -> dict[str, dict]:
-    """sim overrides of the stress room and of each of its parts alone."""
+    """sim overrides of the stress room, of its walls and its pillars alone, and of its walls with each pillar."""
     room = stress.overrides("room")["sim"]
+    centre, corner = room["circle_obstacles"][:3], room["circle_obstacles"][3:]  # stress.ROOM_PILLARS' order
     return {"room": room,
             "walls": {k: v for k, v in room.items() if k != "circle_obstacles"},
-            "pillars": {k: v for k, v in room.items() if k != "segment_obstacles"}}
+            "pillars": {k: v for k, v in room.items() if k != "segment_obstacles"},
+            "walls + centre pillar": {**room, "circle_obstacles": centre},
+            "walls + corner pillar": {**room, "circle_obstacles": corner}}
 
 
 def table(results: dict[str, dict[str, dict]]) -> str:
