@@ -270,8 +270,8 @@ def _fitness_words(config: dict) -> str:
              "(qpicar_ros.learning.policy_search.fitness)")
     if config.get("pillar_share", 0.0) > 0 and config.get("room_share", 0.0) <= 0:
         since = f" from generation {config['pillars_from']} on" if config.get("pillars_from", 0) else ""
-        return (f"{words}, over a candidate's drives in the empty circle together and over its drives in the circle "
-                f"with 1-2 random pillars ({config['pillar_share']:g} of the drives{since}, "
+        return (f"{words}, over a candidate's drives in the empty circle together and over its drives with one pillar "
+                f"near the centre, in the circle or a polygon room ({config['pillar_share']:g} of the drives{since}, "
                 "sim_bridge.policy_training.pillared) together, the two weighted by their drives")
     if config.get("room_share", 0.0) <= 0:
         return words + ", over each candidate's drives together"

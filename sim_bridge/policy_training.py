@@ -88,11 +88,11 @@ def _chord(angle: float, distance: float) -> list[float]:
     return [distance * nx + half * ny, distance * ny - half * nx, distance * nx - half * ny, distance * ny + half * nx]
 
 
-def _pillars(rng: np.random.Generator, count: int) -> list[float]:
-    """`count` pillars [x, y, r, ...] of ROOM_PILLAR_RADIUS, uniform over the disc of ROOM_PILLAR_SPREAD."""
+def _pillars(rng: np.random.Generator, count: int, spread: float = ROOM_PILLAR_SPREAD) -> list[float]:
+    """`count` pillars [x, y, r, ...] of ROOM_PILLAR_RADIUS, uniform over the disc of `spread`."""
     circles = []
     for _ in range(count):
-        r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), ROOM_PILLAR_SPREAD * math.sqrt(rng.random()), \
+        r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), spread * math.sqrt(rng.random()), \
             rng.uniform(0.0, 2 * math.pi)
         circles += [rho * math.cos(phi), rho * math.sin(phi), r]
     return circles
@@ -135,10 +135,9 @@ def pillared(seed: int) -> dict[str, list[float]]:
     """sim overrides of a pillar drive on `seed`: one pillar of ROOM_PILLAR_RADIUS within CENTRE_PILLAR_SPREAD of
     the centre, in the empty circle or (for half the seeds) inside polygon_room(seed)'s walls."""
     rng = np.random.default_rng([seed, 0x9111])
-    r, rho, phi = rng.uniform(*ROOM_PILLAR_RADIUS), CENTRE_PILLAR_SPREAD * math.sqrt(rng.random()), \
-        rng.uniform(0.0, 2 * math.pi)
+    pillar = _pillars(rng, 1, CENTRE_PILLAR_SPREAD)
     walls = polygon_room(seed)["segment_obstacles"] if rng.random() < 0.5 else []
-    return _room(walls, [rho * math.cos(phi), rho * math.sin(phi), r])
+    return _room(walls, pillar)
 
 
 CIRCLE, PILLARS, ROOM = "circle", "pillars", "room"  # the kinds of drive, each pooled apart in the fitness
@@ -165,7 +164,7 @@ class TrainingConfig:
     room_share: float = 0.0  # of the drives in a room (self.room; the committed policy: none); the others in the circle
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
-    pillar_share: float = 0.0  # of the drives not in a room: in the circle with pillars (pillared; committed: none)
+    pillar_share: float = 0.0  # of the drives not in a room: a pillar drive (pillared; the committed policy: none)
     pillars_from: int = 0  # the generation the pillar drives begin (a curriculum: the empty circle first)
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
@@ -192,18 +191,12 @@ class TrainingConfig:
             return PILLARS, dict(self.randomisation) | pillared(seed)
         return CIRCLE, dict(self.randomisation)
 
-    def training_sim(self, seed: int, generation: int = 0) -> dict:
-        return self.training_drive(seed, generation)[1]
-
     def validation_drives(self) -> list[tuple[int, str, dict]]:
         """(seed, kind, sim overrides) of the validation drives: each validation seed in the plain car profile,
         and, when training meets rooms or pillar drives, again in its room and in its pillar drive."""
         rooms = [(s, ROOM, self.room(s)) for s in VALIDATION_SEEDS] if self.room_share > 0 else []
         pillars = [(s, PILLARS, pillared(s)) for s in VALIDATION_SEEDS] if self.pillar_share > 0 else []
         return [(s, CIRCLE, {}) for s in VALIDATION_SEEDS] + rooms + pillars
-
-    def validation_sims(self) -> list[tuple[int, dict]]:
-        return [(s, sim) for s, _, sim in self.validation_drives()]
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,

@@ -117,13 +117,13 @@ def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validat
         for x, y, r in zip(*[iter(room["circle_obstacles"])] * 3, strict=True):
             assert x * x + y * y < (ARENA_RADIUS - r) ** 2
     config = TrainingConfig(room_share=0.5)
-    rooms = [bool(config.training_sim(s).get("segment_obstacles") or config.training_sim(s).get("circle_obstacles"))
-             for s in range(200)]
+    sims = [config.training_drive(s)[1] for s in range(200)]
+    rooms = [bool(sim.get("segment_obstacles") or sim.get("circle_obstacles")) for sim in sims]
     assert 0.35 < sum(rooms) / len(rooms) < 0.65  # room_share 0.5
-    assert all(k in config.training_sim(0) for k in config.randomisation)
-    sims = config.validation_sims()
+    assert all(k in config.training_drive(0)[1] for k in config.randomisation)
+    sims = [(s, sim) for s, _, sim in config.validation_drives()]
     assert [s for s, _ in sims] == [*VALIDATION_SEEDS, *VALIDATION_SEEDS] and sims[0][1] == {}
-    assert [s for s, _ in TrainingConfig().validation_sims()] == list(VALIDATION_SEEDS)  # the default: no rooms
+    assert [s for s, _, _ in TrainingConfig().validation_drives()] == list(VALIDATION_SEEDS)  # the default: no rooms
     # a drive in a training room runs (a collision-free start is found)
     assert evaluation.drive({"policy": "full_left"}, 301, 30.0, sims[6][1])["duration_s"] == pytest.approx(30.0)
 
@@ -150,7 +150,8 @@ def test_polygon_rooms_have_five_or_six_walls_in_range_and_the_default_rooms_are
     polygons = [len(config.room(s)["segment_obstacles"]) // 4 >= 5 for s in range(400)]
     assert 0.4 < sum(polygons) / len(polygons) < 0.6
     assert config.room(11) == config.room(11)
-    room_walls = {len(sim["segment_obstacles"]) // 4 for _, sim in config.validation_sims()[len(VALIDATION_SEEDS):]}
+    rooms = config.validation_drives()[len(VALIDATION_SEEDS):]
+    room_walls = {len(sim["segment_obstacles"]) // 4 for _, _, sim in rooms}
     assert room_walls & {5, 6} and room_walls - {5, 6}
     # without room_polygons, the rooms main drew before polygon rooms existed (sha256 of their JSON)
     def digest(value):
@@ -158,9 +159,10 @@ def test_polygon_rooms_have_five_or_six_walls_in_range_and_the_default_rooms_are
 
     assert digest([random_room(s) for s in range(20)]) == "5a374cde47c4832b"
     chords = TrainingConfig(room_share=0.5)
-    assert digest([chords.training_sim(s) for s in range(20)] + chords.validation_sims()) == "55d89dab2bb59b16"
+    validation = [(s, sim) for s, _, sim in chords.validation_drives()]
+    assert digest([chords.training_drive(s)[1] for s in range(20)] + validation) == "55d89dab2bb59b16"
     # a drive in a polygon room runs (a collision-free start is found)
-    sim = next(sim for _, sim in config.validation_sims() if len(sim.get("segment_obstacles", [])) >= 20)
+    sim = next(sim for _, _, sim in config.validation_drives() if len(sim.get("segment_obstacles", [])) >= 20)
     assert evaluation.drive({"policy": "full_left"}, 302, 30.0, sim)["duration_s"] == pytest.approx(30.0)
 
 
@@ -210,7 +212,7 @@ def test_pillar_drives_put_one_pillar_near_the_centre_pooled_apart_and_held_to_t
     assert [late.training_drive(s, 20) for s in range(50)] == [config.training_drive(s) for s in range(50)]
     # without pillar_share, every drive is as drawn before pillar drives existed
     plain = TrainingConfig(room_share=0.3)
-    assert [plain.training_sim(s) for s in range(60)] == [
+    assert [plain.training_drive(s)[1] for s in range(60)] == [
         config.randomisation if kind == PILLARS else sim for kind, sim in map(config.training_drive, range(60))]
 
     def drive(crashes, forward_share=0.3):

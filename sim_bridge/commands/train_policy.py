@@ -34,7 +34,8 @@ def register(subparsers) -> None:
     p.add_argument("--room-polygons", action="store_true",
                    help="half the rooms a rounded pentagon or hexagon (flat walls all round; never a square)")
     p.add_argument("--pillar-share", type=float, default=d.pillar_share,
-                   help="share of the drives outside rooms in the circle with 1-2 random pillars (%(default)s)")
+                   help="share of the drives outside rooms with one pillar near the centre, in the circle or a "
+                   "polygon room (%(default)s)")
     p.add_argument("--pillars-from", type=int, default=d.pillars_from,
                    help="the generation the pillar drives begin (%(default)s; the empty circle before)")
     p.add_argument("--hidden", type=int, default=d.hidden,
