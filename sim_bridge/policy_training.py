@@ -40,7 +40,15 @@ import numpy as np
 from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
 from qpicar_ros.learning.observation import CAR_OBSERVATION
-from qpicar_ros.learning.policy_search import CEMConfig, CrossEntropySearch, fitness, make_policy, survival
+from qpicar_ros.learning.policy_search import (
+    FORWARD_PENALTY,
+    MIN_FORWARD,
+    CEMConfig,
+    CrossEntropySearch,
+    fitness,
+    make_policy,
+    survival,
+)
 from sim_bridge import evaluation
 
 AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
@@ -166,6 +174,8 @@ class TrainingConfig:
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
     pillar_share: float = 0.0  # of the drives not in a room: a pillar drive (pillared; the committed policy: none)
     pillars_from: int = 0  # the generation the pillar drives begin (a curriculum: the empty circle first)
+    min_forward: float = MIN_FORWARD  # the fitness's forward floor (policy_search.fitness)
+    forward_penalty: float = FORWARD_PENALTY  # its cost per unit of forward share below min_forward
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
@@ -198,6 +208,11 @@ class TrainingConfig:
         pillars = [(s, PILLARS, pillared(s)) for s in VALIDATION_SEEDS] if self.pillar_share > 0 else []
         return [(s, CIRCLE, {}) for s in VALIDATION_SEEDS] + rooms + pillars
 
+    @property
+    def floor(self) -> tuple[float, float]:
+        """The fitness's forward floor: (min_forward, forward_penalty)."""
+        return self.min_forward, self.forward_penalty
+
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
                          noise=self.noise, hidden=self.hidden)
@@ -207,15 +222,17 @@ class TrainingConfig:
         return {**AGENT, "cem_hidden": self.hidden}
 
 
-def _pooled_fitness(runs: list[dict], forward_floor: bool = True) -> float:
-    """policy_search.fitness over drives together; without forward_floor only the time between crashes counts."""
+def _pooled_fitness(runs: list[dict], floor: tuple[float, float] | None = (MIN_FORWARD, FORWARD_PENALTY)) -> float:
+    """policy_search.fitness over drives together with the forward floor (min_forward, forward_penalty); without
+    a floor only the time between crashes counts."""
     seconds, crashes = sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs)
-    if not forward_floor:
+    if floor is None:
         return survival(seconds, crashes)
-    return fitness(seconds, crashes, sum(r["forward_share"] * r["duration_s"] for r in runs) / seconds)
+    return fitness(seconds, crashes, sum(r["forward_share"] * r["duration_s"] for r in runs) / seconds, *floor)
 
 
-def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True) -> float:
+def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True,
+             floor: tuple[float, float] = (MIN_FORWARD, FORWARD_PENALTY)) -> float:
     """A candidate's fitness: over its drives of each kind (TrainingConfig.training_drive: circle, pillars, room)
     pooled, the mean of the kinds' weighted by their drives. Pooling all of them, a room's ten-fold crashes
     drowned the circle's: one room drive of three made the fitness that room's. In rooms the forward floor applies
@@ -225,7 +242,7 @@ def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True
     for kind in (CIRCLE, PILLARS, ROOM):
         group = [r for r, k in zip(runs, kinds, strict=True) if k == kind]
         if group:
-            total += len(group) * _pooled_fitness(group, kind != ROOM or room_forward_floor)
+            total += len(group) * _pooled_fitness(group, floor if kind != ROOM or room_forward_floor else None)
     return total / len(runs)
 
 
@@ -252,8 +269,8 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             kinds, sims = zip(*(config.training_drive(s, search.generation) for s in seeds), strict=True)
             runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
-            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], kinds, config.room_forward_floor)
-                       for i in range(len(candidates))]
+            fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], kinds, config.room_forward_floor,
+                                config.floor) for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),
@@ -262,7 +279,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
                 drives = config.validation_drives()
                 valid = run([(agent, s, config.validation_seconds, sim, search.mean) for s, _, sim in drives])
                 cpu += sum(r["cpu_s"] for r in valid)
-                record |= _validation_record(valid, [kind for _, kind, _ in drives], config.room_forward_floor)
+                record |= _validation_record(valid, [kind for _, kind, _ in drives], config)
                 if record["validation"] > best["validation"]:
                     best = {"validation": record["validation"], "generation": search.generation,
                             "weights": search.mean.copy()}
@@ -277,10 +294,10 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     return result
 
 
-def _validation_record(valid: list[dict], kinds: list[str], room_forward_floor: bool) -> dict:
+def _validation_record(valid: list[dict], kinds: list[str], config: TrainingConfig) -> dict:
     """A validation's fitness, and its seconds per crash in the plain car profile (the learning curve against
     reactive) apart from its rooms' and its pillars'."""
-    record = {"validation": _fitness(valid, kinds, room_forward_floor)}
+    record = {"validation": _fitness(valid, kinds, config.room_forward_floor, config.floor)}
     for key, kind in (("validation_seconds_per_crash", CIRCLE), ("validation_room_seconds_per_crash", ROOM),
                       ("validation_pillar_seconds_per_crash", PILLARS)):
         drives = [r for r, k in zip(valid, kinds, strict=True) if k == kind]

@@ -104,6 +104,9 @@ def test_a_room_drive_weighs_as_one_drive_in_the_fitness_not_by_its_crashes():
     timid = [*circle, {**drive(59), "forward_share": 0.0}]
     assert _fitness(timid, [CIRCLE, CIRCLE, ROOM]) == pytest.approx(with_room - 5.0 * 0.25 / 3)
     assert _fitness(timid, [CIRCLE, CIRCLE, ROOM], room_forward_floor=False) == pytest.approx(with_room)
+    # a floor of its own (--min-forward, --forward-penalty): the circle's 0.3 above 0.2, the room's 0 short of it
+    assert _fitness(timid, [CIRCLE, CIRCLE, ROOM], floor=(0.2, 30.0)) == pytest.approx(with_room - 30.0 * 0.2 / 3)
+    assert _fitness(circle, [CIRCLE, CIRCLE], floor=(0.4, 30.0)) == pytest.approx(math.log(1200 / 3) - 30.0 * 0.1)
 
 
 def test_training_rooms_are_drawn_from_the_seed_lie_inside_the_arena_and_validation_meets_both():

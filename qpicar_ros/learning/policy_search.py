@@ -101,8 +101,9 @@ def survival(seconds: float, crashes: int) -> float:
     return math.log(seconds / (crashes + 1))
 
 
-def fitness(seconds: float, crashes: int, forward_share: float) -> float:
-    """log(seconds / (crashes + 1)) - FORWARD_PENALTY * max(0, MIN_FORWARD - forward_share).
+def fitness(seconds: float, crashes: int, forward_share: float, min_forward: float = MIN_FORWARD,
+            forward_penalty: float = FORWARD_PENALTY) -> float:
+    """log(seconds / (crashes + 1)) - forward_penalty * max(0, min_forward - forward_share).
 
     The time between crashes, on a log scale so that doubling it is worth the same from 30 s as from 300 s (a
     crash-free evaluation counts as one crash at its end), at a forward share of at least MIN_FORWARD: each 0.01
@@ -110,7 +111,7 @@ def fitness(seconds: float, crashes: int, forward_share: float) -> float:
     (a crash every ~34 s, never forward) is the search's trap: every candidate that drives forward early on
     crashes sooner, and a per-step reward that charges crashes linearly makes the circle win every generation.
     """
-    return survival(seconds, crashes) - FORWARD_PENALTY * max(0.0, MIN_FORWARD - forward_share)
+    return survival(seconds, crashes) - forward_penalty * max(0.0, min_forward - forward_share)
 
 
 class CrossEntropySearch:

@@ -38,6 +38,11 @@ def register(subparsers) -> None:
                    "polygon room (%(default)s)")
     p.add_argument("--pillars-from", type=int, default=d.pillars_from,
                    help="the generation the pillar drives begin (%(default)s; the empty circle before)")
+    p.add_argument("--min-forward", type=float, default=d.min_forward,
+                   help="the forward share the fitness asks for (%(default)s; policy_search.fitness)")
+    p.add_argument("--forward-penalty", type=float, default=d.forward_penalty,
+                   help="log seconds per crash the fitness takes off per unit of forward share below "
+                   "--min-forward (%(default)s)")
     p.add_argument("--hidden", type=int, default=d.hidden,
                    help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
                    "cem_hidden:=H")
@@ -58,6 +63,7 @@ def run(args) -> int:
                             workers=args.workers, room_share=args.room_share,
                             room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
                             pillar_share=args.pillar_share, pillars_from=args.pillars_from,
+                            min_forward=args.min_forward, forward_penalty=args.forward_penalty,
                             hidden=args.hidden)
 
     def progress(record: dict) -> None:
