@@ -55,4 +55,5 @@ agent:
     control_period: 0.25
     clock_timeout: 2.0
     readings_from_set: false
+    readings_from_state: false
     tensorboard_dir: ""

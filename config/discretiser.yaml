@@ -18,3 +18,4 @@ discretiser:
     stamp_tolerance: 5.0
     no_echo_timeout: 30.0
     readings_from_set: false
+    readings_in_state: false

@@ -10,6 +10,7 @@ machine's load hits both alike. The measure is each seed's ratio of run wall tim
 mean over the seeds deciding the line in this run: no slower when it is at most 1.
 """
 import argparse
+import math
 import statistics
 import sys
 from pathlib import Path
@@ -21,6 +22,7 @@ from bench_graph_train import geomean, interleaved, measure  # noqa: E402
 from bench_record import write_record  # noqa: E402
 
 from qpicar_ros.ros import ros_env  # noqa: E402
+from sim_bridge.reports.stats import bootstrap_ci  # noqa: E402
 
 ONLINE_FILE = ROOT / "docs/results/online/forward.yaml"
 ARMS = ("dqn_relu", "online")
@@ -47,8 +49,11 @@ print(json.dumps({"configuration": config.name, "wall_s": o.wall_time, "sim_s": 
 
 def summarise(rounds: list[dict], minutes: float) -> dict:
     ratios = [r["online"]["wall_s"] / r["dqn_relu"]["wall_s"] for r in rounds]
+    # The spread over seeds: the 95 % bootstrap interval of the mean log ratio, as a ratio (sim_bridge.reports.stats)
+    low, high = bootstrap_ci([math.log(x) for x in ratios])
     return {"minutes": minutes, "online_file": str(ONLINE_FILE.relative_to(ROOT)), "arms": list(ARMS),
             "rounds": rounds, "ratio_per_seed": ratios, "ratio_geomean": geomean(ratios),
+            "ratio_geomean_ci95": [math.exp(low), math.exp(high)],
             "median_wall_s": {a: statistics.median(r[a]["wall_s"] for r in rounds) for a in ARMS},
             "no_slower_in_run": geomean(ratios) <= 1.0}
 
@@ -71,6 +76,7 @@ def main() -> int:
     numbers = summarise(interleaved(args.seeds, train_one, ARMS), args.minutes)
     print(f"wall time online / DQN (ReLU) per seed: {', '.join(f'{x:.2f}' for x in numbers['ratio_per_seed'])}; "
           f"geometric mean {numbers['ratio_geomean']:.2f}: "
+          f"[{numbers['ratio_geomean_ci95'][0]:.2f}, {numbers['ratio_geomean_ci95'][1]:.2f}] (95 % CI over seeds): "
           f"{'no slower' if numbers['no_slower_in_run'] else 'slower'} in this run")
     write_record(args.json, "online_speed", numbers, args.quick)
     return 0

@@ -176,6 +176,7 @@ class TrainingConfig:
     pillars_from: int = 0  # the generation the pillar drives begin (a curriculum: the empty circle first)
     min_forward: float = MIN_FORWARD  # the fitness's forward floor (policy_search.fitness)
     forward_penalty: float = FORWARD_PENALTY  # its cost per unit of forward share below min_forward
+    floor_from: int = 0  # the generation that floor applies from in training (before: the defaults); validation: always
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
@@ -212,6 +213,11 @@ class TrainingConfig:
     def floor(self) -> tuple[float, float]:
         """The fitness's forward floor: (min_forward, forward_penalty)."""
         return self.min_forward, self.forward_penalty
+
+    def training_floor(self, generation: int) -> tuple[float, float]:
+        """The floor of a training generation's fitness: `floor` from floor_from on, the defaults before (a
+        curriculum: the first generations learn to drive as the committed policy's did)."""
+        return self.floor if generation >= self.floor_from else (MIN_FORWARD, FORWARD_PENALTY)
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -269,8 +275,9 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             kinds, sims = zip(*(config.training_drive(s, search.generation) for s in seeds), strict=True)
             runs = run([(agent, s, seconds, sim, c) for c in candidates for s, sim in zip(seeds, sims, strict=True)])
             cpu += sum(r["cpu_s"] for r in runs)
+            floor = config.training_floor(search.generation)
             fitness = [_fitness(runs[i * config.drives:(i + 1) * config.drives], kinds, config.room_forward_floor,
-                                config.floor) for i in range(len(candidates))]
+                                floor) for i in range(len(candidates))]
             search.tell(candidates, fitness)
             record = {"generation": search.generation, "wall_s": time.monotonic() - started,
                       "fitness_best": max(fitness), "fitness_median": float(np.median(fitness)),

@@ -1,6 +1,7 @@
 """The agent node on a real executor: the tick protocol, progress, bad input, checkpoints, sim time, ranges."""
 import math
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
@@ -289,17 +290,20 @@ def test_ranges_input_takes_the_readings_its_ticks_sonar_set_names(harness):
     assert harness.agent.lineup.ranges() == pytest.approx(ranges)
 
 
-def _drive_car_input(ros_context, executor, spin_until, checkpoint, from_set):
-    """Two ticks of an input=car agent, the readings as the sim sends them (each at its capture stamp, then the
-    tick's sonar/set, which carries them too), as Ranges or, with `from_set`, in the set alone; what it did."""
+def _drive_car_input(ros_context, executor, spin_until, checkpoint, source):
+    """Two ticks of an input=car agent, the readings as the sim graph brings them, from `source`: "ranges" (each
+    reading as a Range at its capture stamp, then the tick's sonar/set), "set" (the set alone, which carries them:
+    readings_from_set) or "state" (the state alone, which carries its set: readings_from_state); what it did."""
     from qpicar_ros.core.layout import SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_SET_TOPIC
-    from qpicar_ros.ros.messages import SonarSetEncoder
+    from qpicar_ros.ros.messages import SonarSetEncoder, SonarSetStamps
 
     agent = make_agent(ros_context, checkpoint.parent, algorithm="cem", input="car", use_sim_time=True,
-                       checkpoint=str(checkpoint), readings_from_set=from_set)
+                       checkpoint=str(checkpoint), readings_from_set=source == "set",
+                       readings_from_state=source == "state")
     harness = Harness(ros_context, executor, spin_until, agent)
     set_pub = harness.node.create_publisher(Float64MultiArray, SONAR_SET_TOPIC, 10)
-    assert spin_until(lambda: set_pub.get_subscription_count() == 1)
+    if source != "state":
+        assert spin_until(lambda: set_pub.get_subscription_count() == 1)
     encoder, seen = SonarSetEncoder(readings=True), []
     decided = Calls([(agent, "command")])  # the answers to states (a cmd_vel may also be a stop)
     for k, tick in enumerate((0.25, 0.5)):
@@ -308,19 +312,28 @@ def _drive_car_input(ros_context, executor, spin_until, checkpoint, from_set):
         captures = {name: round((tick - 0.2 + 0.03 * i) * 1e9) for i, name in enumerate(STATE_SENSORS)}
         # float32 values, as the sim's: a Range's field is float32, and the set carries that value.
         ranges = {name: 0.25 + 0.125 * i + 0.0625 * k for i, name in enumerate(STATE_SENSORS)}
-        harness.send(OPEN, stamp=tick, expect_cmd=False)  # held: its set has not come
-        if not from_set:
+        if source == "state":
+            limits = (float(np.float32(SONAR_MIN_RANGE)), float(np.float32(SONAR_MAX_RANGE)))
+            sonar_set = SonarSetStamps(round(tick * 1e9), captures, ranges, limits)
+            harness.state_pub.publish(encode_state(StateRecord.at(OPEN, False, round(tick * 1e9)), sonar_set))
+            assert spin_until(lambda n=k: decided.count == n + 1 and len(harness.cmds) == n + 1), (
+                "the state that carries its readings was not decided")
+        else:
+            harness.send(OPEN, stamp=tick, expect_cmd=False)  # held: its set has not come
+        if source == "ranges":
             for name, pub in harness.range_pubs.items():
                 msg = Range(radiation_type=Range.ULTRASOUND, range=ranges[name], min_range=SONAR_MIN_RANGE,
                             max_range=SONAR_MAX_RANGE)
                 msg.header.stamp, msg.header.frame_id = _time_msg(captures[name] * 1e-9), SONAR_BY_NAME[name].frame_id
                 pub.publish(msg)
-        set_pub.publish(encoder.encode(round(tick * 1e9), captures, ranges, (SONAR_MIN_RANGE, SONAR_MAX_RANGE)))
+        if source != "state":
+            set_pub.publish(encoder.encode(round(tick * 1e9), captures, ranges, (SONAR_MIN_RANGE, SONAR_MAX_RANGE)))
         assert spin_until(lambda n=k: decided.count == n + 1 and len(harness.cmds) == n + 1), (
             "the held state was not decided by its set")
         cmd, (observation, action) = harness.cmds[-1], agent.core._pending
         seen.append(((cmd.linear.x, cmd.angular.z), action, observation.tolist(), agent.lineup.ranges()))
-    subscribers = harness.node.count_subscribers(SONAR_BY_NAME["front"].topic)
+    subscribers = (harness.node.count_subscribers(SONAR_BY_NAME["front"].topic),
+                   harness.node.count_subscribers(SONAR_SET_TOPIC))
     assert agent.bad_messages == 0 and agent.misaligned_states == 0
     for node in (agent, harness.node):
         executor.remove_node(node)
@@ -328,13 +341,26 @@ def _drive_car_input(ros_context, executor, spin_until, checkpoint, from_set):
     return seen, subscribers
 
 
-def test_readings_from_set_give_the_car_input_the_states_the_ranges_give(ros_context, executor, spin_until, tmp_path):
-    """readings_from_set:=true (the sim graph): no Range subscription; each state's ranges (and their ages) come
-    from its tick's sonar/set alone, and the agent acts as on the same readings as Ranges."""
-    from_ranges, range_subscribers = _drive_car_input(ros_context, executor, spin_until, tmp_path / "a.npz", False)
-    from_set, set_subscribers = _drive_car_input(ros_context, executor, spin_until, tmp_path / "b.npz", True)
-    assert from_set == from_ranges
-    assert range_subscribers == 1 and set_subscribers == 0
+def test_readings_from_set_or_state_give_the_car_input_the_states_the_ranges_give(ros_context, executor, spin_until,
+                                                                                  tmp_path):
+    """readings_from_set:=true: no Range subscription, each state's ranges (and their ages) from its tick's
+    sonar/set alone; readings_from_state:=true (the sim graph): no sonar topic at all, from the state alone. The
+    agent acts as on the same readings as Ranges."""
+    from_ranges, range_subscribers = _drive_car_input(ros_context, executor, spin_until, tmp_path / "a.npz", "ranges")
+    from_set, set_subscribers = _drive_car_input(ros_context, executor, spin_until, tmp_path / "b.npz", "set")
+    from_state, state_subscribers = _drive_car_input(ros_context, executor, spin_until, tmp_path / "c.npz", "state")
+    assert from_set == from_ranges and from_state == from_ranges
+    assert range_subscribers == (1, 1) and set_subscribers == (0, 1) and state_subscribers == (0, 0)
+
+
+@pytest.mark.parametrize("harness", [{"algorithm": "cem", "input": "car", "use_sim_time": True,
+                                      "readings_from_state": True}], indirect=True)
+def test_readings_from_state_a_state_without_readings_is_counted_not_used(harness):
+    harness.clock_pub.publish(Clock(clock=_time_msg(0.25)))
+    assert harness.spin_until(lambda: abs(harness.agent._now() - 0.25) < 1e-9)
+    harness.send(OPEN, stamp=0.25, expect_cmd=True)  # the plain layout: the stop of a bad message, no action
+    assert harness.agent.readings.states_without_readings == 1 and harness.agent.core._pending is None
+    assert harness.cmds[-1].linear.x == 0.0 and harness.cmds[-1].angular.z == 0.0
 
 
 @pytest.mark.parametrize("harness", [{"algorithm": "cem", "input": "car", "use_sim_time": True,
@@ -351,7 +377,7 @@ def test_readings_from_set_a_set_without_readings_is_counted_not_used(harness):
     harness.send(OPEN, stamp=0.25, expect_cmd=False)  # held: its set has not come
     set_pub.publish(SonarSetEncoder().encode(250_000_000, dict.fromkeys(STATE_SENSORS, 200_000_000)))  # stamps only
     assert harness.spin_until(lambda: sets.count == 1)
-    assert harness.agent.sets.malformed == 1 and not harness.cmds
+    assert harness.agent.readings.sets.malformed == 1 and not harness.cmds
     harness.send(OPEN, stamp=0.5, expect_cmd=False)  # the node still runs; the state without ranges is dropped
     assert harness.agent.misaligned_states == 1
 

@@ -5,7 +5,15 @@ import pytest
 from rclpy.parameter import Parameter
 from sonar_rig import CLEAR, SIM_TIME, SonarRig, handled, published, timer_runs
 
-from qpicar_ros.core.layout import CMD_VEL_TOPIC, SONAR_BY_NAME, SONAR_SET_TOPIC, STATE_SENSORS, STATE_TOPIC
+from qpicar_ros.core.layout import (
+    CMD_VEL_TOPIC,
+    SONAR_BY_NAME,
+    SONAR_MAX_RANGE,
+    SONAR_MIN_RANGE,
+    SONAR_SET_TOPIC,
+    STATE_SENSORS,
+    STATE_TOPIC,
+)
 from qpicar_ros.nodes.discretiser_node import DiscretiserNode
 from qpicar_ros.ros.messages import decode_state
 
@@ -197,6 +205,35 @@ def test_readings_from_set_take_the_state_from_sonar_set_alone(ros_context, exec
     rig.publish_set(3.5, dict.fromkeys(ranges, 3.5))  # stamps only
     assert spin_until(lambda: sets.count == 1)
     assert node.sonars.sets.malformed == 1 and len(rig.states) == 1
+
+
+def test_readings_in_state_carry_the_sets_readings_of_the_state_sonars_exactly(ros_context, executor, spin_until):
+    """readings_in_state:=true with readings_from_set (the sim graph): each state carries its set's readings of the
+    five state sonars, float32-exact, REP 117's infinities too, with their capture stamps and the range limits, as
+    an input=car agent's readings_from_state takes them; the levels are the plain layout's."""
+    import numpy as np
+
+    from qpicar_ros.ros.messages import decode_state_readings
+
+    node = DiscretiserNode(context=ros_context, parameter_overrides=[
+        *SIM_TIME, Parameter("readings_from_set", value=True), Parameter("readings_in_state", value=True)])
+    rig = SonarRig(ros_context)
+    executor.add_node(node)
+    executor.add_node(rig)
+    assert spin_until(lambda: rig.set_pub.get_subscription_count() == 1 and rig.count_publishers(STATE_TOPIC) == 1)
+    ranges = {"left_diag": 0.3, "front": 0.12, "right_diag": 0.19, "left": math.inf, "right": -math.inf,
+              "rear": 0.5}
+    ranges = {name: float(np.float32(v)) for name, v in ranges.items()}  # a Range's float32, as the sim sends
+    captures = {name: 3.25 - 0.01 * i for i, name in enumerate(ranges)}
+    rig.publish_clock(3.25)
+    rig.publish_set(3.25, captures, ranges)
+    assert spin_until(lambda: len(rig.states) == 1)
+    record, sonar_set = decode_state_readings(rig.states[-1])
+    assert record == decode_state(rig.states[-1]) and record.levels == (1, -1, 0, 2, -1) and record.crash
+    assert sonar_set.tick_ns == record.stamp_ns == 3_250_000_000
+    assert sonar_set.readings == {n: ranges[n] for n in STATE_SENSORS}  # exact, not approximately
+    assert sonar_set.captures == {n: round(captures[n] * 1e9) for n in STATE_SENSORS}
+    assert sonar_set.range_limits == (float(np.float32(SONAR_MIN_RANGE)), float(np.float32(SONAR_MAX_RANGE)))
 
 
 def test_sonar_set_messages_round_trip_and_a_malformed_one_is_counted_not_used(graph, spin_until):

@@ -35,6 +35,31 @@ def test_state_record_round_trip_and_foreign_layout_refused():
         decode_state(msg)
 
 
+def test_a_state_with_its_sets_readings_round_trips_them_exactly():
+    import numpy as np
+
+    from qpicar_ros.core.layout import STATE_SENSORS
+    from qpicar_ros.ros.messages import SonarSetStamps, decode_state_readings
+
+    record = StateRecord((2, 1, 0, -1, 2), False, 12, 500_000_000)
+    values = [0.3, math.inf, -math.inf, 1.234567, 2.5]
+    readings = {n: float(np.float32(v)) for n, v in zip(STATE_SENSORS, values, strict=True)}
+    captures = {"left_diag": 12_440_000_000, "front": None, "right_diag": 12_499_999_999, "left": 0, "right": 7}
+    sonar_set = SonarSetStamps(record.stamp_ns, captures, {**readings, "rear": 0.5}, (0.02, 2.55))
+    msg = encode_state(record, sonar_set)
+    assert decode_state(msg) == record  # either layout gives the record
+    got_record, got = decode_state_readings(msg)
+    assert got_record == record and got.tick_ns == record.stamp_ns and got.captures == captures
+    # float32-exact, REP 117's infinities too; no reading in the set (front): NaN, as sonar/set has it
+    echoed = {n: v for n, v in readings.items() if n != "front"}
+    assert {n: v for n, v in got.readings.items() if n != "front"} == echoed
+    assert math.isnan(got.readings["front"]) and got.range_limits == (float(np.float32(0.02)), float(np.float32(2.55)))
+    assert decode_state_readings(encode_state(record)) == (record, None)  # the plain layout: no readings
+    msg.data[11] = 1_000_000_000  # left_diag's capture nanosec, out of range
+    with pytest.raises(ValueError, match="not a capture stamp"):
+        decode_state_readings(msg)
+
+
 def test_float_records_round_trip_and_refuse_each_other():
     event = CrashEvent(3, 12.5, 4.25)
     assert decode_record(CrashEvent, encode_record(event)) == event

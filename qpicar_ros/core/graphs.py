@@ -45,8 +45,10 @@ def _sim_graph(learn: bool) -> tuple[NodeSpec, ...]:
     # agent reads sonars only with input=ranges or car; with levels the parameter does nothing.
     on_sim = {"use_sim_time": True, **stamped, "readings_from_set": True}
     sensing = {**on_sim, "stale_timeout": LOCKSTEP_STALE_TIMEOUT}
-    agent = on_sim if learn else {**on_sim, "learn": False}
-    readers = (NodeSpec("discretiser", "discretiser", "discretiser.yaml", sensing),
+    # The state carries its set's readings of the state sonars: an input=car agent reads the state alone (one message
+    # a tick, not two); a levels agent reads only its levels.
+    agent = {**on_sim, "readings_from_state": True, **({} if learn else {"learn": False})}
+    readers = (NodeSpec("discretiser", "discretiser", "discretiser.yaml", {**sensing, "readings_in_state": True}),
                NodeSpec("recovery", "recovery", "recovery.yaml", sensing))
     agent_node = NodeSpec("agent", "agent", "agent.yaml", agent)
     # Tick 0 once the agent publishes cmd_vel and the sensing nodes read sonar/set: no timeout tick before it.

@@ -70,6 +70,9 @@ class DiscretiserParams:
     diagnostics_period: float = params.field(1.0, "period of /diagnostics (wall s)", low=0.1, high=60.0)
     clock_timeout: float = clock_timeout_field()
     readings_from_set: bool = readings_from_set_field()
+    readings_in_state: bool = params.field(False, "with readings_from_set: each state carries its set's readings of "
+                                           "the state sonars too, for an input=car agent's readings_from_state (the "
+                                           "sim graph sets both true)")
     sonar_trust: SonarTrustParams = params.group(SonarTrustParams)
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
@@ -112,6 +115,10 @@ class AgentNodeParams:
     clock_timeout: float = clock_timeout_field()
     readings_from_set: bool = readings_from_set_field(
         "the state sensors' readings (input=ranges, car)", "their five Range topics: one message a tick instead of six")
+    readings_from_state: bool = params.field(False, "input=ranges, car: take the state sensors' readings from the "
+                                             "state itself (the discretiser's readings_in_state), no sonar topic at "
+                                             "all: one message a tick; readings_from_set then does nothing (the sim "
+                                             "graph sets true)")
     cmd_vel: CmdVelParams = params.group(CmdVelParams)
     spin: ExecutorParams = params.group(ExecutorParams)
     tensorboard_dir: str = params.field("", "TensorBoard event files of per-episode scalars (crash-free time, epsilon, "

@@ -12,7 +12,6 @@ from collections import deque
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import Range
 from std_msgs.msg import Bool, Float64MultiArray, Int32MultiArray
 
 from qpicar_ros.core.file_lock import FileLock
@@ -21,13 +20,10 @@ from qpicar_ros.core.layout import (
     PROGRESS_TOPIC,
     RECOVERY_ACTIVE_TOPIC,
     RECOVERY_END_TOPIC,
-    SONAR_BY_NAME,
-    STATE_SENSORS,
     STATE_TOPIC,
 )
 from qpicar_ros.core.node_params import AgentNodeParams
 from qpicar_ros.core.paths import checkpoint_file, refuse_unwritable
-from qpicar_ros.core.sonar_input import STAMP_TOLERANCE
 from qpicar_ros.core.tick import AgentSide
 from qpicar_ros.learning.agent import (
     AgentConfig,
@@ -36,6 +32,7 @@ from qpicar_ros.learning.agent import (
 )
 from qpicar_ros.learning.checkpoint import CheckpointError
 from qpicar_ros.learning.scalar_log import EpisodeScalars, ScalarLogger
+from qpicar_ros.ros.agent_readings import AgentReadings
 from qpicar_ros.ros.cmd_vel import CommandPublisher
 from qpicar_ros.ros.messages import (
     CrashEvent,
@@ -44,7 +41,6 @@ from qpicar_ros.ros.messages import (
     decode_record,
     decode_state,
     encode_record,
-    stamp_ns,
 )
 from qpicar_ros.ros.node_runner import spin
 from qpicar_ros.ros.ros_wiring import (
@@ -59,12 +55,9 @@ from qpicar_ros.ros.ros_wiring import (
     ClockWatch,
     Diagnostics,
     LivelinessWatch,
-    SonarSetSubscription,
     declare_params,
     diagnostic_status,
-    metadata_problem,
     publishers_status,
-    sonar_subscriptions,
 )
 
 LATENCY_SAMPLES = 1000
@@ -115,10 +108,9 @@ class AgentNode(Node):
         self.create_subscription(Bool, RECOVERY_ACTIVE_TOPIC, self._on_recovery_active, LATCHED)
         self.create_subscription(Float64MultiArray, RECOVERY_END_TOPIC, self._on_recovery_end, 10)
         self.create_subscription(Float64MultiArray, CRASH_TOPIC, self._on_crash, 10)
-        if self.lineup is not None:  # input=ranges, car: the state's own readings, matched by the tick's sonar/set
-            from_set = node.readings_from_set  # the sim's sets carry the readings: one message a tick instead of six
-            self._subs = [] if from_set else sonar_subscriptions(self, STATE_SENSORS, self._on_range)
-            self.sets = SonarSetSubscription(self, self._on_set, STATE_SENSORS if from_set else None)
+        # input=ranges, car: the state's own readings, from the Range topics, sonar/set or the state itself
+        self.readings = None if self.lineup is None else AgentReadings(self, self.tick, node.readings_from_set,
+                                                                        node.readings_from_state)
         self.commands = CommandPublisher(self, node.cmd_vel.use_stamped_cmd_vel)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(diagnostics_period, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -155,28 +147,12 @@ class AgentNode(Node):
     def _on_state(self, msg: Int32MultiArray) -> None:
         received = time.perf_counter()
         try:
-            record = decode_state(msg)
+            record = decode_state(msg) if self.readings is None else self.readings.state(msg)
         except ValueError as err:
             self.bad(f"state: {err}")
             return
-        self.tick.state(record, received)
-
-    def _on_range(self, name: str, msg: Range) -> None:
-        problem = metadata_problem(name, msg)
-        if problem is not None:  # not this sonar's reading (msg_notes/faults.md, "Sensor metadata")
-            self.bad(f"{SONAR_BY_NAME[name].topic}: reading refused, not this sonar's: {problem}")
-            return
-        # Stamp 0 (a driver that does not stamp) is dated by the receive time, as the discretiser dates it; near
-        # clock 0 it is the simulator's first tick (and the pings before it, capture_stamps), as there too.
-        stamp, now_ns = stamp_ns(msg), self.get_clock().now().nanoseconds
-        if stamp == 0 and now_ns > STAMP_TOLERANCE * 1e9:
-            stamp = now_ns
-        self.tick.range(name, msg.range, msg.min_range, msg.max_range, stamp)
-
-    def _on_set(self, stamps, readings) -> None:
-        for reading in readings:  # readings_from_set: each at its capture stamp, then the set (ControlTick.sense)
-            self.tick.range(*reading)
-        self.tick.sonar_set(stamps.tick_ns, stamps.captures)
+        if record is not None:
+            self.tick.state(record, received)
 
     def _on_recovery_active(self, msg: Bool) -> None:
         self.tick.active(bool(msg.data))
@@ -327,6 +303,7 @@ class AgentNode(Node):
                 "loss": s.loss, "latency_median_ms": round(median, 3), "latency_p99_ms": round(p99, 3),
                 "bad_messages": self.bad_messages, "dropped_states": self.core.dropped_states,
                 "misaligned_states": self.misaligned_states,
+                "states_without_readings": self.readings.states_without_readings if self.readings else 0,
                 "states_answered_by_recovery": self.gate.states_answered_by_recovery,
                 "recovery_fallbacks": self.gate.fallbacks, "recoveries_lost": self.gate.recoveries_lost,
                 "recovery_stops": self.recovery_stops, "recovery_liveliness_losses": self.recovery_liveliness.losses,

@@ -60,6 +60,12 @@ class DiscretiserNode(Node):
         self.diagnostics = Diagnostics(self)
         self.sonars = SonarFeed(self, self.input, SONAR_NAMES, self._now, self._publish_fresh_state,
                                 config.readings_from_set)
+        # The set's readings in each state (an input=car agent then reads the state alone): only the sim's sets
+        # carry readings, so only with readings_from_set.
+        self.readings_in_state = config.readings_in_state and config.readings_from_set
+        if config.readings_in_state and not config.readings_from_set:
+            self.get_logger().warning("readings_in_state needs readings_from_set (the sim's sets carry the "
+                                      "readings): states without readings")
         self.create_timer(config.stale_check_period, self._check_stale)
         # Wall time, as every node's: on a lockstep sim's clock (25x the wall) 1 s would be 25 arrays a second.
         self.create_timer(config.diagnostics_period, self._publish_diagnostics,
@@ -84,7 +90,11 @@ class DiscretiserNode(Node):
         state = self.tick.take(now)
         if state is None or self.crosstalk:  # readings of two graphs mixed: no state from them
             return
-        self.state_pub.publish(encode_state(state[0]))
+        record = state[0]
+        sonar_set = self.sonars.last_set if self.readings_in_state else None
+        # The state's stamp is the tick of the set it was taken from (take_fresh), the last one fed.
+        self.state_pub.publish(encode_state(record, sonar_set if sonar_set is not None
+                                            and sonar_set.tick_ns == record.stamp_ns else None))
         self.states_published += 1
 
     def _check_stale(self) -> None:

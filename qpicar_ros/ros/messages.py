@@ -6,6 +6,7 @@ dimension's label names the fields in order. Decoding checks that label, so
 a publisher of another layout is refused instead of misread.
 """
 import math
+from array import array
 from collections.abc import Mapping
 from dataclasses import astuple, fields
 
@@ -16,7 +17,8 @@ from qpicar_ros.core.layout import SONAR_NAMES, STATE_SENSORS
 from qpicar_ros.core.message_records import CrashEvent, Progress, RecoveryEnd, SonarSetStamps, StateRecord
 
 __all__ = ["CrashEvent", "Progress", "RecoveryEnd", "SonarSetStamps", "StateRecord", "SonarSetEncoder",
-           "decode_record", "decode_sonar_set", "decode_state", "encode_record", "encode_state", "stamp_ns"]
+           "decode_record", "decode_sonar_set", "decode_state", "decode_state_readings", "encode_record",
+           "encode_state", "stamp_ns"]
 
 
 def stamp_ns(msg) -> int:
@@ -25,23 +27,68 @@ def stamp_ns(msg) -> int:
 
 
 STATE_LABEL = ",".join((*STATE_SENSORS, "crash", "stamp_sec", "stamp_nanosec"))
+# With the discretiser's readings_in_state (the sim graph), the state carries its set's readings of the state
+# sensors too, as its sonar/set brought them: the sonars' min_range and max_range, then each sensor's capture stamp
+# (-1, -1: no reading in the set) and range; the floats (float32 in Range, so exact) as the int32 of their float32
+# bits (numpy: np.int32(v).view(np.float32)). An input=car agent then needs no message but the state (its
+# readings_from_state). The state's stamp is the set's tick.
+STATE_READINGS_LABEL = ",".join((STATE_LABEL, "min_range_f32", "max_range_f32",
+                                 *(f"{n}_{part}" for n in STATE_SENSORS for part in ("capture_sec", "capture_nanosec",
+                                                                                     "range_f32"))))
+_NO_CAPTURE = (-1, -1)
 
 
-def encode_state(record: StateRecord) -> Int32MultiArray:
+def encode_state(record: StateRecord, sonar_set: SonarSetStamps | None = None) -> Int32MultiArray:
+    """The state record; with `sonar_set` (a set carrying readings, whose tick is the record's stamp) the
+    STATE_READINGS_LABEL layout."""
     msg = Int32MultiArray()
     values = [*record.levels, int(record.crash), record.stamp_sec, record.stamp_nanosec]
-    msg.layout.dim = [MultiArrayDimension(label=STATE_LABEL, size=len(values), stride=len(values))]
+    label = STATE_LABEL
+    if sonar_set is not None:
+        label = STATE_READINGS_LABEL
+        captures = sonar_set.captures
+        floats = array("f", [*sonar_set.range_limits, *(sonar_set.readings[n] if captures.get(n) is not None
+                                                       else math.nan for n in STATE_SENSORS)])
+        low, high, *ranges = array("i", floats.tobytes())
+        values += [low, high]
+        for name, bits in zip(STATE_SENSORS, ranges, strict=True):
+            c = captures.get(name)
+            values += [*(_NO_CAPTURE if c is None else divmod(c, 1_000_000_000)), bits]
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(values), stride=len(values))]
     msg.data = values
     return msg
 
 
 def decode_state(msg: Int32MultiArray) -> StateRecord:
-    _check_layout(msg, STATE_LABEL)
-    d = list(msg.data)
+    """The state record of either layout; ValueError for another layout or levels out of -1..2."""
+    with_readings = bool(msg.layout.dim) and msg.layout.dim[0].label == STATE_READINGS_LABEL
+    _check_layout(msg, STATE_READINGS_LABEL if with_readings else STATE_LABEL)
+    d = msg.data
     n = len(STATE_SENSORS)
     if any(lv not in (-1, 0, 1, 2) for lv in d[:n]):
-        raise ValueError(f"state levels must be -1..2, got {d[:n]}")
+        raise ValueError(f"state levels must be -1..2, got {list(d[:n])}")
     return StateRecord(tuple(d[:n]), bool(d[n]), d[n + 1], d[n + 2])
+
+
+def decode_state_readings(msg: Int32MultiArray) -> tuple[StateRecord, SonarSetStamps | None]:
+    """The state record and, in the STATE_READINGS_LABEL layout, its set's readings of the state sensors (a
+    SonarSetStamps of the state's tick; None in the plain layout); ValueError for another layout."""
+    record = decode_state(msg)
+    if msg.layout.dim[0].label != STATE_READINGS_LABEL:
+        return record, None
+    rest = list(msg.data[len(STATE_SENSORS) + 3:])
+    per_sensor = [rest[2 + 3 * i:5 + 3 * i] for i in range(len(STATE_SENSORS))]
+    low, high, *ranges = array("f", array("i", [rest[0], rest[1], *(s[2] for s in per_sensor)]).tobytes())
+    captures = {}
+    for name, (sec, nanosec, _) in zip(STATE_SENSORS, per_sensor, strict=True):
+        if (sec, nanosec) == _NO_CAPTURE:
+            captures[name] = None
+        elif sec < 0 or not 0 <= nanosec < 1_000_000_000:
+            raise ValueError(f"state: ({sec}, {nanosec}) is not a capture stamp (sec >= 0, nanosec in [0, 1e9))")
+        else:
+            captures[name] = sec * 1_000_000_000 + nanosec
+    return record, SonarSetStamps(record.stamp_ns, captures, dict(zip(STATE_SENSORS, ranges, strict=True)),
+                                  (low, high))
 
 
 # sonar/set: the tick's stamp, then each sonar's capture stamp in layout order; NaN, NaN for a sonar not in the set.

@@ -155,13 +155,19 @@ class SonarSetSubscription:
         elif stamps.readings is None:
             self._not_used("no readings in it (readings_from_set:=true needs the sim's sets)")
         else:
-            low, high = stamps.range_limits
-            self.on_set(stamps, [(name, stamps.readings[name], low, high, stamps.captures[name])
-                                 for name in self.readings_of if stamps.captures[name] is not None])
+            self.on_set(stamps, set_readings(stamps, self.readings_of))
 
     def _not_used(self, why: str) -> None:
         self.malformed += 1
         warn_throttled(self.node, "sonar_set_not_used", f"{SONAR_SET_TOPIC}: {why}; {self.malformed} so far, not used")
+
+
+def set_readings(stamps, names) -> list[tuple]:
+    """The readings of `names` a set carrying readings (SonarSetStamps) holds, each (name, value, min_range,
+    max_range, capture stamp) as its Range would bring it; a sonar without a reading in the set is left out."""
+    low, high = stamps.range_limits
+    return [(name, stamps.readings[name], low, high, stamps.captures[name])
+            for name in names if stamps.captures[name] is not None]
 
 
 class SonarFeed:
@@ -176,6 +182,7 @@ class SonarFeed:
         self.node, self.input, self.now, self.on_input = node, sonar_input, now, on_input
         self.ranges = [] if from_set else sonar_subscriptions(node, names, self._on_range)
         self.sets = SonarSetSubscription(node, self._on_set, names if from_set else None)
+        self.last_set = None  # from_set: the newest set taken (SonarSetStamps, its readings too)
 
     def _on_range(self, name: str, msg: Range) -> None:
         now = self.now()
@@ -187,6 +194,7 @@ class SonarFeed:
         for reading in readings:
             take_reading(self.node, self.input, *reading, now)
         take_sonar_set(self.node, self.input, stamps, now)
+        self.last_set = stamps
         self.on_input(now)
 
     def status(self) -> DiagnosticStatus:

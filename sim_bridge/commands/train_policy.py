@@ -43,6 +43,9 @@ def register(subparsers) -> None:
     p.add_argument("--forward-penalty", type=float, default=d.forward_penalty,
                    help="log seconds per crash the fitness takes off per unit of forward share below "
                    "--min-forward (%(default)s)")
+    p.add_argument("--floor-from", type=int, default=d.floor_from,
+                   help="the generation --min-forward and --forward-penalty apply from in training (%(default)s; "
+                   "before it the defaults; validation always uses them)")
     p.add_argument("--hidden", type=int, default=d.hidden,
                    help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
                    "cem_hidden:=H")
@@ -64,6 +67,7 @@ def run(args) -> int:
                             room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
                             pillar_share=args.pillar_share, pillars_from=args.pillars_from,
                             min_forward=args.min_forward, forward_penalty=args.forward_penalty,
+                            floor_from=args.floor_from,
                             hidden=args.hidden)
 
     def progress(record: dict) -> None:

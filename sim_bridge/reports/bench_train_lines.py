@@ -64,7 +64,9 @@ def online_speed_lines(numbers: dict) -> list[str]:
              "| seed | DQN (ReLU): wall s | online DQN: wall s | online / ReLU |", "|---|---|---|---|"]
     for seed, (r, ratio) in enumerate(zip(rounds, ratios, strict=True)):
         lines.append(f"| {seed} | {r['dqn_relu']['wall_s']:.1f} | {r['online']['wall_s']:.1f} | {ratio:.2f} |")
-    lines += ["", f"Geometric mean of the ratios {numbers['ratio_geomean']:.2f}: the online DQN trains "
+    ci = numbers.get("ratio_geomean_ci95")  # older records have none
+    spread = f" [{ci[0]:.2f}, {ci[1]:.2f}] (95 % bootstrap interval over the seeds)" if ci else ""
+    lines += ["", f"Geometric mean of the ratios {numbers['ratio_geomean']:.2f}{spread}: the online DQN trains "
               f"{'no slower' if numbers['no_slower_in_run'] else 'slower'} than DQN (ReLU) through the graph in "
               "this run (the line asks for at most 1)."]
     return lines
