@@ -19,7 +19,7 @@ mkdir -p "$out"
 if [ ${#quick[@]} -eq 0 ]; then
   sim=(--seconds 5) record=(--seconds 4 --rounds 4) graph_record=(--rounds 20 --seconds 6) agent=(--states 3000)
   sweep=(--runs 8 --minutes 30) processes=(--runs 2) train=(--rounds 2 --starts 3) start_eval=(--rounds 3)
-  online=(--seeds 5 --minutes 15)
+  online=(--seeds 10 --minutes 15)
 else
   sim=(--seconds 1) record=(--seconds 1 --rounds 1) graph_record=(--rounds 2 --seconds 2) agent=(--states 300)
   sweep=(--runs 2 --minutes 0.5 --no-ray) processes=(--runs 1 --settle 1) train=(--minutes 2 --rounds 1 --starts 1)

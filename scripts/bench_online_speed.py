@@ -1,9 +1,10 @@
 """Issue 20's speed line: training in the new mode through the ROS graph is no slower than DQN (ReLU) through it.
 
-    .venv/bin/python scripts/bench_online_speed.py [--seeds 5] [--minutes 15] [--json FILE [--quick]]
+    .venv/bin/python scripts/bench_online_speed.py [--seeds 10] [--minutes 15] [--json FILE [--quick]]
 
-The new mode is the online budget's DQN, the configuration of docs/results/online/forward.yaml (input=car, the
-task reward, n-step 4, 64-64, replay, reactive-guided exploration); beside it the report's DQN (ReLU) row. Per
+The new mode is the online budget's DQN, the configuration of docs/results/online/every4.yaml (input=car, the
+task reward, n-step 4, 64-64, replay, reactive-guided exploration, a mini-batch every 4 transitions); beside it
+the report's DQN (ReLU) row. Per
 seed both train `--minutes` simulated minutes through the sim graph (sim_bridge.experiment.run.train, path `ros`,
 every node its own process), each in a fresh process of this .venv, their order turning with the seed, so the
 machine's load hits both alike. The measure is each seed's ratio of run wall times (new / ReLU), its geometric
@@ -24,7 +25,7 @@ from bench_record import write_record  # noqa: E402
 from qpicar_ros.ros import ros_env  # noqa: E402
 from sim_bridge.reports.stats import bootstrap_ci  # noqa: E402
 
-ONLINE_FILE = ROOT / "docs/results/online/forward.yaml"
+ONLINE_FILE = ROOT / "docs/results/online/every4.yaml"
 ARMS = ("dqn_relu", "online")
 
 # One training in a process of its own; prints one JSON line.
@@ -60,7 +61,7 @@ def summarise(rounds: list[dict], minutes: float) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=5, help="training seeds 0..N-1 (each arm once per seed)")
+    parser.add_argument("--seeds", type=int, default=10, help="training seeds 0..N-1 (each arm once per seed)")
     parser.add_argument("--minutes", type=float, default=15.0, help="simulated minutes per training run")
     parser.add_argument("--json", type=Path, help="also write the numbers, command, date, machine and commit here")
     parser.add_argument("--quick", action="store_true", help="--json: mark the record as a shortened run")

@@ -68,7 +68,9 @@ def load(best_dir: Path) -> dict[str, dict]:
 ONLINE = "online"  # beside the best policy's folder: qpicar sweep --file docs/results/online/online.yaml, eval/*.json
 ONLINE_LABELS = {"cem_online": "cem, online (the agent's own search)",
                  "dqn_car_guided": "DQN modern on input=car, task reward, n-step 4, reactive-guided exploration",
-                 "dqn_car_forward": "the same DQN, task_forward FORWARD (chosen on the tuning seeds below)"}
+                 "dqn_car_forward": "the same DQN, task_forward FORWARD (chosen on the tuning seeds below)",
+                 "dqn_car_every4": "the same DQN, a mini-batch every 4 transitions, task_forward 10 (chosen on the "
+                                   "tuning seeds: docs/results/online/train_frequency; the speed line's online mode)"}
 CHOSEN = "dqn_car_forward"
 # online/tuning/: tuning.yaml, the sweep that chose task_forward, and <configuration>_seed<i>.json, each training
 # seed's final policy evaluated on tuning seeds (never the evaluation seeds)
@@ -102,8 +104,8 @@ def online_rows(online_dir: Path, reactive: dict) -> list[str]:
         return []
     bar, forward_bar = (reactive["summary"][k]["mean"] for k in ("seconds_per_crash", "forward_share"))
     lines = ["", "The online budget: at most 75 simulated minutes per training seed through the agent's own code "
-             "(`qpicar sweep --file docs/results/online/online.yaml`, and `forward.yaml` for the last row), each "
-             "seed's final policy evaluated as above; "
+             "(`qpicar sweep --file docs/results/online/online.yaml`, and `forward.yaml` and `every4.yaml` for the "
+             "last two rows), each seed's final policy evaluated as above; "
              "mean ± half-width [95 % CI] over the training seeds of each seed's mean over the evaluation seeds:", "",
              "| learner | training seeds | seconds per crash | forward share | the online bar: lower bound above "
              "reactive's mean, forward share at least reactive's |", "|---|---|---|---|---|"]

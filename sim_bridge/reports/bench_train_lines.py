@@ -58,7 +58,8 @@ def _met(met: bool) -> str:
 def online_speed_lines(numbers: dict) -> list[str]:
     rounds, ratios = numbers["rounds"], numbers["ratio_per_seed"]
     lines = [f"Issue 20's speed line: the online budget's DQN ({numbers['online_file']}: input car, task reward, "
-             f"n-step 4, 64-64, replay) and DQN (ReLU), the report's row, each training {numbers['minutes']:g} "
+             f"n-step 4, 64-64, replay, a mini-batch every 4 transitions) and DQN (ReLU), the report's row, each "
+             f"training {numbers['minutes']:g} "
              f"simulated min through the sim graph (path `ros`, every node its own process) per seed, in fresh "
              f"processes, the order turning with the seed.", "",
              "| seed | DQN (ReLU): wall s | online DQN: wall s | online / ReLU |", "|---|---|---|---|"]
