@@ -32,14 +32,16 @@ done
 # The online budget: 75 simulated minutes per training seed through the agent's own code, each final policy
 # evaluated like the rows above (docs/results/online/eval/<configuration>_seed<i>.json).
 # forward.yaml: the DQN with the task_forward chosen on the tuning seeds (docs/results/online/tuning/tuning.yaml says
-# how; its sweeps are not rerun here).
+# how; its sweeps are not rerun here); every4.yaml: the same with a mini-batch every 4 transitions, the online mode
+# (its choice: docs/results/online/train_frequency/README.md).
 online=docs/results/online
 if [ "${1:-}" != "--eval" ]; then
   .venv/bin/qpicar sweep --file "$online/online.yaml" --out "$online" --workers 2 --no-figures
   .venv/bin/qpicar sweep --file "$online/forward.yaml" --out "$online/forward" --workers 2 --no-figures
+  .venv/bin/qpicar sweep --file "$online/every4.yaml" --out "$online/every4" --workers 2 --no-figures
 fi
 mkdir -p "$online/eval"
-for checkpoint in "$online"/runs/*/seed*/checkpoint.* "$online"/forward/runs/*/seed*/checkpoint.*; do
+for checkpoint in "$online"/runs/*/seed*/checkpoint.* "$online"/{forward,every4}/runs/*/seed*/checkpoint.*; do
   [ -e "$checkpoint" ] || continue
   seed_dir=$(dirname "$checkpoint"); configuration=$(basename "$(dirname "$seed_dir")")
   .venv/bin/qpicar evaluate "$checkpoint" --profile car --seeds "$seeds" --minutes 10 \
