@@ -498,7 +498,10 @@ def test_kill_9_of_the_lockstep_sim_stops_the_car_and_discretiser_and_agent_say_
                                      if t > killed and st.name.startswith(node) and "/clock stopped" in st.message)
             assert status.level == DiagnosticStatus.ERROR, status
             assert t_stopped - killed < bound, f"{node}: '/clock stopped' {t_stopped - killed:.2f} s after"
-            assert "is gone" in status.message, status.message  # the liveliness sign, not clock_timeout
+            # The liveliness sign itself fired, not only clock_timeout (2 s): on a loaded machine clock_timeout can
+            # come first (seen at load 6: the loss event read late), then the next status says why.
+            assert g.spin_until(lambda n=node: any(t > killed and st.name.startswith(n) and "is gone" in st.message
+                                                   for t, st in g.statuses), 5), (node, status.message)
             noticed = max(noticed, t_stopped)
             print(f"kill -9 of the sim: {node} '{status.message}' {t_stopped - killed:.2f} s after the kill")
         assert g.spin_until(lambda: len(g.stops_after(noticed)) >= 3, 5)
