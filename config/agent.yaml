@@ -43,6 +43,7 @@ agent:
     cem_noise: 0.01
     cem_candidate_steps: 240
     cem_hidden: 0
+    cem_reactive: false
     # The car model (qpicar_ros/core/car_model.py): the same four keys in sim, agent, recovery and hardware, so a
     # graph-wide wheelbase:= or max_steering:= reaches every node that turns steering into a turn rate or back.
     wheelbase: 0.14

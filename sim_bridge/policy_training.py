@@ -177,6 +177,7 @@ class TrainingConfig:
     min_forward: float = MIN_FORWARD  # the fitness's forward floor (policy_search.fitness)
     forward_penalty: float = FORWARD_PENALTY  # its cost per unit of forward share below min_forward
     floor_from: int = 0  # the generation that floor applies from in training (before: the defaults); validation: always
+    reactive: bool = False  # the policy's input adds the reactive baseline's action (agent cem_reactive)
     hidden: int = 0  # the policy's hidden tanh units (policy_search.make_policy; the committed policy: 0, linear)
     randomisation: dict = field(default_factory=lambda: dict(RANDOMISATION))
 
@@ -225,7 +226,7 @@ class TrainingConfig:
 
     def agent(self) -> dict:
         """The agent parameters every drive and the checkpoint are built with: AGENT and the policy's shape."""
-        return {**AGENT, "cem_hidden": self.hidden}
+        return {**AGENT, "cem_hidden": self.hidden, "cem_reactive": self.reactive}
 
 
 def _pooled_fitness(runs: list[dict], floor: tuple[float, float] | None = (MIN_FORWARD, FORWARD_PENALTY)) -> float:
@@ -260,8 +261,9 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
     if checkpoint.exists() and not overwrite:
         raise FileExistsError(f"{checkpoint} exists: pass overwrite (--overwrite) to replace it")
     rng = np.random.default_rng(config.seed)
-    search = CrossEntropySearch(config.cem(), make_policy(CAR_OBSERVATION.size, config.hidden).n_params, rng)
     agent = config.agent()
+    inputs = AgentConfig(**agent).cem_inputs()
+    search = CrossEntropySearch(config.cem(), make_policy(inputs, config.hidden).n_params, rng)
     history, best = [], {"validation": -np.inf, "generation": None, "weights": search.mean.copy()}
     started, cpu = time.monotonic(), 0.0
     with ProcessPoolExecutor(config.workers, mp_context=get_context("spawn")) as pool:
@@ -293,7 +295,9 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             history.append(record)
             if progress is not None:
                 progress(record)
-    result = {"config": asdict(config), "agent": agent, "observation": list(CAR_OBSERVATION.names()),
+    names = [*CAR_OBSERVATION.names(), *(("reactive.left", "reactive.forward", "reactive.right") if config.reactive
+                                         else ())]
+    result = {"config": asdict(config), "agent": agent, "observation": names,
               "best_generation": best["generation"], "best_validation": best["validation"],
               "wall_s": time.monotonic() - started, "cpu_s": cpu, "generations": history}
     _save(checkpoint, agent, best["weights"], search, overwrite)

@@ -70,6 +70,38 @@ def test_a_cem_checkpoint_drives_its_weights_and_a_perturbation_changes_the_worl
     assert delayed != as_file
 
 
+def test_a_cem_policy_on_top_of_reactive_sees_its_action_and_can_drive_as_it(tmp_path):
+    """cem_reactive: the input's last three values are the reactive baseline's action (one-hot) on the state's
+    levels; weights that score only that input drive as the reactive baseline does, crash for crash; the setting
+    is part of the checkpoint's architecture (evaluate reads it from the file, a mismatch refuses to load)."""
+    from qpicar_ros.core.layout import STATE_SENSORS
+    from qpicar_ros.learning.agent import load_or_create
+    from qpicar_ros.learning.agent_config import N_REACTIVE
+    from qpicar_ros.learning.baselines import reactive_action
+    from qpicar_ros.learning.checkpoint import CheckpointError
+
+    config = AgentConfig(algorithm="cem", input="car", reward="task", learn=False, cem_reactive=True)
+    core = AgentCore(config)
+    levels = (2, 1, 0, 2, 2)  # the right diagonal nearer: reactive turns left
+    ranges, ages = dict.fromkeys(STATE_SENSORS, 0.5), dict.fromkeys(STATE_SENSORS, 0.0)
+    observation = core.observe(levels, ranges, ages)
+    assert observation.size == config.cem_inputs() == AgentConfig(algorithm="cem", input="car").cem_inputs() + 3
+    assert observation[-N_REACTIVE:].tolist() == np.eye(3)[reactive_action(levels)].tolist() == [1.0, 0.0, 0.0]
+    weights = np.zeros((3, config.cem_inputs() + 1))
+    weights[np.arange(3), config.cem_inputs() - N_REACTIVE + np.arange(3)] = 1.0  # score a: 1 when reactive picks a
+    core.learner.search.mean = weights.ravel()
+    path = tmp_path / "on_reactive.npz"
+    core.save(path)
+    agent = evaluation.policy_overrides(str(path))
+    assert agent["cem_reactive"] is True
+    mine, reactive = (evaluation.drive(a, 100, 120.0) for a in (agent, evaluation.policy_overrides("reactive")))
+    assert mine["crashes"] == reactive["crashes"] > 0 and mine["forward_share"] == reactive["forward_share"]
+    with pytest.raises(CheckpointError, match="cem_reactive"):
+        load_or_create(path, AgentConfig(algorithm="cem", input="car", learn=False))
+    with pytest.raises(ValueError, match="algorithm=cem"):
+        AgentConfig(algorithm="dqn", input="car", cem_reactive=True)
+
+
 def test_train_policy_writes_a_checkpoint_the_evaluation_loads_and_refuses_to_overwrite(tmp_path):
     config = TrainingConfig(population=4, elite=2, drives=1, drive_seconds=20.0, max_generations=2, validate_every=1,
                             validation_seconds=20.0, workers=1)

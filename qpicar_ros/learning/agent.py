@@ -77,7 +77,7 @@ class AgentCore:
             torch.set_num_threads(1)  # a 5-15-3 net is fastest single-threaded; the car has few cores
             self.learner = DQNLearner(config.dqn_config(), config.seed, self.rng)
         elif config.algorithm == "cem":
-            self.learner = PolicySearchLearner(config.cem_config(), CAR_OBSERVATION.size, self.rng,
+            self.learner = PolicySearchLearner(config.cem_config(), config.cem_inputs(), self.rng,
                                                learning=config.learn and config.policy == LEARNER)
         else:
             self.learner = QTableLearner(config.qlearning_config(), self.rng)
@@ -127,7 +127,10 @@ class AgentCore:
         if self.config.input == "car":
             if ages is None:
                 raise ValueError("input=car needs the age of every range")
-            return CAR_OBSERVATION.encode(ranges, ages, self.history)
+            observation = CAR_OBSERVATION.encode(ranges, ages, self.history)
+            if self.config.cem_reactive:  # the hand-written controller's choice on the same state, one-hot
+                observation = np.append(observation, np.eye(N_ACTIONS)[reactive_action(levels)])
+            return observation
         if self.config.input == "ranges":
             return range_vector(ranges)
         return level_vector(levels)

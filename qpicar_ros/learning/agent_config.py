@@ -12,15 +12,16 @@ from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS, TASK_FORWARD
 from qpicar_ros.learning.schedule import EpsilonSchedule
 
 ALGORITHMS = ("qlearning", "dqn", "cem")
+N_REACTIVE = 3  # cem_reactive: one input per action, 1 for the reactive baseline's
 EXPLORATIONS = ("uniform", "reactive")
 LEARNER = "learner"
 POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
 KIND_OF = {"qlearning": "qtable", "dqn": "dqn", "cem": "policy"}
 # A DQN checkpoint only fits a network of the same shape and optimiser, a cem checkpoint a policy of its shape.
 DQN_ARCHITECTURE = ("dqn_mode", "activation", "hidden", "input")
-ARCHITECTURE = {"dqn": DQN_ARCHITECTURE, "cem": ("cem_hidden",)}
-# What a checkpoint written before a field of ARCHITECTURE existed was: the linear cem policy.
-ARCHITECTURE_BEFORE = {"cem_hidden": 0}
+ARCHITECTURE = {"dqn": DQN_ARCHITECTURE, "cem": ("cem_hidden", "cem_reactive")}
+# What a checkpoint written before a field of ARCHITECTURE existed was: the linear cem policy on input=car alone.
+ARCHITECTURE_BEFORE = {"cem_hidden": 0, "cem_reactive": False}
 
 
 @dataclass(frozen=True)
@@ -92,6 +93,9 @@ class AgentConfig:
     cem_hidden: int = params.field(CEMConfig.hidden, "cem: hidden tanh units of the policy (0: linear, the "
                                    "committed policy); a checkpoint only fits the count it was trained with",
                                    low=0, high=1000)
+    cem_reactive: bool = params.field(False, "cem: the policy's input adds the reactive baseline's action on the "
+                                      "state's levels (one-hot): a policy learned on top of the hand-written one; a "
+                                      "checkpoint only fits the setting it was trained with")
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -104,6 +108,8 @@ class AgentConfig:
             raise ValueError("the Q-table indexes levels; input=ranges needs algorithm=dqn")
         if self.algorithm == "cem" and self.input != "car":
             raise ValueError("the cem policy takes input=car")
+        if self.cem_reactive and self.algorithm != "cem":
+            raise ValueError("cem_reactive is the cem policy's input; algorithm=cem")
         self.schedule()
         self.dqn_config()
         self.cem_config()
@@ -123,6 +129,10 @@ class AgentConfig:
             learning_starts=self.learning_starts, max_grad_norm=self.max_grad_norm, n_step=self.n_step,
             n_inputs=CAR_OBSERVATION.size if self.input == "car" else N_INPUTS,
         )
+
+    def cem_inputs(self) -> int:
+        """The cem policy's input width: the car observation, and with cem_reactive the reactive action's one-hot."""
+        return CAR_OBSERVATION.size + (N_REACTIVE if self.cem_reactive else 0)
 
     def cem_config(self) -> CEMConfig:
         return CEMConfig(population=self.cem_population, elite=self.cem_elite, initial_std=self.cem_initial_std,

@@ -46,6 +46,9 @@ def register(subparsers) -> None:
     p.add_argument("--floor-from", type=int, default=d.floor_from,
                    help="the generation --min-forward and --forward-penalty apply from in training (%(default)s; "
                    "before it the defaults; validation always uses them)")
+    p.add_argument("--on-reactive", dest="reactive", action="store_true",
+                   help="the policy's input adds the reactive baseline's action (one-hot): learned on top of the "
+                   "hand-written controller; run the result with cem_reactive:=true")
     p.add_argument("--hidden", type=int, default=d.hidden,
                    help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
                    "cem_hidden:=H")
@@ -67,7 +70,7 @@ def run(args) -> int:
                             room_forward_floor=args.room_forward_floor, room_polygons=args.room_polygons,
                             pillar_share=args.pillar_share, pillars_from=args.pillars_from,
                             min_forward=args.min_forward, forward_penalty=args.forward_penalty,
-                            floor_from=args.floor_from,
+                            floor_from=args.floor_from, reactive=args.reactive,
                             hidden=args.hidden)
 
     def progress(record: dict) -> None:
