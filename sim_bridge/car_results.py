@@ -16,6 +16,7 @@ from pathlib import Path
 import yaml
 
 from qpicar_ros.core.atomic_io import atomic_write_bytes
+from qpicar_ros.learning.policy_search import FORWARD_PENALTY, MIN_FORWARD
 from qpicar_ros.learning.reward import TASK_FORWARD
 from sim_bridge.reports import stats
 from sim_bridge.reports.readme_results import with_results
@@ -264,12 +265,23 @@ def training_command(config: dict) -> str:
             words.append(f"--pillars-from {config['pillars_from']}")
     if config.get("hidden", 0):
         words.append(f"--hidden {config['hidden']}")
+    if config.get("reactive", False):
+        words.append("--on-reactive")
+    floor = (config.get("min_forward", MIN_FORWARD), config.get("forward_penalty", FORWARD_PENALTY))
+    if floor != (MIN_FORWARD, FORWARD_PENALTY):
+        words.append(f"--min-forward {floor[0]:g} --forward-penalty {floor[1]:g}")
+    if config.get("floor_from", 0):
+        words.append(f"--floor-from {config['floor_from']}")
     return " ".join(words)
 
 
 def _fitness_words(config: dict) -> str:
-    words = ("log(seconds per crash), less 5 per unit of forward share below 0.25 "
+    floor = (config.get("min_forward", MIN_FORWARD), config.get("forward_penalty", FORWARD_PENALTY))
+    words = (f"log(seconds per crash), less {floor[1]:g} per unit of forward share below {floor[0]:g} "
              "(qpicar_ros.learning.policy_search.fitness)")
+    if config.get("floor_from", 0):
+        words += (f" from generation {config['floor_from']} on (before: less {FORWARD_PENALTY:g} below "
+                  f"{MIN_FORWARD:g}; validation: always the former)")
     if config.get("pillar_share", 0.0) > 0 and config.get("room_share", 0.0) <= 0:
         since = f" from generation {config['pillars_from']} on" if config.get("pillars_from", 0) else ""
         return (f"{words}, over a candidate's drives in the empty circle together and over its drives with one pillar "
