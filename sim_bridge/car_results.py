@@ -228,10 +228,11 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path, root_rel: str
     config = training["config"]
     return "\n".join([
         "# The car's cem policy", "",
-        "A linear policy over the car observation (msg_notes/car_learner.md), its weights found by the "
+        f"{_policy_words(config)} (msg_notes/car_learner.md), its weights found by the "
         "cross-entropy method in the simulator with domain randomisation; the agent node runs it frozen.", "",
         "| | |", "|---|---|",
         "| checkpoint | [policy.npz](policy.npz) (numpy, no pickle; `qpicar evaluate docs/results/best/policy.npz`) |",
+        f"| agent parameters | `{_agent_words(training['agent'])}` |",
         f"| observation | {', '.join(f'`{n}`' for n in training['observation'])} |",
         f"| fitness | {_fitness_words(config)} |",
         "| algorithm | cross-entropy method, population "
@@ -247,6 +248,24 @@ def card(evals: dict[str, dict], training: dict, online_dir: Path, root_rel: str
         f"{training['best_validation']:.3f}) |", "",
         "## Evaluation (car profile; [training.json](training.json), eval/*.json)", "",
         section(evals, training, ".", online_dir, root_rel), ""])
+
+
+def _policy_words(config: dict) -> str:
+    shape = f"A policy of {config['hidden']} hidden tanh units beside its linear scores" if config.get("hidden", 0) \
+        else "A linear policy"
+    if config.get("reactive", False):
+        return f"{shape} over the car observation and the reactive baseline's action (one-hot): learned on top of it"
+    return f"{shape} over the car observation"
+
+
+def _agent_words(agent: dict) -> str:
+    """The agent node's parameters that run the checkpoint (`qpicar launch eval` / `car`, as agent.<name>:=)."""
+    words = [f"algorithm:={agent['algorithm']}", f"input:={agent['input']}", "learn:=false"]
+    if agent.get("cem_hidden", 0):
+        words.append(f"cem_hidden:={agent['cem_hidden']}")
+    if agent.get("cem_reactive", False):
+        words.append("cem_reactive:=true")
+    return " ".join([*words, "checkpoint:=docs/results/best/policy.npz"])
 
 
 def training_command(config: dict) -> str:
