@@ -38,6 +38,18 @@ def register(subparsers) -> None:
                    "polygon room (%(default)s)")
     p.add_argument("--pillars-from", type=int, default=d.pillars_from,
                    help="the generation the pillar drives begin (%(default)s; the empty circle before)")
+    _add_fitness_options(p, d)
+    p.add_argument("--hidden", type=int, default=d.hidden,
+                   help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
+                   "cem_hidden:=H")
+    p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
+    p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
+    p.set_defaults(func=run)
+
+
+def _add_fitness_options(p, d) -> None:
+    """The fitness's forward floor, and when it begins."""
     p.add_argument("--min-forward", type=float, default=d.min_forward,
                    help="the forward share the fitness asks for (%(default)s; policy_search.fitness)")
     p.add_argument("--forward-penalty", type=float, default=d.forward_penalty,
@@ -49,13 +61,6 @@ def register(subparsers) -> None:
     p.add_argument("--on-reactive", dest="reactive", action="store_true",
                    help="the policy's input adds the reactive baseline's action (one-hot): learned on top of the "
                    "hand-written controller; run the result with cem_reactive:=true")
-    p.add_argument("--hidden", type=int, default=d.hidden,
-                   help="hidden tanh units of the policy (%(default)s: the linear policy); run the result with "
-                   "cem_hidden:=H")
-    p.add_argument("--seed", type=int, default=d.seed, help="seed of the search and of the training sim seeds")
-    p.add_argument("--workers", type=int, default=d.workers, help="drive processes (%(default)s)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/policy.npz")
-    p.set_defaults(func=run)
 
 
 def run(args) -> int:
