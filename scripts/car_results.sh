@@ -12,7 +12,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST  # the ROS evaluation claims a fr
 best=docs/results/best
 seeds=100-109
 if [ "${1:-}" != "--eval" ]; then
-  .venv/bin/qpicar train-policy --out "$best" --budget-minutes 30 --workers 2 --seed 0 --overwrite
+  .venv/bin/qpicar train-policy --out "$best" --budget-minutes 30 --workers 2 --seed 0 --on-reactive \
+    --pillar-share 0.5 --pillars-from 20 --min-forward 0.15 --forward-penalty 30 --floor-from 20 --overwrite
 fi
 mkdir -p "$best/eval"
 evaluate() {  # NAME POLICY CASE [extra options]

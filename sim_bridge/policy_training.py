@@ -172,8 +172,8 @@ class TrainingConfig:
     room_share: float = 0.0  # of the drives in a room (self.room; the committed policy: none); the others in the circle
     room_forward_floor: bool = True  # the fitness's forward floor in rooms too (_fitness)
     room_polygons: bool = False  # half the rooms a polygon_room (the committed runs: random_room only)
-    pillar_share: float = 0.0  # of the drives not in a room: a pillar drive (pillared; the committed policy: none)
-    pillars_from: int = 0  # the generation the pillar drives begin (a curriculum: the empty circle first)
+    pillar_share: float = 0.0  # of the drives not in a room: a pillar drive (pillared; the committed policy: 0.5)
+    pillars_from: int = 0  # the generation pillar drives begin (a curriculum; the committed policy: 20, its best)
     min_forward: float = MIN_FORWARD  # the fitness's forward floor (policy_search.fitness)
     forward_penalty: float = FORWARD_PENALTY  # its cost per unit of forward share below min_forward
     floor_from: int = 0  # the generation that floor applies from in training (before: the defaults); validation: always
@@ -217,7 +217,7 @@ class TrainingConfig:
 
     def training_floor(self, generation: int) -> tuple[float, float]:
         """The floor of a training generation's fitness: `floor` from floor_from on, the defaults before (a
-        curriculum: the first generations learn to drive as the committed policy's did)."""
+        curriculum: the first generations learn to drive with the default floor)."""
         return self.floor if generation >= self.floor_from else (MIN_FORWARD, FORWARD_PENALTY)
 
     def cem(self) -> CEMConfig:

@@ -27,9 +27,9 @@ def test_the_committed_policy_is_a_cem_checkpoint_that_drives_the_same_as_evalua
     agent = evaluation.policy_overrides(str(BEST / "policy.npz"))
     assert agent["algorithm"] == "cem" and agent["input"] == "car"
     committed = car_results.load(BEST)["best_car"]["runs"][0]
-    again = evaluation.drive(agent, committed["seed"], 120.0)
+    again = evaluation.drive(agent, committed["seed"], committed["duration_s"])  # 10 simulated min: under 1 s
     assert again["forward_share"] > 0.0  # it drives straight ahead some of the time, unlike the full-lock circle
-    assert again["crashes"] <= max(1, round(committed["crashes"] * 120.0 / committed["duration_s"]) + 2)
+    assert again["crashes"] == committed["crashes"]
 
 
 def test_the_car_graph_starts_with_a_cem_policy_and_drives_it(tmp_path, executor, spin_until):
