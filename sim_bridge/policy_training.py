@@ -39,7 +39,6 @@ import numpy as np
 
 from qpicar_ros.core.atomic_io import atomic_write_bytes
 from qpicar_ros.learning.agent import AgentConfig, AgentCore
-from qpicar_ros.learning.observation import CAR_OBSERVATION
 from qpicar_ros.learning.policy_search import (
     FORWARD_PENALTY,
     MIN_FORWARD,
@@ -52,6 +51,7 @@ from qpicar_ros.learning.policy_search import (
 from sim_bridge import evaluation
 
 AGENT = {"algorithm": "cem", "input": "car", "reward": "task"}
+DEFAULT_FLOOR = (MIN_FORWARD, FORWARD_PENALTY)  # policy_search.fitness's own forward floor
 CHECKPOINT_NAME = "policy.npz"
 TRAINING_SEEDS = (1_000_000, 2**31 - 1)
 VALIDATION_SEEDS = tuple(range(300, 305))
@@ -218,7 +218,7 @@ class TrainingConfig:
     def training_floor(self, generation: int) -> tuple[float, float]:
         """The floor of a training generation's fitness: `floor` from floor_from on, the defaults before (a
         curriculum: the first generations learn to drive with the default floor)."""
-        return self.floor if generation >= self.floor_from else (MIN_FORWARD, FORWARD_PENALTY)
+        return self.floor if generation >= self.floor_from else DEFAULT_FLOOR
 
     def cem(self) -> CEMConfig:
         return CEMConfig(population=self.population, elite=self.elite, initial_std=self.initial_std,
@@ -229,7 +229,7 @@ class TrainingConfig:
         return {**AGENT, "cem_hidden": self.hidden, "cem_reactive": self.reactive}
 
 
-def _pooled_fitness(runs: list[dict], floor: tuple[float, float] | None = (MIN_FORWARD, FORWARD_PENALTY)) -> float:
+def _pooled_fitness(runs: list[dict], floor: tuple[float, float] | None = DEFAULT_FLOOR) -> float:
     """policy_search.fitness over drives together with the forward floor (min_forward, forward_penalty); without
     a floor only the time between crashes counts."""
     seconds, crashes = sum(r["duration_s"] for r in runs), sum(r["crashes"] for r in runs)
@@ -239,7 +239,7 @@ def _pooled_fitness(runs: list[dict], floor: tuple[float, float] | None = (MIN_F
 
 
 def _fitness(runs: list[dict], kinds: list[str], room_forward_floor: bool = True,
-             floor: tuple[float, float] = (MIN_FORWARD, FORWARD_PENALTY)) -> float:
+             floor: tuple[float, float] = DEFAULT_FLOOR) -> float:
     """A candidate's fitness: over its drives of each kind (TrainingConfig.training_drive: circle, pillars, room)
     pooled, the mean of the kinds' weighted by their drives. Pooling all of them, a room's ten-fold crashes
     drowned the circle's: one room drive of three made the fitness that room's. In rooms the forward floor applies
@@ -262,8 +262,8 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
         raise FileExistsError(f"{checkpoint} exists: pass overwrite (--overwrite) to replace it")
     rng = np.random.default_rng(config.seed)
     agent = config.agent()
-    inputs = AgentConfig(**agent).cem_inputs()
-    search = CrossEntropySearch(config.cem(), make_policy(inputs, config.hidden).n_params, rng)
+    inputs = AgentConfig(**agent).cem_input_names()
+    search = CrossEntropySearch(config.cem(), make_policy(len(inputs), config.hidden).n_params, rng)
     history, best = [], {"validation": -np.inf, "generation": None, "weights": search.mean.copy()}
     started, cpu = time.monotonic(), 0.0
     with ProcessPoolExecutor(config.workers, mp_context=get_context("spawn")) as pool:
@@ -295,9 +295,7 @@ def train(config: TrainingConfig, out: Path, overwrite: bool = False,
             history.append(record)
             if progress is not None:
                 progress(record)
-    names = [*CAR_OBSERVATION.names(), *(("reactive.left", "reactive.forward", "reactive.right") if config.reactive
-                                         else ())]
-    result = {"config": asdict(config), "agent": agent, "observation": names,
+    result = {"config": asdict(config), "agent": agent, "observation": list(inputs),
               "best_generation": best["generation"], "best_validation": best["validation"],
               "wall_s": time.monotonic() - started, "cpu_s": cpu, "generations": history}
     _save(checkpoint, agent, best["weights"], search, overwrite)

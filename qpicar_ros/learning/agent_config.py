@@ -12,7 +12,9 @@ from qpicar_ros.learning.reward import DEFAULT_REWARD, REWARDS, TASK_FORWARD
 from qpicar_ros.learning.schedule import EpsilonSchedule
 
 ALGORITHMS = ("qlearning", "dqn", "cem")
-N_REACTIVE = 3  # cem_reactive: one input per action, 1 for the reactive baseline's
+# cem_reactive: the inputs after the car observation, one per action in action order, 1 for the reactive baseline's
+REACTIVE_INPUTS = ("reactive.left", "reactive.forward", "reactive.right")
+N_REACTIVE = len(REACTIVE_INPUTS)
 EXPLORATIONS = ("uniform", "reactive")
 LEARNER = "learner"
 POLICIES = (LEARNER, *BASELINES)  # what picks the actions: the algorithm's learner, or a fixed baseline
@@ -130,9 +132,12 @@ class AgentConfig:
             n_inputs=CAR_OBSERVATION.size if self.input == "car" else N_INPUTS,
         )
 
+    def cem_input_names(self) -> tuple[str, ...]:
+        """The cem policy's inputs: the car observation's, and with cem_reactive the reactive action's one-hot."""
+        return (*CAR_OBSERVATION.names(), *(REACTIVE_INPUTS if self.cem_reactive else ()))
+
     def cem_inputs(self) -> int:
-        """The cem policy's input width: the car observation, and with cem_reactive the reactive action's one-hot."""
-        return CAR_OBSERVATION.size + (N_REACTIVE if self.cem_reactive else 0)
+        return len(self.cem_input_names())
 
     def cem_config(self) -> CEMConfig:
         return CEMConfig(population=self.cem_population, elite=self.cem_elite, initial_std=self.cem_initial_std,
